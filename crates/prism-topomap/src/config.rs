@@ -1,0 +1,239 @@
+//! Parameters, one struct per concern, each with defaults, loadable from TOML.
+//!
+//! Field names follow the reference configuration (`REFERENCE_IMPL.md` §10) so that users of
+//! the original can carry their settings across; `localization_frequency` is accepted as an
+//! alias of `localization_period` (the reference's name for what is a period, in seconds).
+
+use crate::grid::GridGeometry;
+use serde::{Deserialize, Serialize};
+
+/// Every parameter of the mapper.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Config {
+    /// Local occupancy grids.
+    pub grid: GridConfig,
+    /// Place recognition and retrieval.
+    pub place_recognition: PlaceRecognitionConfig,
+    /// Global scan matching (ORB), used to verify localization candidates.
+    pub scan_matching: MatcherConfig,
+    /// Scan matching along an edge (corner features, odometry initial guess).
+    pub scan_matching_along_edge: MatcherConfig,
+    /// Graph maintenance.
+    pub topomap: TopoMapConfig,
+}
+
+/// Local grid parameters (Sec. IV-C).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GridConfig {
+    /// Metres per cell.
+    pub resolution: f64,
+    /// Half-size of the square grid, metres.
+    pub radius: f64,
+    /// Returns farther than this from the robot are ignored, metres.
+    pub max_range: f64,
+    /// Cloud points at or below this height (robot frame) are floor, metres.
+    pub floor_height: f64,
+    /// Cloud points at or above this height are ceiling, metres.
+    pub ceiling_height: f64,
+}
+
+impl Default for GridConfig {
+    fn default() -> Self {
+        Self {
+            resolution: 0.1,
+            radius: 18.0,
+            max_range: 15.0,
+            floor_height: -0.7,
+            ceiling_height: 1.5,
+        }
+    }
+}
+
+impl GridConfig {
+    /// The grid geometry these parameters describe.
+    pub fn geometry(&self) -> GridGeometry {
+        GridGeometry::new(self.resolution, self.radius)
+    }
+}
+
+/// Which place descriptor to compute.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlaceRecognitionModel {
+    /// Scan Context-style polar height/occupancy descriptor (training-free).
+    ScanContext,
+}
+
+/// Place recognition parameters (Sec. IV-B).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlaceRecognitionConfig {
+    /// Descriptor model.
+    pub model: PlaceRecognitionModel,
+    /// Number of nearest locations verified by scan matching.
+    pub top_k: usize,
+    /// Radial bins of the polar descriptor.
+    pub num_rings: usize,
+    /// Angular bins of the polar descriptor.
+    pub num_sectors: usize,
+    /// Outer radius of the polar descriptor, metres.
+    pub max_radius: f64,
+}
+
+impl Default for PlaceRecognitionConfig {
+    fn default() -> Self {
+        Self {
+            model: PlaceRecognitionModel::ScanContext,
+            top_k: 5,
+            num_rings: 20,
+            num_sectors: 60,
+            max_radius: 15.0,
+        }
+    }
+}
+
+/// Feature detector of a scan matcher.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum DetectorType {
+    /// Oriented FAST + rotated BRIEF: rotation invariant, for matching without a guess.
+    #[serde(rename = "ORB")]
+    Orb,
+    /// Harris corners with unsteered BRIEF and spatially gated matching, for matching with an
+    /// initial guess (the reference's `HarrisWithDistance`).
+    #[serde(rename = "HarrisWithDistance")]
+    HarrisWithDistance,
+}
+
+/// Scan matcher parameters (Sec. IV-C, Algorithm 1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MatcherConfig {
+    /// Feature detector.
+    pub detector_type: DetectorType,
+    /// A match is accepted when its fitness is at least this.
+    pub score_threshold: f64,
+    /// Algorithm 1's decreasing residual thresholds, metres.
+    pub outlier_thresholds: Vec<f64>,
+    /// Fewest inliers for a valid match.
+    pub min_matches: usize,
+    /// Lowe's ratio test: best distance < ratio · second best.
+    pub ratio_test: f32,
+    /// Most features per image.
+    pub max_features: usize,
+    /// Spatial gate of guided matching: a correspondence moves at most this far from the
+    /// initial guess, metres (along-edge matcher only).
+    pub search_radius: f64,
+    /// An along-edge correction that moves the robot farther than this from the odometry
+    /// prediction is rejected, metres.
+    pub jump_threshold: f64,
+}
+
+impl Default for MatcherConfig {
+    fn default() -> Self {
+        Self {
+            detector_type: DetectorType::Orb,
+            score_threshold: 0.6,
+            outlier_thresholds: vec![2.5, 1.0, 0.5, 0.25, 0.25],
+            min_matches: 5,
+            ratio_test: 0.8,
+            max_features: 500,
+            search_radius: 1.5,
+            jump_threshold: 1.0,
+        }
+    }
+}
+
+impl MatcherConfig {
+    /// The along-edge matcher's defaults.
+    pub fn along_edge() -> Self {
+        Self {
+            detector_type: DetectorType::HarrisWithDistance,
+            score_threshold: 0.5,
+            max_features: 400,
+            ..Self::default()
+        }
+    }
+}
+
+/// Graph maintenance parameters (Sec. IV-A).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TopoMapConfig {
+    /// Leave the current location when the IoU of the current grid with it drops below this.
+    pub iou_threshold: f64,
+    /// Leave the current location when farther than this from its origin, metres.
+    pub max_edge_length: f64,
+    /// Seconds between two localizations.
+    #[serde(alias = "localization_frequency")]
+    pub localization_period: f64,
+    /// A localization result older than this is not used, seconds.
+    pub localization_max_age: f64,
+    /// Allowed disagreement between a loop-closure edge and odometry grows by this many metres
+    /// per metre travelled since the location was created.
+    pub drift_coef: f64,
+    /// Base of the odometry drift gate, metres.
+    pub drift_offset: f64,
+    /// A localized edge must agree with the graph's own path estimate within this, metres,
+    /// plus `path_agreement_per_metre` per metre of that path.
+    pub path_agreement: f64,
+    /// Growth of `path_agreement` with the path length.
+    pub path_agreement_per_metre: f64,
+    /// Angular tolerance of the path agreement gate, radians.
+    pub path_agreement_angle: f64,
+    /// Paths longer than this give no usable estimate (a loop), metres.
+    pub max_path_estimate_length: f64,
+    /// Seconds between two corrections of the pose in the current location by scan matching.
+    pub pose_correction_period: f64,
+    /// Skip a frame whose odometry moved farther than this since the previous one, metres.
+    pub max_odometry_jump: f64,
+    /// Seconds between two autosaves of the map (0 disables autosave).
+    pub autosave_period: f64,
+}
+
+impl Default for TopoMapConfig {
+    fn default() -> Self {
+        Self {
+            iou_threshold: 0.3,
+            max_edge_length: 5.0,
+            localization_period: 1.0,
+            localization_max_age: 5.0,
+            drift_coef: 0.3,
+            drift_offset: 5.0,
+            path_agreement: 1.0,
+            path_agreement_per_metre: 0.05,
+            path_agreement_angle: 0.2,
+            max_path_estimate_length: 20.0,
+            pose_correction_period: 1.0,
+            max_odometry_jump: 5.0,
+            autosave_period: 60.0,
+        }
+    }
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Self {
+            grid: GridConfig::default(),
+            place_recognition: PlaceRecognitionConfig::default(),
+            scan_matching: MatcherConfig::default(),
+            scan_matching_along_edge: MatcherConfig::along_edge(),
+            topomap: TopoMapConfig::default(),
+        }
+    }
+}
+
+impl Config {
+
+    /// Reads a configuration from TOML; missing fields take their defaults.
+    pub fn from_toml(text: &str) -> Result<Self, toml::de::Error> {
+        toml::from_str(text)
+    }
+
+    /// Writes the configuration as TOML.
+    pub fn to_toml(&self) -> String {
+        // Serialising plain structs of numbers, strings and vectors cannot fail.
+        toml::to_string_pretty(self).unwrap_or_default()
+    }
+}

@@ -1,0 +1,59 @@
+//! Overlap of two grids (`REFERENCE_IMPL.md` §1.4): intersection over union of the known
+//! (free or occupied) cells, after expressing one grid in the other's frame.
+
+use super::LocalGrid;
+use crate::pose::Pose2;
+
+impl LocalGrid {
+    /// `|known_a ∧ known_b| / |known_a ∨ known_b|` over the cells of `self` (= a), with `other`
+    /// (= b) pulled into a's frame through `self_from_other`. Returns 0 when both are empty.
+    pub fn iou(&self, other: &LocalGrid, self_from_other: Pose2) -> f64 {
+        let mut intersection = 0usize;
+        let mut union = 0usize;
+        let cells = self.cells();
+        other.for_each_pulled_back(self_from_other.inverse(), |index, cell_b| {
+            let known_a = cells[index].is_known();
+            let known_b = cell_b.is_known();
+            intersection += usize::from(known_a && known_b);
+            union += usize::from(known_a || known_b);
+        });
+        if union == 0 {
+            0.0
+        } else {
+            intersection as f64 / union as f64
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::grid::{Cell, GridGeometry, LocalGrid};
+    use crate::pose::Pose2;
+
+    fn square(offset_rows: usize) -> LocalGrid {
+        let mut grid = LocalGrid::unknown(GridGeometry::new(0.1, 5.0));
+        for row in 20 + offset_rows..40 + offset_rows {
+            for col in 20..40 {
+                grid.set(row, col, Cell::Free);
+            }
+        }
+        grid
+    }
+
+    #[test]
+    fn iou_of_identical_grids_is_one() {
+        let grid = square(0);
+        assert!((grid.iou(&grid, Pose2::IDENTITY) - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn iou_uses_the_relative_pose() {
+        let a = square(0);
+        let b = square(10); // the same square 1 m further along x
+        assert!((a.iou(&b, Pose2::IDENTITY) - 1.0 / 3.0).abs() < 1e-9);
+        // b's frame sits 1 m behind a's: b's content is then exactly a's.
+        assert!((a.iou(&b, Pose2::new(-1.0, 0.0, 0.0)) - 1.0).abs() < 1e-9);
+        let empty = LocalGrid::unknown(a.geometry());
+        assert_eq!(empty.iou(&empty, Pose2::IDENTITY), 0.0);
+    }
+}

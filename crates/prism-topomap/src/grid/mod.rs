@@ -1,0 +1,160 @@
+//! Local occupancy grid of a location (Sec. IV-C, `REFERENCE_IMPL.md` §1).
+//!
+//! A grid is square and centred on the robot at the moment it was built: `size = 2·radius /
+//! resolution` cells per side (360 for 18 m at 0.1 m). Cell `(row, col)` covers the metric
+//! square whose centre is `x = (row + ½)·resolution − radius`, `y = (col + ½)·resolution −
+//! radius` in the grid's own frame, so rows run along x (forward) and columns along y (left).
+//! The same floor-based rounding is used for projection, the inside test and warping (the
+//! reference mixes round, floor and truncation).
+
+mod iou;
+mod packed;
+mod raycast;
+mod warp;
+
+pub use packed::PackedGrid;
+
+use serde::{Deserialize, Serialize};
+
+/// Label of one grid cell.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[repr(u8)]
+pub enum Cell {
+    /// Never observed.
+    #[default]
+    Unknown = 0,
+    /// Observed free space.
+    Free = 1,
+    /// An obstacle (wall) return.
+    Occupied = 2,
+}
+
+impl Cell {
+    /// Free or occupied.
+    pub fn is_known(self) -> bool {
+        self != Cell::Unknown
+    }
+
+    /// The label of a 2-bit code; code 3 is unused and reads as unknown.
+    pub fn from_code(code: u8) -> Cell {
+        match code {
+            1 => Cell::Free,
+            2 => Cell::Occupied,
+            _ => Cell::Unknown,
+        }
+    }
+}
+
+/// Geometry shared by every grid of a map.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GridGeometry {
+    /// Metres per cell.
+    pub resolution: f64,
+    /// Cells per side.
+    pub size: usize,
+}
+
+impl GridGeometry {
+    /// The geometry of a grid of `radius` metres half-size at `resolution` metres per cell.
+    pub fn new(resolution: f64, radius: f64) -> Self {
+        let half = (radius / resolution).round().max(1.0) as usize;
+        Self {
+            resolution,
+            size: 2 * half,
+        }
+    }
+
+    /// Half-size of the grid, metres.
+    pub fn radius(&self) -> f64 {
+        self.size as f64 * self.resolution / 2.0
+    }
+
+    /// The cell containing a metric point of the grid frame, if inside the grid.
+    pub fn cell_of(&self, point: [f64; 2]) -> Option<(usize, usize)> {
+        let radius = self.radius();
+        let row = ((point[0] + radius) / self.resolution).floor();
+        let col = ((point[1] + radius) / self.resolution).floor();
+        let limit = self.size as f64;
+        if row >= 0.0 && col >= 0.0 && row < limit && col < limit {
+            Some((row as usize, col as usize))
+        } else {
+            None
+        }
+    }
+
+    /// Metric centre of a cell in the grid frame.
+    pub fn centre_of(&self, row: usize, col: usize) -> [f64; 2] {
+        let radius = self.radius();
+        [
+            (row as f64 + 0.5) * self.resolution - radius,
+            (col as f64 + 0.5) * self.resolution - radius,
+        ]
+    }
+}
+
+/// A robot-centred occupancy grid, one label per cell, row-major.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LocalGrid {
+    geometry: GridGeometry,
+    cells: Vec<Cell>,
+}
+
+impl LocalGrid {
+    /// An all-unknown grid.
+    pub fn unknown(geometry: GridGeometry) -> Self {
+        Self {
+            geometry,
+            cells: vec![Cell::Unknown; geometry.size * geometry.size],
+        }
+    }
+
+    /// The grid's geometry.
+    pub fn geometry(&self) -> GridGeometry {
+        self.geometry
+    }
+
+    /// Cells per side.
+    pub fn size(&self) -> usize {
+        self.geometry.size
+    }
+
+    /// All cells, row-major.
+    pub fn cells(&self) -> &[Cell] {
+        &self.cells
+    }
+
+    /// The label at `(row, col)`.
+    pub fn get(&self, row: usize, col: usize) -> Cell {
+        self.cells[row * self.geometry.size + col]
+    }
+
+    /// Sets the label at `(row, col)`.
+    pub fn set(&mut self, row: usize, col: usize, cell: Cell) {
+        let size = self.geometry.size;
+        self.cells[row * size + col] = cell;
+    }
+
+    /// The label of the cell containing a metric point of the grid frame (unknown outside).
+    pub fn at_point(&self, point: [f64; 2]) -> Cell {
+        match self.geometry.cell_of(point) {
+            Some((row, col)) => self.get(row, col),
+            None => Cell::Unknown,
+        }
+    }
+
+    /// True when the point (grid frame, metres) lies in the observed area (free or occupied),
+    /// the "inside" test of `REFERENCE_IMPL.md` §1.5.
+    pub fn contains_point(&self, point: [f64; 2]) -> bool {
+        self.at_point(point).is_known()
+    }
+
+    /// Number of cells with the given label.
+    pub fn count(&self, cell: Cell) -> usize {
+        self.cells.iter().filter(|c| **c == cell).count()
+    }
+
+    /// Number of observed (free or occupied) cells.
+    pub fn known_cells(&self) -> usize {
+        self.cells.iter().filter(|c| c.is_known()).count()
+    }
+}

@@ -1,0 +1,18 @@
+//! PRISM-TopoMap: online topological mapping with place recognition and scan matching
+//! (Muravyev et al., IEEE RA-L 2025).
+//!
+//! The robot keeps a graph of locations; each location holds a local occupancy grid and a
+//! place descriptor, each edge the relative pose `u_from_v` of two locations. There are no
+//! global coordinates, so odometry drift never accumulates across the map.
+#![deny(missing_docs)]
+
+pub mod config;
+pub mod frame;
+pub mod grid;
+pub mod matching;
+pub mod pose;
+
+pub use config::Config;
+pub use frame::{Frame, LaserScan, PointCloud, RangeData};
+pub use grid::{Cell, LocalGrid, PackedGrid};
+pub use pose::Pose2;

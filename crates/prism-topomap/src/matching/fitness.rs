@@ -1,0 +1,113 @@
+//! Fitness of an alignment (`REFERENCE_IMPL.md` §2.6), computed by inverse mapping (no holes)
+//! and never NaN:
+//!
+//! `score = good / (good + bad) · IoU^0.25`, where, with the reference grid expressed in the
+//! candidate frame, `good` counts reference wall cells within ±3 cells of a candidate wall and
+//! `bad` counts wall cells of either grid that fall on clearly free space of the other (free
+//! and farther than 3 cells from any of its walls). IoU is over known cells. A pair with no
+//! wall evidence at all scores 0.
+
+use crate::grid::{Cell, LocalGrid};
+use crate::pose::Pose2;
+
+/// Half-size of the wall dilation window, cells (a 7×7 window).
+const WALL_TOLERANCE_CELLS: usize = 3;
+/// Exponent of the IoU term.
+const IOU_EXPONENT: f64 = 0.25;
+
+/// The fitness of `candidate_from_reference` and the IoU it gives, in `[0, 1]`.
+pub fn fitness(reference: &LocalGrid, candidate: &LocalGrid, candidate_from_reference: Pose2) -> Fitness {
+    let warped = reference.warped(candidate_from_reference);
+    let size = candidate.size();
+    let walls_reference: Vec<bool> = warped.cells().iter().map(|c| *c == Cell::Occupied).collect();
+    let walls_candidate: Vec<bool> = candidate.cells().iter().map(|c| *c == Cell::Occupied).collect();
+    let near_reference = dilate(&walls_reference, size, WALL_TOLERANCE_CELLS);
+    let near_candidate = dilate(&walls_candidate, size, WALL_TOLERANCE_CELLS);
+    let (mut good, mut bad) = (0usize, 0usize);
+    let (mut intersection, mut union) = (0usize, 0usize);
+    for index in 0..size * size {
+        let cell_reference = warped.cells()[index];
+        let cell_candidate = candidate.cells()[index];
+        if walls_reference[index] {
+            if near_candidate[index] {
+                good += 1;
+            } else if cell_candidate == Cell::Free {
+                bad += 1;
+            }
+        }
+        if walls_candidate[index] && cell_reference == Cell::Free && !near_reference[index] {
+            bad += 1;
+        }
+        let (known_reference, known_candidate) = (cell_reference.is_known(), cell_candidate.is_known());
+        intersection += usize::from(known_reference && known_candidate);
+        union += usize::from(known_reference || known_candidate);
+    }
+    let iou = if union == 0 { 0.0 } else { intersection as f64 / union as f64 };
+    let agreement = if good + bad == 0 { 0.0 } else { good as f64 / (good + bad) as f64 };
+    Fitness {
+        score: agreement * iou.powf(IOU_EXPONENT),
+        wall_agreement: agreement,
+        iou,
+    }
+}
+
+/// The parts of the fitness.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Fitness {
+    /// `wall_agreement · iou^0.25`.
+    pub score: f64,
+    /// `good / (good + bad)`.
+    pub wall_agreement: f64,
+    /// Intersection over union of known cells.
+    pub iou: f64,
+}
+
+/// Binary dilation with a `(2·radius + 1)²` square window, as two separable passes.
+fn dilate(mask: &[bool], size: usize, radius: usize) -> Vec<bool> {
+    let mut rows = vec![false; mask.len()];
+    for row in 0..size {
+        let line = &mask[row * size..(row + 1) * size];
+        for col in 0..size {
+            let lo = col.saturating_sub(radius);
+            let hi = (col + radius).min(size - 1);
+            rows[row * size + col] = line[lo..=hi].iter().any(|b| *b);
+        }
+    }
+    let mut out = vec![false; mask.len()];
+    for row in 0..size {
+        let lo = row.saturating_sub(radius);
+        let hi = (row + radius).min(size - 1);
+        for col in 0..size {
+            out[row * size + col] = (lo..=hi).any(|r| rows[r * size + col]);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::GridGeometry;
+
+    fn room() -> LocalGrid {
+        let mut grid = LocalGrid::unknown(GridGeometry::new(0.1, 5.0));
+        for row in 10..90 {
+            for col in 10..90 {
+                let wall = row == 10 || row == 89 || col == 10 || col == 89 || (row == 50 && col < 40);
+                grid.set(row, col, if wall { Cell::Occupied } else { Cell::Free });
+            }
+        }
+        grid
+    }
+
+    #[test]
+    fn correct_alignment_scores_high_and_wrong_low() {
+        let grid = room();
+        let right = fitness(&grid, &grid, Pose2::IDENTITY);
+        assert!(right.score > 0.99, "{right:?}");
+        let wrong = fitness(&grid, &grid, Pose2::new(1.5, 2.0, 0.5));
+        assert!(wrong.score < 0.6, "{wrong:?}");
+        let empty = LocalGrid::unknown(grid.geometry());
+        assert_eq!(fitness(&empty, &empty, Pose2::IDENTITY).score, 0.0);
+    }
+}

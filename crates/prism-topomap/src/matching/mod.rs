@@ -1,0 +1,155 @@
+//! Feature-based 2D scan matching (Sec. IV-C, Algorithm 1, `REFERENCE_IMPL.md` §2).
+//!
+//! Both grids become wall images ([`wall_image`]), features are detected and matched
+//! ([`features`], [`correspondences`]), Algorithm 1 fits a rigid transform ([`rigid_fit`]) and
+//! the [`fitness`] scores it. The result is always `candidate_from_reference`: the pose of the
+//! reference (current robot) grid's frame in the candidate (location) grid's frame, i.e. the
+//! robot pose in the location.
+//!
+//! Two detectors: ORB, rotation invariant, for localization where no guess exists; and Harris
+//! corners with spatially gated matching for moving along an edge, where the reference grid is
+//! first warped by the odometry guess and only a small correction remains.
+
+pub mod correspondences;
+pub mod features;
+pub mod fitness;
+pub mod rigid_fit;
+pub mod wall_image;
+
+use crate::config::{DetectorType, MatcherConfig};
+use crate::grid::LocalGrid;
+use crate::pose::Pose2;
+use features::Features;
+use fitness::Fitness;
+
+/// A verified alignment of two grids.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Alignment {
+    /// The reference grid's frame (the robot) in the candidate grid's frame (the location).
+    pub candidate_from_reference: Pose2,
+    /// Fitness score in `[0, 1]` (wall agreement × IoU^0.25).
+    pub score: f64,
+    /// IoU of known cells under the alignment.
+    pub iou: f64,
+    /// Correspondences kept by Algorithm 1.
+    pub inliers: usize,
+}
+
+/// Why a match failed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum MatchFailure {
+    /// One grid has fewer than two features.
+    TooFewFeatures,
+    /// Algorithm 1 kept fewer than `min_matches` pairs.
+    TooFewMatches,
+    /// The alignment scored below `score_threshold`.
+    LowScore(f64),
+}
+
+/// Features of one grid, computed once and reusable across matches.
+#[derive(Clone, Debug, Default)]
+pub struct GridFeatures {
+    /// ORB features (rotation invariant).
+    pub features: Features,
+}
+
+/// A scan matcher with its parameters.
+#[derive(Clone, Debug)]
+pub struct ScanMatcher {
+    config: MatcherConfig,
+}
+
+impl ScanMatcher {
+    /// A matcher with the given parameters.
+    pub fn new(config: MatcherConfig) -> Self {
+        Self { config }
+    }
+
+    /// The matcher's parameters.
+    pub fn config(&self) -> &MatcherConfig {
+        &self.config
+    }
+
+    /// Features of a grid for this matcher's detector.
+    pub fn features(&self, grid: &LocalGrid) -> Features {
+        let image = wall_image::wall_image(grid);
+        let geometry = grid.geometry();
+        match self.config.detector_type {
+            DetectorType::Orb => features::orb_features(&image, &geometry, self.config.max_features),
+            DetectorType::HarrisWithDistance => {
+                features::corner_features(&image, &geometry, self.config.max_features)
+            }
+        }
+    }
+
+    /// Aligns `reference` to `candidate` without a guess (global localization).
+    pub fn align(&self, reference: &LocalGrid, candidate: &LocalGrid) -> Result<Alignment, MatchFailure> {
+        let reference_features = self.features(reference);
+        let candidate_features = self.features(candidate);
+        self.align_features(reference, &reference_features, candidate, &candidate_features)
+    }
+
+    /// Aligns with precomputed features; the grids are needed for the fitness.
+    pub fn align_features(
+        &self,
+        reference: &LocalGrid,
+        reference_features: &Features,
+        candidate: &LocalGrid,
+        candidate_features: &Features,
+    ) -> Result<Alignment, MatchFailure> {
+        if reference_features.len() < 2 || candidate_features.len() < 2 {
+            return Err(MatchFailure::TooFewFeatures);
+        }
+        let pairs = match self.config.detector_type {
+            DetectorType::Orb => correspondences::ratio_matches(
+                reference_features,
+                candidate_features,
+                self.config.ratio_test,
+            ),
+            DetectorType::HarrisWithDistance => correspondences::gated_matches(
+                reference_features,
+                candidate_features,
+                self.config.ratio_test,
+                self.config.search_radius,
+            ),
+        };
+        let fit = rigid_fit::align(&pairs, &self.config.outlier_thresholds, self.config.min_matches)
+            .ok_or(MatchFailure::TooFewMatches)?;
+        let Fitness { score, iou, .. } = fitness::fitness(reference, candidate, fit.candidate_from_reference);
+        let alignment = Alignment {
+            candidate_from_reference: fit.candidate_from_reference,
+            score,
+            iou,
+            inliers: fit.inliers.len(),
+        };
+        if score >= self.config.score_threshold {
+            Ok(alignment)
+        } else {
+            Err(MatchFailure::LowScore(score))
+        }
+    }
+
+    /// Aligns `reference` to `candidate` starting from a guess of `candidate_from_reference`
+    /// (moving along an edge, pose correction): the reference is warped by the guess, matched
+    /// with spatial gating, and the residual correction is composed with the guess. A result
+    /// farther than `jump_threshold` from the guess is rejected.
+    pub fn align_with_guess(
+        &self,
+        reference: &LocalGrid,
+        candidate: &LocalGrid,
+        candidate_features: &Features,
+        guess: Pose2,
+    ) -> Result<Alignment, MatchFailure> {
+        let prealigned = reference.warped(guess);
+        let prealigned_features = self.features(&prealigned);
+        let correction = self.align_features(&prealigned, &prealigned_features, candidate, candidate_features)?;
+        let candidate_from_reference = correction.candidate_from_reference * guess;
+        if candidate_from_reference.distance_to(&guess) > self.config.jump_threshold {
+            return Err(MatchFailure::LowScore(0.0));
+        }
+        Ok(Alignment {
+            candidate_from_reference,
+            ..correction
+        })
+    }
+}
