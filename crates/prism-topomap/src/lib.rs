@@ -10,6 +10,7 @@ pub mod config;
 pub mod frame;
 pub mod grid;
 pub mod matching;
+pub mod odometry_noise;
 pub mod pose;
 
 pub use config::Config;

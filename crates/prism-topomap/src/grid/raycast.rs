@@ -9,6 +9,11 @@ use crate::frame::{LaserScan, PointCloud, RangeData};
 /// Ray-marching step as a fraction of the resolution; half a cell never skips a cell corner
 /// by more than a sliver.
 const RAY_STEP_CELLS: f64 = 0.5;
+/// Consecutive laser returns closer than this are joined by a wall segment, metres. A 2D
+/// scan samples a wall every `range·Δangle` (17 cm at 10 m for 1° beams); joining the samples
+/// gives the continuous walls that a dense 3D cloud gives, which the feature detectors need.
+/// Doorways and depth jumps are wider, so they stay open.
+const WALL_JOIN_DISTANCE: f64 = 0.5;
 
 impl LocalGrid {
     /// Builds the grid of one frame's range data.
@@ -25,7 +30,8 @@ impl LocalGrid {
         let geometry = config.geometry();
         let mut grid = LocalGrid::unknown(geometry);
         let origin = [scan.base_from_laser.x, scan.base_from_laser.y];
-        let mut hits = Vec::with_capacity(scan.ranges.len());
+        let mut hits: Vec<[f64; 2]> = Vec::with_capacity(scan.ranges.len());
+        let mut previous_beam: Option<(usize, [f64; 2])> = None;
         for (index, range) in scan.ranges.iter().enumerate() {
             let range = f64::from(*range);
             if !range.is_finite() || range <= 0.0 || range >= f64::from(scan.range_max) {
@@ -36,10 +42,18 @@ impl LocalGrid {
             }
             let angle = scan.beam_angle(index) + scan.base_from_laser.theta;
             let hit = [origin[0] + range * angle.cos(), origin[1] + range * angle.sin()];
-            if let Some((row, col)) = geometry.cell_of(hit) {
-                grid.set(row, col, Cell::Occupied);
-                hits.push(hit);
+            let Some((row, col)) = geometry.cell_of(hit) else {
+                continue;
+            };
+            grid.set(row, col, Cell::Occupied);
+            if let Some((previous_index, previous)) = previous_beam {
+                let gap = (hit[0] - previous[0]).hypot(hit[1] - previous[1]);
+                if previous_index + 1 == index && gap <= WALL_JOIN_DISTANCE {
+                    mark_segment(&mut grid, previous, hit);
+                }
             }
+            previous_beam = Some((index, hit));
+            hits.push(hit);
         }
         for hit in hits {
             cast_free_ray(&mut grid, origin, hit);
@@ -85,6 +99,20 @@ impl LocalGrid {
             }
         }
         grid
+    }
+}
+
+/// Marks occupied every cell on the segment from `a` to `b` (metric, grid frame).
+fn mark_segment(grid: &mut LocalGrid, a: [f64; 2], b: [f64; 2]) {
+    let geometry = grid.geometry();
+    let length = (b[0] - a[0]).hypot(b[1] - a[1]);
+    let steps = (length / (RAY_STEP_CELLS * geometry.resolution)).ceil() as usize;
+    for k in 1..steps {
+        let along = k as f64 / steps as f64;
+        let point = [a[0] + along * (b[0] - a[0]), a[1] + along * (b[1] - a[1])];
+        if let Some((row, col)) = geometry.cell_of(point) {
+            grid.set(row, col, Cell::Occupied);
+        }
     }
 }
 

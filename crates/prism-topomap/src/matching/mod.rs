@@ -13,6 +13,7 @@
 pub mod correspondences;
 pub mod features;
 pub mod fitness;
+pub mod refine;
 pub mod rigid_fit;
 pub mod wall_image;
 
@@ -115,9 +116,10 @@ impl ScanMatcher {
         };
         let fit = rigid_fit::align(&pairs, &self.config.outlier_thresholds, self.config.min_matches)
             .ok_or(MatchFailure::TooFewMatches)?;
-        let Fitness { score, iou, .. } = fitness::fitness(reference, candidate, fit.candidate_from_reference);
+        let candidate_from_reference = refine::refine(reference, candidate, fit.candidate_from_reference);
+        let Fitness { score, iou, .. } = fitness::fitness(reference, candidate, candidate_from_reference);
         let alignment = Alignment {
-            candidate_from_reference: fit.candidate_from_reference,
+            candidate_from_reference,
             score,
             iou,
             inliers: fit.inliers.len(),

@@ -1,0 +1,209 @@
+//! Dense refinement of a feature-based alignment: point-to-line ICP of the reference grid's
+//! wall cells onto the candidate grid's walls, with a shrinking correspondence gate.
+//!
+//! Features are detected on a 0.1 m raster, so Algorithm 1 alone is accurate to a few cells;
+//! fitting every wall cell (hundreds to thousands of them) averages the raster error away.
+//! Each iteration pairs every reference wall point `p`, mapped by the current estimate to
+//! `q = R(θ)·p + t`, with the nearest candidate wall cell `c` within the gate. Where the walls
+//! around `c` form a line with normal `n` (principal axes of the occupied cells nearby), the
+//! residual is the point-to-line distance `nᵀ(q − c)`; elsewhere (corners, clutter) both
+//! coordinates of `q − c` are residuals. One Gauss–Newton step on `(t_x, t_y, θ)` solves
+//! `(JᵀJ) δ = −Jᵀr` with `∂q/∂θ = (−(q_y − t_y), q_x − t_x)`. The estimate stays
+//! `candidate_from_reference`.
+
+use crate::grid::{Cell, LocalGrid};
+use crate::pose::Pose2;
+
+/// Correspondence gates of the ICP iterations, metres.
+const GATES: [f64; 12] = [0.5, 0.5, 0.4, 0.3, 0.3, 0.25, 0.2, 0.2, 0.2, 0.15, 0.15, 0.15];
+/// Fewer wall pairs than this leave the estimate unchanged.
+const MIN_PAIRS: usize = 20;
+/// A refinement that moves the estimate farther than this is distrusted, metres.
+const MAX_SHIFT: f64 = 0.6;
+/// Half-size of the window whose occupied cells give a wall's direction, cells.
+const NORMAL_WINDOW: usize = 2;
+/// The smaller principal variance must be below this share of the larger one for a line.
+const LINE_ANISOTROPY: f64 = 0.2;
+
+/// The refined `candidate_from_reference`, or the guess when refinement is not possible.
+pub fn refine(reference: &LocalGrid, candidate: &LocalGrid, guess: Pose2) -> Pose2 {
+    let geometry = reference.geometry();
+    let size = reference.size();
+    let mut walls = Vec::new();
+    for row in 0..size {
+        for col in 0..size {
+            if reference.get(row, col) == Cell::Occupied {
+                walls.push(geometry.centre_of(row, col));
+            }
+        }
+    }
+    if walls.len() < MIN_PAIRS {
+        return guess;
+    }
+    let mut normals = NormalCache::new(candidate);
+    let mut estimate = guess;
+    for gate in GATES {
+        let mut normal_equations = NormalEquations::default();
+        let (sin, cos) = estimate.theta.sin_cos();
+        for point in &walls {
+            let q = estimate.transform_point(*point);
+            let Some((row, col)) = nearest_wall(candidate, q, gate) else {
+                continue;
+            };
+            let c = candidate.geometry().centre_of(row, col);
+            let d_theta = [-sin * point[0] - cos * point[1], cos * point[0] - sin * point[1]];
+            let residual = [q[0] - c[0], q[1] - c[1]];
+            match normals.normal(row, col) {
+                Some(n) => normal_equations.add(
+                    [n[0], n[1], n[0] * d_theta[0] + n[1] * d_theta[1]],
+                    n[0] * residual[0] + n[1] * residual[1],
+                ),
+                None => {
+                    normal_equations.add([1.0, 0.0, d_theta[0]], residual[0]);
+                    normal_equations.add([0.0, 1.0, d_theta[1]], residual[1]);
+                }
+            }
+        }
+        if normal_equations.count < MIN_PAIRS {
+            return guess;
+        }
+        let Some(step) = normal_equations.solve() else {
+            return guess;
+        };
+        estimate = Pose2::new(estimate.x + step[0], estimate.y + step[1], estimate.theta + step[2]);
+    }
+    if !estimate.is_finite() || estimate.distance_to(&guess) > MAX_SHIFT {
+        return guess;
+    }
+    estimate
+}
+
+/// Accumulated `JᵀJ` and `Jᵀr` of a linear least-squares problem in `(t_x, t_y, θ)`.
+#[derive(Default)]
+struct NormalEquations {
+    jtj: [[f64; 3]; 3],
+    jtr: [f64; 3],
+    count: usize,
+}
+
+impl NormalEquations {
+    fn add(&mut self, jacobian: [f64; 3], residual: f64) {
+        for a in 0..3 {
+            for b in 0..3 {
+                self.jtj[a][b] += jacobian[a] * jacobian[b];
+            }
+            self.jtr[a] += jacobian[a] * residual;
+        }
+        self.count += 1;
+    }
+
+    /// `δ = −(JᵀJ)⁻¹ Jᵀr` by Cramer's rule; `None` when the problem is degenerate (a single
+    /// straight corridor leaves the motion along it unconstrained).
+    fn solve(&self) -> Option<[f64; 3]> {
+        let m = &self.jtj;
+        let det = |m: &[[f64; 3]; 3]| {
+            m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+                + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+        };
+        let full = det(m);
+        let scale = m[0][0] * m[1][1] * m[2][2];
+        if !full.is_finite() || full.abs() <= 1e-9 * scale.abs().max(1e-12) {
+            return None;
+        }
+        let mut step = [0.0; 3];
+        for (k, value) in step.iter_mut().enumerate() {
+            let mut replaced = *m;
+            for row in 0..3 {
+                replaced[row][k] = -self.jtr[row];
+            }
+            *value = det(&replaced) / full;
+        }
+        step.iter().all(|v| v.is_finite()).then_some(step)
+    }
+}
+
+/// Wall directions of the candidate grid, computed on demand.
+struct NormalCache<'a> {
+    grid: &'a LocalGrid,
+    cache: std::collections::HashMap<(usize, usize), Option<[f64; 2]>>,
+}
+
+impl<'a> NormalCache<'a> {
+    fn new(grid: &'a LocalGrid) -> Self {
+        Self {
+            grid,
+            cache: std::collections::HashMap::new(),
+        }
+    }
+
+    /// Unit normal of the wall through cell `(row, col)`, if the occupied cells around it are
+    /// line-like.
+    fn normal(&mut self, row: usize, col: usize) -> Option<[f64; 2]> {
+        let grid = self.grid;
+        *self.cache.entry((row, col)).or_insert_with(|| wall_normal(grid, row, col))
+    }
+}
+
+fn wall_normal(grid: &LocalGrid, row: usize, col: usize) -> Option<[f64; 2]> {
+    let size = grid.size();
+    let mut cells = Vec::new();
+    for r in row.saturating_sub(NORMAL_WINDOW)..=(row + NORMAL_WINDOW).min(size - 1) {
+        for c in col.saturating_sub(NORMAL_WINDOW)..=(col + NORMAL_WINDOW).min(size - 1) {
+            if grid.get(r, c) == Cell::Occupied {
+                cells.push([r as f64, c as f64]);
+            }
+        }
+    }
+    if cells.len() < 3 {
+        return None;
+    }
+    let n = cells.len() as f64;
+    let mean = [cells.iter().map(|p| p[0]).sum::<f64>() / n, cells.iter().map(|p| p[1]).sum::<f64>() / n];
+    let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
+    for p in &cells {
+        let (dx, dy) = (p[0] - mean[0], p[1] - mean[1]);
+        sxx += dx * dx;
+        syy += dy * dy;
+        sxy += dx * dy;
+    }
+    // Eigen-decomposition of the 2×2 covariance [[sxx, sxy], [sxy, syy]].
+    let half_trace = (sxx + syy) / 2.0;
+    let spread = ((sxx - syy).powi(2) / 4.0 + sxy * sxy).sqrt();
+    let (large, small) = (half_trace + spread, half_trace - spread);
+    if large <= 0.0 || small > LINE_ANISOTROPY * large {
+        return None;
+    }
+    // The normal is the eigenvector of the small eigenvalue.
+    let normal = if sxy.abs() > 1e-12 {
+        [sxy, small - sxx]
+    } else if sxx < syy {
+        [1.0, 0.0]
+    } else {
+        [0.0, 1.0]
+    };
+    let length = normal[0].hypot(normal[1]);
+    Some([normal[0] / length, normal[1] / length])
+}
+
+/// The nearest occupied cell within `gate` metres of `point`, if any.
+fn nearest_wall(grid: &LocalGrid, point: [f64; 2], gate: f64) -> Option<(usize, usize)> {
+    let geometry = grid.geometry();
+    let (row, col) = geometry.cell_of(point)?;
+    let reach = (gate / geometry.resolution).ceil() as usize;
+    let size = grid.size();
+    let mut best: Option<((usize, usize), f64)> = None;
+    let gate_squared = gate * gate;
+    for r in row.saturating_sub(reach)..=(row + reach).min(size - 1) {
+        for c in col.saturating_sub(reach)..=(col + reach).min(size - 1) {
+            if grid.get(r, c) != Cell::Occupied {
+                continue;
+            }
+            let centre = geometry.centre_of(r, c);
+            let d = (centre[0] - point[0]).powi(2) + (centre[1] - point[1]).powi(2);
+            if d <= gate_squared && best.is_none_or(|(_, b)| d < b) {
+                best = Some(((r, c), d));
+            }
+        }
+    }
+    best.map(|(cell, _)| cell)
+}
