@@ -8,12 +8,16 @@
 
 pub mod config;
 pub mod frame;
+pub mod graph;
 pub mod grid;
+pub mod mapper;
 pub mod matching;
 pub mod odometry_noise;
+pub mod place;
 pub mod pose;
 
 pub use config::Config;
 pub use frame::{Frame, LaserScan, PointCloud, RangeData};
 pub use grid::{Cell, LocalGrid, PackedGrid};
+pub use mapper::{Mapper, Mode};
 pub use pose::Pose2;

@@ -1,0 +1,167 @@
+//! `prism-topomap`: online topological mapping from laser logs and simulated robots.
+
+mod export;
+mod metrics;
+mod run_log;
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand, ValueEnum};
+use prism_io::LogKind;
+use prism_topomap::odometry_noise::NoiseLevel;
+use prism_topomap::{Config, Mapper};
+use run_log::{OdometrySource, median, peak_rss_mb};
+use std::path::{Path, PathBuf};
+
+#[derive(Parser)]
+#[command(name = "prism-topomap", version, about = "Online topological mapping (PRISM-TopoMap): a graph of locations with local grids, place recognition and scan-matched edges, no global coordinates.")]
+struct Cli {
+    /// Configuration file (TOML, see `dump-config`); defaults are used when absent.
+    #[arg(long, global = true)]
+    config: Option<PathBuf>,
+    /// More log output (-v info, -vv debug).
+    #[arg(short, long, global = true, action = clap::ArgAction::Count)]
+    verbose: u8,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum Noise {
+    Zero,
+    Medium,
+    Large,
+}
+
+impl From<Noise> for NoiseLevel {
+    fn from(noise: Noise) -> Self {
+        match noise {
+            Noise::Zero => NoiseLevel::Zero,
+            Noise::Medium => NoiseLevel::Medium,
+            Noise::Large => NoiseLevel::Large,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum Kind {
+    /// From the file name: "corrected" in it means a corrected log.
+    Auto,
+    /// FLASER poses are a corrected reference: odometry is synthesized with noise.
+    Corrected,
+    /// FLASER poses are raw odometry.
+    Raw,
+}
+
+#[derive(clap::Args, Clone)]
+struct LogArgs {
+    /// CARMEN log (`.clf`, `.log` or gzipped).
+    log: PathBuf,
+    /// What the log's FLASER poses are.
+    #[arg(long, value_enum, default_value = "auto")]
+    kind: Kind,
+    /// Odometry noise synthesized for corrected logs (the paper's levels).
+    #[arg(long, value_enum, default_value = "large")]
+    noise: Noise,
+    /// Seed of the odometry noise.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+}
+
+impl LogArgs {
+    fn source(&self) -> OdometrySource {
+        let kind = match self.kind {
+            Kind::Auto => LogKind::from_path(&self.log),
+            Kind::Corrected => LogKind::Corrected,
+            Kind::Raw => LogKind::Raw,
+        };
+        OdometrySource { kind, noise: self.noise.into(), seed: self.seed }
+    }
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run the mapper on a log and print its quality and speed figures.
+    EvalLog {
+        #[command(flatten)]
+        log: LogArgs,
+        /// Print one JSON object instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Print the default configuration as TOML.
+    DumpConfig,
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let level = match cli.verbose {
+        0 => "warn",
+        1 => "info",
+        _ => "debug",
+    };
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
+    tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).init();
+    if let Err(error) = run(cli) {
+        eprintln!("error: {error:#}");
+        std::process::exit(1);
+    }
+}
+
+fn load_config(path: Option<&Path>) -> Result<Config> {
+    let Some(path) = path else { return Ok(Config::default()) };
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading config {}", path.display()))?;
+    Config::from_toml(&text).with_context(|| format!("parsing config {}", path.display()))
+}
+
+fn run(cli: Cli) -> Result<()> {
+    let config = load_config(cli.config.as_deref())?;
+    match cli.command {
+        Command::DumpConfig => {
+            print!("{}", config.to_toml());
+            Ok(())
+        }
+        Command::EvalLog { log, json } => eval_log(config, &log, json),
+    }
+}
+
+fn eval_log(config: Config, args: &LogArgs, json: bool) -> Result<()> {
+    let source = args.source();
+    let loaded = run_log::load(&args.log, source)?;
+    let Some(reference) = loaded.reference.clone() else {
+        bail!("{} has no reference poses (a raw log): eval-log needs a corrected log", args.log.display());
+    };
+    let mut mapper = Mapper::new(config);
+    let started = std::time::Instant::now();
+    let record = run_log::run(&mut mapper, &loaded.frames, !json, |_, _| Ok(()))?;
+    let wall = started.elapsed().as_secs_f64();
+    let figures = metrics::log_metrics(mapper.map(), &record.frames, &reference);
+    let stats = mapper.stats();
+    let output = serde_json::json!({
+        "log": args.log.display().to_string(),
+        "noise": format!("{:?}", args.noise).to_lowercase(),
+        "seed": args.seed,
+        "frames": figures.frames,
+        "locations": figures.locations,
+        "edges": figures.edges,
+        "components": figures.components,
+        "false_edges": figures.false_edges,
+        "worst_edge_error_m": figures.worst_edge_error_m,
+        "localized_fraction": figures.localized_fraction,
+        "revisit_reuse": figures.revisit_reuse,
+        "revisits": figures.revisits,
+        "loop_closures": stats.loop_closures,
+        "edge_moves": stats.edge_moves,
+        "localizations": stats.localizations,
+        "successful_localizations": stats.successful_localizations,
+        "update_ms_median": median(&record.update_seconds) * 1e3,
+        "localization_ms_median": median(&record.localization_seconds) * 1e3,
+        "frames_per_second": figures.frames as f64 / wall.max(1e-9),
+        "peak_rss_mb": peak_rss_mb(),
+    });
+    if json {
+        println!("{output}");
+    } else {
+        println!("{}", serde_json::to_string_pretty(&output)?);
+    }
+    Ok(())
+}

@@ -1,0 +1,110 @@
+//! Figures of a mapping run on a log with reference poses, as the core issue defines them
+//! (and as `shared/tools/check_log_run.py` recomputes them from the exported files):
+//!
+//! - `components`: connected components of the graph;
+//! - `false_edges`: edges whose `u_from_v` differs from the reference relative pose of the two
+//!   locations' creation frames by more than 1.0 m or 10°;
+//! - `localized_fraction`: frames whose estimate (reference pose of the current location's
+//!   creation frame ∘ `location_from_base`) lies within 1.0 m of the frame's reference pose;
+//! - `revisit_reuse`: of the frames within 1 m of an earlier frame at least 10 m of path
+//!   before, the share whose current location was created at least 10 m of path before.
+
+use prism_topomap::graph::TopoMap;
+use prism_topomap::pose::{Pose2, wrap_angle};
+use serde::Serialize;
+
+const FALSE_EDGE_DISTANCE: f64 = 1.0;
+const FALSE_EDGE_ANGLE_DEGREES: f64 = 10.0;
+const LOCALIZED_DISTANCE: f64 = 1.0;
+const REVISIT_DISTANCE: f64 = 1.0;
+const REVISIT_PATH: f64 = 10.0;
+
+/// One frame of a run as exported to `frames.csv`.
+#[derive(Clone, Copy, Debug)]
+pub struct FrameRecord {
+    /// Stamp, seconds.
+    pub stamp: f64,
+    /// Current location after the update.
+    pub location: Option<usize>,
+    /// Robot pose in it.
+    pub location_from_base: Pose2,
+}
+
+/// The quality figures of a run.
+#[derive(Clone, Debug, Serialize)]
+pub struct LogMetrics {
+    /// Frames of the log.
+    pub frames: usize,
+    /// Locations in the map.
+    pub locations: usize,
+    /// Edges in the map.
+    pub edges: usize,
+    /// Connected components.
+    pub components: usize,
+    /// Edges off the reference by more than 1 m or 10°.
+    pub false_edges: usize,
+    /// Largest edge translation error, metres.
+    pub worst_edge_error_m: f64,
+    /// Share of frames localized within 1 m.
+    pub localized_fraction: f64,
+    /// Share of revisiting frames attached to an old location.
+    pub revisit_reuse: f64,
+    /// Number of revisiting frames.
+    pub revisits: usize,
+}
+
+/// Computes the figures; `reference[k]` is the reference pose of frame `k`.
+pub fn log_metrics(map: &TopoMap, frames: &[FrameRecord], reference: &[Pose2]) -> LogMetrics {
+    let creation = |id: usize| map.location(id).map(|l| l.created_at_frame as usize);
+    let mut false_edges = 0;
+    let mut worst = 0.0f64;
+    let edges = map.edges();
+    for edge in &edges {
+        let (Some(fu), Some(fv)) = (creation(edge.u), creation(edge.v)) else { continue };
+        let truth = reference[fu].between(&reference[fv]);
+        let error = truth.distance_to(&edge.u_from_v);
+        let angle = wrap_angle(truth.theta - edge.u_from_v.theta).abs();
+        worst = worst.max(error);
+        if error > FALSE_EDGE_DISTANCE || angle > FALSE_EDGE_ANGLE_DEGREES.to_radians() {
+            false_edges += 1;
+        }
+    }
+    let mut localized = 0;
+    for (index, record) in frames.iter().enumerate() {
+        let Some(created) = record.location.and_then(creation) else { continue };
+        let estimate = reference[created] * record.location_from_base;
+        if estimate.distance_to(&reference[index]) <= LOCALIZED_DISTANCE {
+            localized += 1;
+        }
+    }
+    let mut path = vec![0.0; reference.len()];
+    for k in 1..reference.len() {
+        path[k] = path[k - 1] + reference[k].distance_to(&reference[k - 1]);
+    }
+    let (mut revisits, mut reused) = (0, 0);
+    for (index, record) in frames.iter().enumerate() {
+        let is_revisit = (0..index)
+            .take_while(|k| path[index] - path[*k] >= REVISIT_PATH)
+            .any(|k| reference[k].distance_to(&reference[index]) <= REVISIT_DISTANCE);
+        if !is_revisit {
+            continue;
+        }
+        revisits += 1;
+        if let Some(created) = record.location.and_then(creation) {
+            if path[index] - path[created] >= REVISIT_PATH {
+                reused += 1;
+            }
+        }
+    }
+    LogMetrics {
+        frames: frames.len(),
+        locations: map.len(),
+        edges: edges.len(),
+        components: map.components(),
+        false_edges,
+        worst_edge_error_m: worst,
+        localized_fraction: localized as f64 / frames.len().max(1) as f64,
+        revisit_reuse: reused as f64 / revisits.max(1) as f64,
+        revisits,
+    }
+}

@@ -1,0 +1,119 @@
+//! Gates for every edge that is not the odometry link to the previous location (a fix of the
+//! reference, which links localized locations unchecked, `REFERENCE_IMPL.md` §5.8). No ground
+//! truth enters any gate.
+//!
+//! A localized location `v` with matched pose `v_from_base` is judged against:
+//! - the graph's own estimate: along the shortest path from the current location `c`,
+//!   `v_from_base ≈ (c_from_v)⁻¹ · c_from_base`. Short paths (≤ `max_path_estimate_length`)
+//!   must agree within `path_agreement + path_agreement_per_metre · length` and
+//!   `path_agreement_angle`: the match is then a *consistent* link. Longer paths accumulate
+//!   edge errors, so they only bound the match loosely: the match is a *loop* candidate;
+//! - the odometry drift gate for loops: the odometry poses at which `v` was created and at
+//!   which the robot is now predict `v_from_base` up to the drift accumulated since, allowed to
+//!   grow as `drift_offset + drift_coef · distance travelled`.
+//!
+//! A loop candidate closes a loop only after a second, independent localization agrees with it
+//! ([`PendingClosure`]): one lucky match in a repetitive corridor is not enough.
+
+use crate::config::TopoMapConfig;
+use crate::graph::{LocationId, TopoMap};
+use crate::pose::{Pose2, wrap_angle};
+
+/// Loop candidates must agree with a long path within this share of its length, metres/metre.
+const LOOP_PATH_AGREEMENT_PER_METRE: f64 = 0.15;
+/// Angular slack of the loop path gate, radians, plus this per metre of path.
+const LOOP_PATH_ANGLE: f64 = 0.35;
+const LOOP_PATH_ANGLE_PER_METRE: f64 = 0.01;
+/// Two localizations of one loop agree when within these, metres and radians.
+const CONFIRMATION_DISTANCE: f64 = 0.5;
+const CONFIRMATION_ANGLE: f64 = 0.1;
+/// Longest path searched for an estimate, metres.
+const PATH_SEARCH_LIMIT: f64 = 10_000.0;
+
+/// What a localized match means for the graph.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Verdict {
+    /// Agrees with a short graph path: a safe link.
+    Consistent,
+    /// Far along the graph (or in another component) and plausible: a loop-closure candidate.
+    Loop,
+    /// Contradicts the graph or odometry.
+    Rejected,
+}
+
+/// Where the robot is, as the gates need it.
+#[derive(Clone, Copy, Debug)]
+pub struct RobotState {
+    /// Current location.
+    pub current: LocationId,
+    /// Robot pose in it.
+    pub location_from_base: Pose2,
+    /// Odometry pose now.
+    pub odom_from_base: Pose2,
+    /// Odometer now, metres.
+    pub odometer: f64,
+}
+
+/// Judges the match `candidate_from_base` of location `candidate`.
+pub fn judge(map: &TopoMap, robot: &RobotState, candidate: LocationId, candidate_from_base: Pose2, config: &TopoMapConfig) -> Verdict {
+    let agrees = |predicted: Pose2, distance: f64, angle: f64| {
+        predicted.distance_to(&candidate_from_base) <= distance
+            && wrap_angle(predicted.theta - candidate_from_base.theta).abs() <= angle
+    };
+    if let Some(path) = map.shortest_path(robot.current, candidate, PATH_SEARCH_LIMIT) {
+        let predicted = path.start_from_goal.inverse() * robot.location_from_base;
+        if path.length <= config.max_path_estimate_length {
+            let tolerance = config.path_agreement + config.path_agreement_per_metre * path.length;
+            return if agrees(predicted, tolerance, config.path_agreement_angle) {
+                Verdict::Consistent
+            } else {
+                Verdict::Rejected
+            };
+        }
+        let tolerance = config.path_agreement + LOOP_PATH_AGREEMENT_PER_METRE * path.length;
+        if !agrees(predicted, tolerance, LOOP_PATH_ANGLE + LOOP_PATH_ANGLE_PER_METRE * path.length) {
+            return Verdict::Rejected;
+        }
+    }
+    let Some(location) = map.location(candidate) else {
+        return Verdict::Rejected;
+    };
+    let predicted = location.odom_from_location.between(&robot.odom_from_base);
+    let travelled = (robot.odometer - location.odometer_at_creation).max(0.0);
+    let tolerance = config.drift_offset + config.drift_coef * travelled;
+    if predicted.distance_to(&candidate_from_base) <= tolerance {
+        Verdict::Loop
+    } else {
+        Verdict::Rejected
+    }
+}
+
+/// A loop candidate waiting for a second localization to confirm it.
+#[derive(Clone, Copy, Debug)]
+pub struct PendingClosure {
+    /// The candidate location.
+    pub location: LocationId,
+    /// Its matched pose of the robot.
+    pub location_from_base: Pose2,
+    /// Odometry when it was matched.
+    pub odom_from_base: Pose2,
+    /// Stamp when it was matched.
+    pub stamp: f64,
+}
+
+impl PendingClosure {
+    /// True when `candidate_from_base`, matched now for `candidate` (the pending location or a
+    /// neighbour of it), agrees with the pending match carried forward by odometry.
+    pub fn confirmed_by(&self, map: &TopoMap, candidate: LocationId, candidate_from_base: Pose2, odom_from_base: Pose2) -> bool {
+        let pending_now = self.location_from_base * self.odom_from_base.between(&odom_from_base);
+        let predicted = if candidate == self.location {
+            pending_now
+        } else if let Some(pending_from_candidate) = map.edge(self.location, candidate) {
+            pending_from_candidate.inverse() * pending_now
+        } else {
+            return false;
+        };
+        predicted.distance_to(&candidate_from_base) <= CONFIRMATION_DISTANCE
+            && wrap_angle(predicted.theta - candidate_from_base.theta).abs() <= CONFIRMATION_ANGLE
+    }
+}

@@ -1,0 +1,105 @@
+//! Localization (Sec. IV-B, `REFERENCE_IMPL.md` §3.4): the descriptor of a frame snapshot is
+//! looked up in the index, and each of the `top_k` retrieved locations is verified by global
+//! (ORB) scan matching, which also gives the robot's pose in it.
+//!
+//! The localizer works on an immutable [`Snapshot`] of one frame (the reference shares a grid
+//! that is being rewritten). A result carries the snapshot's odometry pose, so it stays usable
+//! after the robot has moved on: `location_from_base_now = location_from_snapshot ·
+//! (odom_from_snapshot⁻¹ · odom_from_base_now)`.
+
+use super::location_features::FeatureCache;
+use crate::graph::{LocationId, TopoMap};
+use crate::grid::LocalGrid;
+use crate::matching::ScanMatcher;
+use crate::place::FlatIndex;
+use crate::pose::Pose2;
+use std::sync::Arc;
+
+/// What the localizer sees of one frame.
+#[derive(Clone, Debug)]
+pub struct Snapshot {
+    /// Stamp of the frame, seconds.
+    pub stamp: f64,
+    /// Odometry pose at the frame.
+    pub odom_from_base: Pose2,
+    /// The frame's grid.
+    pub grid: Arc<LocalGrid>,
+    /// The frame's place descriptor.
+    pub descriptor: Vec<f32>,
+}
+
+/// A retrieved location confirmed by scan matching.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LocalizedCandidate {
+    /// The location.
+    pub location: LocationId,
+    /// The robot at the snapshot, in the location's frame.
+    pub location_from_snapshot: Pose2,
+    /// Fitness of the match.
+    pub score: f64,
+    /// Inliers of the match.
+    pub inliers: usize,
+}
+
+/// The result of one localization.
+#[derive(Clone, Debug)]
+pub struct Localization {
+    /// Stamp of the snapshot.
+    pub stamp: f64,
+    /// Odometry pose at the snapshot.
+    pub odom_from_snapshot: Pose2,
+    /// Locations returned by the index, nearest first.
+    pub retrieved: Vec<LocationId>,
+    /// Retrieved locations that scan matching confirmed, best score first.
+    pub matched: Vec<LocalizedCandidate>,
+}
+
+impl Localization {
+    /// `location_from_base` now for a candidate, given the current odometry pose.
+    pub fn location_from_base(&self, candidate: &LocalizedCandidate, odom_from_base: Pose2) -> Pose2 {
+        candidate.location_from_snapshot * self.odom_from_snapshot.between(&odom_from_base)
+    }
+}
+
+/// Retrieves `top_k` locations for the snapshot and verifies each by global scan matching.
+pub fn localize(
+    snapshot: &Snapshot,
+    map: &TopoMap,
+    index: &FlatIndex,
+    matcher: &ScanMatcher,
+    cache: &mut FeatureCache,
+    top_k: usize,
+) -> Localization {
+    let retrieved: Vec<LocationId> = index
+        .search(&snapshot.descriptor, top_k)
+        .into_iter()
+        .map(|n| n.row)
+        .filter(|row| *row < map.len())
+        .collect();
+    let mut matched = Vec::new();
+    if !retrieved.is_empty() {
+        let snapshot_features = matcher.features(&snapshot.grid);
+        for location in &retrieved {
+            let Some(grid) = cache.grid(map, *location) else {
+                continue;
+            };
+            let features = cache.orb(map, *location, matcher);
+            match matcher.align_features(&snapshot.grid, &snapshot_features, &grid, &features) {
+                Ok(alignment) => matched.push(LocalizedCandidate {
+                    location: *location,
+                    location_from_snapshot: alignment.candidate_from_reference,
+                    score: alignment.score,
+                    inliers: alignment.inliers,
+                }),
+                Err(failure) => tracing::trace!("candidate {location} rejected: {failure:?}"),
+            }
+        }
+    }
+    matched.sort_by(|a, b| b.score.total_cmp(&a.score));
+    Localization {
+        stamp: snapshot.stamp,
+        odom_from_snapshot: snapshot.odom_from_base,
+        retrieved,
+        matched,
+    }
+}

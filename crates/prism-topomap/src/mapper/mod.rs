@@ -1,0 +1,589 @@
+//! The online mapper: one call of [`Mapper::update`] per sensor frame (Sec. IV-A).
+//!
+//! State: the current location `v_cur` and the robot pose in it, `location_from_base`.
+//! Every frame the pose is advanced by the odometry increment, the frame's grid is built and,
+//! every `localization_period` seconds, the frame is localized in the map. Then the paper's four
+//! stages run in order, each a function below:
+//!
+//! 1. [`Mapper::stay_in_current`]: still inside `v_cur` with enough overlap: keep it (the pose
+//!    is periodically corrected by scan matching against `v_cur`);
+//! 2. [`Mapper::move_along_edge`]: closer to a neighbour of `v_cur`: match along the edge, with
+//!    the edge as the initial guess, and move there;
+//! 3. [`Mapper::switch_to_localized`]: a localized location that passes the gates: switch to it
+//!    and link it (a loop closure when it is far along the graph);
+//! 4. [`Mapper::add_location`]: otherwise, when `v_cur` was left, a new location at the robot
+//!    pose, linked to the previous one and to the consistently localized ones.
+//!
+//! There is no global optimisation and no global pose: drift never accumulates across the map.
+
+pub mod gates;
+pub mod localization;
+mod location_features;
+
+use crate::config::Config;
+use crate::frame::Frame;
+use crate::graph::{Location, LocationId, TopoMap};
+use crate::grid::{LocalGrid, PackedGrid};
+use crate::matching::ScanMatcher;
+use crate::place::{FlatIndex, PlaceRecognizer, ScanContext};
+use crate::pose::Pose2;
+use gates::{PendingClosure, RobotState, Verdict};
+use localization::{Localization, Snapshot};
+use location_features::FeatureCache;
+use std::sync::Arc;
+use std::time::Instant;
+use thiserror::Error;
+
+/// A frame the mapper could not use (it changes nothing).
+#[derive(Debug, Error, PartialEq)]
+pub enum FrameError {
+    /// Odometry or stamp with NaN or infinity.
+    #[error("frame {0}: non-finite odometry or stamp")]
+    NonFinite(u64),
+}
+
+/// What the mapper may change.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    /// Build the map (from scratch or continuing a loaded one).
+    Mapping,
+    /// The map is frozen: only track the robot in it.
+    Localization,
+}
+
+/// A structural event of one update.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Event {
+    /// The robot was placed in the map (first location or global relocalization).
+    Initialized(LocationId),
+    /// A new location was added, linked to these locations.
+    NewLocation {
+        /// The new location.
+        location: LocationId,
+        /// Locations it was linked to.
+        linked: Vec<LocationId>,
+    },
+    /// The robot moved to a neighbour, verified by scan matching along the edge.
+    MovedAlongEdge {
+        /// Previous location.
+        from: LocationId,
+        /// New location.
+        to: LocationId,
+    },
+    /// The robot switched to a localized location far along the graph and linked it.
+    LoopClosure {
+        /// Previous location.
+        from: LocationId,
+        /// Location it closed the loop with.
+        to: LocationId,
+    },
+    /// The robot switched to a localized location close along the graph.
+    Relocalized {
+        /// Previous location.
+        from: LocationId,
+        /// New location.
+        to: LocationId,
+    },
+}
+
+/// The outcome of one update.
+#[derive(Clone, Debug)]
+pub struct UpdateReport {
+    /// 0-based index of the frame.
+    pub frame_index: u64,
+    /// Current location after the update (`None` while not yet localized).
+    pub location: Option<LocationId>,
+    /// Robot pose in it.
+    pub location_from_base: Pose2,
+    /// Structural events.
+    pub events: Vec<Event>,
+    /// Time spent on the update without localization, seconds.
+    pub update_seconds: f64,
+    /// Time spent on localization in this update, if one ran, seconds.
+    pub localization_seconds: Option<f64>,
+}
+
+/// Counters over a run.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MapperStats {
+    /// Frames given to `update`.
+    pub frames: u64,
+    /// Frames skipped as unusable.
+    pub skipped_frames: u64,
+    /// Localizations run.
+    pub localizations: u64,
+    /// Localizations with at least one verified match.
+    pub successful_localizations: u64,
+    /// Loop closures.
+    pub loop_closures: u64,
+    /// Moves along edges.
+    pub edge_moves: u64,
+    /// Pose corrections against the current location.
+    pub pose_corrections: u64,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Tracking {
+    current: LocationId,
+    location_from_base: Pose2,
+}
+
+/// Frames in a row without relocalization before a mapping run on a loaded map starts a new
+/// component (which a later loop closure links).
+const RELOCALIZATION_ATTEMPTS: u32 = 10;
+/// Neighbours tried per frame when moving along edges.
+const EDGE_MOVES_PER_FRAME: usize = 2;
+
+/// The online topological mapper.
+pub struct Mapper {
+    config: Config,
+    mode: Mode,
+    map: TopoMap,
+    index: FlatIndex,
+    recognizer: Box<dyn PlaceRecognizer>,
+    global_matcher: ScanMatcher,
+    edge_matcher: ScanMatcher,
+    cache: FeatureCache,
+    tracking: Option<Tracking>,
+    previous_odometry: Option<Pose2>,
+    previous_stamp: Option<f64>,
+    odometer: f64,
+    frame_index: u64,
+    last_localization_stamp: Option<f64>,
+    last_correction_stamp: f64,
+    last_localization: Option<Localization>,
+    pending_closure: Option<PendingClosure>,
+    failed_relocalizations: u32,
+    stats: MapperStats,
+}
+
+impl Mapper {
+    /// A mapper with an empty map.
+    pub fn new(config: Config) -> Self {
+        Self::with_map(config, TopoMap::new(), Mode::Mapping)
+    }
+
+    /// A mapper over a loaded map: `Mapping` continues it, `Localization` keeps it frozen.
+    /// Either way the robot is first placed in the map by global localization.
+    pub fn with_map(config: Config, map: TopoMap, mode: Mode) -> Self {
+        let recognizer: Box<dyn PlaceRecognizer> = Box::new(ScanContext::new(&config.place_recognition));
+        let mut index = FlatIndex::new(recognizer.dimension());
+        for location in map.locations() {
+            index.add(&location.descriptor);
+        }
+        Self {
+            global_matcher: ScanMatcher::new(config.scan_matching.clone()),
+            edge_matcher: ScanMatcher::new(config.scan_matching_along_edge.clone()),
+            config,
+            mode,
+            map,
+            index,
+            recognizer,
+            cache: FeatureCache::default(),
+            tracking: None,
+            previous_odometry: None,
+            previous_stamp: None,
+            odometer: 0.0,
+            frame_index: 0,
+            last_localization_stamp: None,
+            last_correction_stamp: f64::NEG_INFINITY,
+            last_localization: None,
+            pending_closure: None,
+            failed_relocalizations: 0,
+            stats: MapperStats::default(),
+        }
+    }
+
+    /// The map built so far.
+    pub fn map(&self) -> &TopoMap {
+        &self.map
+    }
+
+    /// The configuration in use.
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// Counters.
+    pub fn stats(&self) -> &MapperStats {
+        &self.stats
+    }
+
+    /// Current location and the robot pose in it.
+    pub fn current(&self) -> Option<(LocationId, Pose2)> {
+        self.tracking.map(|t| (t.current, t.location_from_base))
+    }
+
+    /// Bytes of derived per-location data held in memory (features).
+    pub fn cache_bytes(&self) -> usize {
+        self.cache.feature_bytes()
+    }
+
+    /// Processes one frame.
+    pub fn update(&mut self, frame: &Frame) -> Result<UpdateReport, FrameError> {
+        let started = Instant::now();
+        let frame_index = self.frame_index;
+        self.frame_index += 1;
+        self.stats.frames += 1;
+        if !frame.odom_from_base.is_finite() || !frame.stamp.is_finite() {
+            self.stats.skipped_frames += 1;
+            return Err(FrameError::NonFinite(frame_index));
+        }
+        let stamp = self.monotonic_stamp(frame.stamp, frame_index);
+        self.dead_reckon(frame.odom_from_base, frame_index);
+
+        let grid = Arc::new(LocalGrid::from_range(&frame.range, &self.config.grid));
+        let mut events = Vec::new();
+        let mut localization_seconds = None;
+        if grid.known_cells() == 0 {
+            tracing::debug!("frame {frame_index}: empty scan, odometry only");
+        } else {
+            let snapshot = Snapshot {
+                stamp,
+                odom_from_base: frame.odom_from_base,
+                descriptor: self.recognizer.describe(&frame.range, &[]),
+                grid,
+            };
+            if self.localization_due(stamp) {
+                let localization_started = Instant::now();
+                self.run_localization(&snapshot);
+                localization_seconds = Some(localization_started.elapsed().as_secs_f64());
+            }
+            self.maintain_graph(&snapshot, frame, frame_index, &mut events);
+        }
+        let total = started.elapsed().as_secs_f64();
+        Ok(UpdateReport {
+            frame_index,
+            location: self.tracking.map(|t| t.current),
+            location_from_base: self.tracking.map_or(Pose2::IDENTITY, |t| t.location_from_base),
+            events,
+            update_seconds: total - localization_seconds.unwrap_or(0.0),
+            localization_seconds,
+        })
+    }
+
+    /// The four stages of Sec. IV-A, in order.
+    fn maintain_graph(&mut self, snapshot: &Snapshot, frame: &Frame, frame_index: u64, events: &mut Vec<Event>) {
+        let Some(tracking) = self.tracking else {
+            self.initialize(snapshot, frame, frame_index, events);
+            return;
+        };
+        let need_change = !self.stay_in_current(snapshot, tracking);
+        if self.move_along_edge(snapshot, need_change, events) {
+            return;
+        }
+        if self.switch_to_localized(snapshot, need_change, events) {
+            return;
+        }
+        if need_change {
+            match self.mode {
+                Mode::Mapping => self.add_location(snapshot, frame, frame_index, events),
+                Mode::Localization => tracing::debug!("frame {frame_index}: outside every location, dead reckoning"),
+            }
+        }
+    }
+
+    /// Places the robot: the first location of an empty map, or global localization in a
+    /// loaded one (every frame until it succeeds).
+    fn initialize(&mut self, snapshot: &Snapshot, frame: &Frame, frame_index: u64, events: &mut Vec<Event>) {
+        if self.map.is_empty() {
+            if self.mode == Mode::Mapping {
+                self.add_location(snapshot, frame, frame_index, events);
+            }
+            return;
+        }
+        if self.last_localization.as_ref().is_none_or(|l| l.stamp != snapshot.stamp) {
+            self.run_localization(snapshot);
+        }
+        let best = self
+            .last_localization
+            .as_ref()
+            .and_then(|l| l.matched.first().map(|c| (c.location, l.location_from_base(c, snapshot.odom_from_base))));
+        if let Some((location, location_from_base)) = best {
+            tracing::info!("frame {frame_index}: relocalized in location {location}");
+            self.tracking = Some(Tracking { current: location, location_from_base });
+            events.push(Event::Initialized(location));
+            return;
+        }
+        self.failed_relocalizations += 1;
+        if self.mode == Mode::Mapping && self.failed_relocalizations >= RELOCALIZATION_ATTEMPTS {
+            tracing::warn!("frame {frame_index}: not relocalized in the loaded map; starting a new component");
+            self.add_location(snapshot, frame, frame_index, events);
+        }
+    }
+
+    /// Stage 1: true when the robot is still inside the current location (its origin's cell is
+    /// observed, the IoU of the current grid with it is at least `iou_threshold`, and it is
+    /// within `max_edge_length`). Periodically corrects the pose by matching against it.
+    fn stay_in_current(&mut self, snapshot: &Snapshot, tracking: Tracking) -> bool {
+        let Some(location_grid) = self.cache.grid(&self.map, tracking.current) else {
+            return false;
+        };
+        if snapshot.stamp - self.last_correction_stamp >= self.config.topomap.pose_correction_period {
+            self.last_correction_stamp = snapshot.stamp;
+            let features = self.cache.corners(&self.map, tracking.current, &self.edge_matcher);
+            if let Ok(alignment) =
+                self.edge_matcher
+                    .align_with_guess(&snapshot.grid, &location_grid, &features, tracking.location_from_base)
+            {
+                self.stats.pose_corrections += 1;
+                self.set_pose(alignment.candidate_from_reference);
+            }
+        }
+        let location_from_base = self.tracking.map_or(tracking.location_from_base, |t| t.location_from_base);
+        let inside = location_grid.contains_point([location_from_base.x, location_from_base.y]);
+        let near = location_from_base.translation_norm() <= self.config.topomap.max_edge_length;
+        inside && near && location_grid.iou(&snapshot.grid, location_from_base) >= self.config.topomap.iou_threshold
+    }
+
+    /// Stage 2: moves to the nearest neighbour that the robot is closer to than to the current
+    /// location's origin (any neighbour within `max_edge_length` once the current location is
+    /// left), if scan matching along the edge confirms the odometry-predicted pose.
+    fn move_along_edge(&mut self, snapshot: &Snapshot, need_change: bool, events: &mut Vec<Event>) -> bool {
+        let Some(tracking) = self.tracking else {
+            return false;
+        };
+        let location_from_base = tracking.location_from_base;
+        let own_distance = location_from_base.translation_norm();
+        let mut candidates: Vec<(f64, LocationId, Pose2)> = self
+            .map
+            .neighbours(tracking.current)
+            .iter()
+            .map(|(neighbour, current_from_neighbour)| {
+                let distance = current_from_neighbour.distance_to(&location_from_base);
+                (distance, *neighbour, *current_from_neighbour)
+            })
+            .filter(|(distance, _, _)| {
+                *distance < own_distance || (need_change && *distance <= self.config.topomap.max_edge_length)
+            })
+            .collect();
+        candidates.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for (_, neighbour, current_from_neighbour) in candidates.into_iter().take(EDGE_MOVES_PER_FRAME) {
+            let Some(grid) = self.cache.grid(&self.map, neighbour) else {
+                continue;
+            };
+            let features = self.cache.corners(&self.map, neighbour, &self.edge_matcher);
+            let guess = current_from_neighbour.inverse() * location_from_base;
+            let Ok(alignment) = self.edge_matcher.align_with_guess(&snapshot.grid, &grid, &features, guess) else {
+                continue;
+            };
+            tracing::debug!("moved along edge {} → {neighbour} (score {:.2})", tracking.current, alignment.score);
+            self.tracking = Some(Tracking {
+                current: neighbour,
+                location_from_base: alignment.candidate_from_reference,
+            });
+            self.last_correction_stamp = snapshot.stamp;
+            self.stats.edge_moves += 1;
+            events.push(Event::MovedAlongEdge { from: tracking.current, to: neighbour });
+            return true;
+        }
+        false
+    }
+
+    /// Stage 3: switches to a localized location that passes the gates. A consistent one (close
+    /// along the graph) is taken when the current location was left or the robot is nearer to
+    /// its origin; a loop candidate is taken once a second localization confirms it, and the
+    /// switch adds the closing edge.
+    fn switch_to_localized(&mut self, snapshot: &Snapshot, need_change: bool, events: &mut Vec<Event>) -> bool {
+        let Some(tracking) = self.tracking else {
+            return false;
+        };
+        let Some(localization) = self.fresh_localization(snapshot.stamp) else {
+            return false;
+        };
+        let candidates: Vec<_> = localization
+            .matched
+            .iter()
+            .map(|c| (*c, localization.location_from_base(c, snapshot.odom_from_base)))
+            .collect();
+        let robot = self.robot_state(snapshot, tracking);
+        for (candidate, candidate_from_base) in candidates {
+            if candidate.location == tracking.current {
+                continue;
+            }
+            let verdict = gates::judge(&self.map, &robot, candidate.location, candidate_from_base, &self.config.topomap);
+            let nearer = candidate_from_base.translation_norm() < tracking.location_from_base.translation_norm();
+            let take = match verdict {
+                Verdict::Rejected => false,
+                Verdict::Consistent => need_change || nearer,
+                Verdict::Loop => self.loop_confirmed(candidate.location, candidate_from_base, snapshot),
+            };
+            if !take {
+                continue;
+            }
+            let current_from_candidate = tracking.location_from_base * candidate_from_base.inverse();
+            let linked = self.mode == Mode::Mapping
+                && self.map.add_edge(tracking.current, candidate.location, current_from_candidate);
+            if verdict == Verdict::Loop {
+                tracing::info!("loop closed between {} and {} (score {:.2})", tracking.current, candidate.location, candidate.score);
+                self.stats.loop_closures += 1;
+                events.push(Event::LoopClosure { from: tracking.current, to: candidate.location });
+            } else {
+                tracing::debug!("switched {} → {} by localization (edge added: {linked})", tracking.current, candidate.location);
+                events.push(Event::Relocalized { from: tracking.current, to: candidate.location });
+            }
+            self.tracking = Some(Tracking {
+                current: candidate.location,
+                location_from_base: candidate_from_base,
+            });
+            self.pending_closure = None;
+            self.last_localization = None;
+            return true;
+        }
+        false
+    }
+
+    /// Stage 4: a new location at the robot pose, linked to the current one by the odometry
+    /// pose and to every consistently localized location by its matched pose.
+    fn add_location(&mut self, snapshot: &Snapshot, frame: &Frame, frame_index: u64, events: &mut Vec<Event>) {
+        let location = Location {
+            grid: PackedGrid::pack(&snapshot.grid),
+            descriptor: snapshot.descriptor.clone(),
+            odom_from_location: snapshot.odom_from_base,
+            odometer_at_creation: self.odometer,
+            created_at_frame: frame_index,
+            created_at_stamp: snapshot.stamp,
+            truth: frame.truth,
+        };
+        let previous = self.tracking;
+        let robot = previous.map(|tracking| self.robot_state(snapshot, tracking));
+        let consistent: Vec<(LocationId, Pose2)> = match (self.fresh_localization(snapshot.stamp), robot) {
+            (Some(localization), Some(robot)) => localization
+                .matched
+                .iter()
+                .map(|c| (c.location, localization.location_from_base(c, snapshot.odom_from_base)))
+                .filter(|(location, location_from_base)| {
+                    gates::judge(&self.map, &robot, *location, *location_from_base, &self.config.topomap) == Verdict::Consistent
+                })
+                .collect(),
+            _ => Vec::new(),
+        };
+        let id = self.map.add_location(location);
+        self.index.add(&snapshot.descriptor);
+        let mut linked = Vec::new();
+        if let Some(tracking) = previous {
+            self.map.add_edge(tracking.current, id, tracking.location_from_base);
+            linked.push(tracking.current);
+        }
+        for (location, location_from_base) in consistent {
+            if self.map.add_edge(id, location, location_from_base.inverse()) {
+                linked.push(location);
+            }
+        }
+        tracing::debug!("frame {frame_index}: new location {id} linked to {linked:?}");
+        if previous.is_none() {
+            events.push(Event::Initialized(id));
+        }
+        events.push(Event::NewLocation { location: id, linked });
+        self.tracking = Some(Tracking {
+            current: id,
+            location_from_base: Pose2::IDENTITY,
+        });
+        self.last_correction_stamp = snapshot.stamp;
+        self.last_localization = None;
+    }
+
+    /// True when a second localization confirms the loop candidate; otherwise remembers it.
+    fn loop_confirmed(&mut self, location: LocationId, location_from_base: Pose2, snapshot: &Snapshot) -> bool {
+        let max_age = self.config.topomap.localization_max_age;
+        if let Some(pending) = self.pending_closure {
+            let fresh = snapshot.stamp - pending.stamp <= max_age;
+            if fresh && pending.stamp < snapshot.stamp && pending.confirmed_by(&self.map, location, location_from_base, snapshot.odom_from_base) {
+                return true;
+            }
+            if fresh && pending.stamp == snapshot.stamp {
+                return false;
+            }
+        }
+        self.pending_closure = Some(PendingClosure {
+            location,
+            location_from_base,
+            odom_from_base: snapshot.odom_from_base,
+            stamp: snapshot.stamp,
+        });
+        false
+    }
+
+    fn run_localization(&mut self, snapshot: &Snapshot) {
+        self.last_localization_stamp = Some(snapshot.stamp);
+        let localization = localization::localize(
+            snapshot,
+            &self.map,
+            &self.index,
+            &self.global_matcher,
+            &mut self.cache,
+            self.config.place_recognition.top_k,
+        );
+        self.stats.localizations += 1;
+        if !localization.matched.is_empty() {
+            self.stats.successful_localizations += 1;
+        }
+        self.last_localization = Some(localization);
+    }
+
+    fn localization_due(&self, stamp: f64) -> bool {
+        !self.map.is_empty()
+            && self.tracking.is_some()
+            && self
+                .last_localization_stamp
+                .is_none_or(|last| stamp - last >= self.config.topomap.localization_period)
+    }
+
+    /// The last localization if it is at most `localization_max_age` old. A localization
+    /// taken before the current location changed is still usable: its poses are carried
+    /// forward by odometry.
+    fn fresh_localization(&self, stamp: f64) -> Option<&Localization> {
+        self.last_localization
+            .as_ref()
+            .filter(|l| stamp - l.stamp <= self.config.topomap.localization_max_age)
+    }
+
+    fn robot_state(&self, snapshot: &Snapshot, tracking: Tracking) -> RobotState {
+        RobotState {
+            current: tracking.current,
+            location_from_base: tracking.location_from_base,
+            odom_from_base: snapshot.odom_from_base,
+            odometer: self.odometer,
+        }
+    }
+
+    fn set_pose(&mut self, location_from_base: Pose2) {
+        if let Some(tracking) = &mut self.tracking {
+            tracking.location_from_base = location_from_base;
+        }
+    }
+
+    /// Advances `location_from_base` by the odometry increment; an increment longer than
+    /// `max_odometry_jump` is not applied (scan matching recovers the pose).
+    fn dead_reckon(&mut self, odom_from_base: Pose2, frame_index: u64) {
+        let Some(previous) = self.previous_odometry.replace(odom_from_base) else {
+            return;
+        };
+        let increment = previous.between(&odom_from_base);
+        if increment.translation_norm() > self.config.topomap.max_odometry_jump {
+            tracing::warn!(
+                "frame {frame_index}: odometry jumped {:.1} m; increment ignored",
+                increment.translation_norm()
+            );
+            return;
+        }
+        self.odometer += increment.translation_norm();
+        if let Some(tracking) = &mut self.tracking {
+            tracking.location_from_base = tracking.location_from_base * increment;
+        }
+    }
+
+    /// Stamps that go backwards are held at the latest stamp seen (with a warning), so that
+    /// periods and ages stay meaningful on logs with coarse or non-monotonic time.
+    fn monotonic_stamp(&mut self, stamp: f64, frame_index: u64) -> f64 {
+        let stamp = match self.previous_stamp {
+            Some(previous) if stamp < previous => {
+                tracing::warn!("frame {frame_index}: time went backwards by {:.3} s; holding the clock", previous - stamp);
+                previous
+            }
+            _ => stamp,
+        };
+        self.previous_stamp = Some(stamp);
+        stamp
+    }
+}

@@ -1,0 +1,36 @@
+//! Place recognition (Sec. IV-B): a descriptor per frame, a flat L2 index over the locations'
+//! descriptors, and `top_k` retrieval whose candidates are then verified by scan matching.
+//!
+//! The paper's MSSPlace-G needs trained networks; [`ScanContext`] is the training-free
+//! default that works on 2D scans and 3D clouds alike. A new descriptor is one new file here
+//! implementing [`PlaceRecognizer`].
+
+mod index;
+mod scan_context;
+
+pub use index::{FlatIndex, Neighbour};
+pub use scan_context::ScanContext;
+
+use crate::frame::RangeData;
+
+/// An RGB image from a robot camera, row-major `[r, g, b]` pixels.
+#[derive(Clone, Debug, Default)]
+pub struct CameraImage {
+    /// Width in pixels.
+    pub width: usize,
+    /// Height in pixels.
+    pub height: usize,
+    /// Pixels, row-major.
+    pub pixels: Vec<[u8; 3]>,
+}
+
+/// Turns a frame's range data (and camera images, when there are any) into a fixed-length
+/// descriptor; places that look alike get descriptors close in L2.
+pub trait PlaceRecognizer: Send + Sync {
+    /// Length of the descriptors.
+    fn dimension(&self) -> usize;
+    /// The descriptor of one frame.
+    fn describe(&self, range: &RangeData, images: &[CameraImage]) -> Vec<f32>;
+    /// A short name for logs and map files.
+    fn name(&self) -> &'static str;
+}
