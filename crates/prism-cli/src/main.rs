@@ -135,6 +135,16 @@ fn eval_log(config: Config, args: &LogArgs, json: bool) -> Result<()> {
     let record = run_log::run(&mut mapper, &loaded.frames, !json, |_, _| Ok(()))?;
     let wall = started.elapsed().as_secs_f64();
     let figures = metrics::log_metrics(mapper.map(), &record.frames, &reference);
+    for origin in mapper.edge_origins() {
+        let (Some(u), Some(v)) = (mapper.map().location(origin.u), mapper.map().location(origin.v)) else { continue };
+        let truth = reference[u.created_at_frame as usize].between(&reference[v.created_at_frame as usize]);
+        let Some(stored) = mapper.map().edge(origin.u, origin.v) else { continue };
+        let error = truth.distance_to(&stored);
+        let angle = prism_topomap::pose::wrap_angle(truth.theta - stored.theta).abs().to_degrees();
+        if error > 1.0 || angle > 10.0 {
+            tracing::info!("false edge {}-{} ({:?}, frame {}): {error:.2} m, {angle:.1}°", origin.u, origin.v, origin.kind, origin.frame);
+        }
+    }
     let stats = mapper.stats();
     let output = serde_json::json!({
         "log": args.log.display().to_string(),
@@ -151,6 +161,7 @@ fn eval_log(config: Config, args: &LogArgs, json: bool) -> Result<()> {
         "revisits": figures.revisits,
         "loop_closures": stats.loop_closures,
         "edge_moves": stats.edge_moves,
+        "pose_corrections": stats.pose_corrections,
         "localizations": stats.localizations,
         "successful_localizations": stats.successful_localizations,
         "update_ms_median": median(&record.update_seconds) * 1e3,

@@ -128,6 +128,9 @@ pub struct MatcherConfig {
     /// An along-edge correction that moves the robot farther than this from the odometry
     /// prediction is rejected, metres.
     pub jump_threshold: f64,
+    /// An along-edge correction that turns the robot more than this from the odometry
+    /// prediction is rejected, radians.
+    pub jump_angle_threshold: f64,
 }
 
 impl Default for MatcherConfig {
@@ -141,6 +144,7 @@ impl Default for MatcherConfig {
             max_features: 500,
             search_radius: 1.5,
             jump_threshold: 1.0,
+            jump_angle_threshold: 0.2,
         }
     }
 }
@@ -184,6 +188,12 @@ pub struct TopoMapConfig {
     pub path_agreement_angle: f64,
     /// Paths longer than this give no usable estimate (a loop), metres.
     pub max_path_estimate_length: f64,
+    /// A loop closure needs a localization score of at least this (stricter than
+    /// `scan_matching.score_threshold`, which suffices for links the graph confirms).
+    pub loop_score_threshold: f64,
+    /// A loop closure needs at least this share of walls within one cell of the location's
+    /// walls, in the localization match and in the confirming match.
+    pub loop_strict_agreement: f64,
     /// Seconds between two corrections of the pose in the current location by scan matching.
     pub pose_correction_period: f64,
     /// Skip a frame whose odometry moved farther than this since the previous one, metres.
@@ -205,6 +215,8 @@ impl Default for TopoMapConfig {
             path_agreement_per_metre: 0.05,
             path_agreement_angle: 0.2,
             max_path_estimate_length: 20.0,
+            loop_score_threshold: 0.8,
+            loop_strict_agreement: 0.93,
             pose_correction_period: 1.0,
             max_odometry_jump: 5.0,
             autosave_period: 60.0,

@@ -25,8 +25,8 @@ const LOOP_PATH_AGREEMENT_PER_METRE: f64 = 0.15;
 const LOOP_PATH_ANGLE: f64 = 0.35;
 const LOOP_PATH_ANGLE_PER_METRE: f64 = 0.01;
 /// Two localizations of one loop agree when within these, metres and radians.
-const CONFIRMATION_DISTANCE: f64 = 0.5;
-const CONFIRMATION_ANGLE: f64 = 0.1;
+const CONFIRMATION_DISTANCE: f64 = 1.0;
+const CONFIRMATION_ANGLE: f64 = 0.15;
 /// Longest path searched for an estimate, metres.
 const PATH_SEARCH_LIMIT: f64 = 10_000.0;
 
@@ -64,6 +64,12 @@ pub fn judge(map: &TopoMap, robot: &RobotState, candidate: LocationId, candidate
         let predicted = path.start_from_goal.inverse() * robot.location_from_base;
         if path.length <= config.max_path_estimate_length {
             let tolerance = config.path_agreement + config.path_agreement_per_metre * path.length;
+            tracing::trace!(
+                "GATE short path {:.1} m: off by {:.2} m, {:.3} rad",
+                path.length,
+                predicted.distance_to(&candidate_from_base),
+                wrap_angle(predicted.theta - candidate_from_base.theta)
+            );
             return if agrees(predicted, tolerance, config.path_agreement_angle) {
                 Verdict::Consistent
             } else {
@@ -88,7 +94,7 @@ pub fn judge(map: &TopoMap, robot: &RobotState, candidate: LocationId, candidate
     }
 }
 
-/// A loop candidate waiting for a second localization to confirm it.
+/// A loop candidate waiting for an independent match to confirm it.
 #[derive(Clone, Copy, Debug)]
 pub struct PendingClosure {
     /// The candidate location.
@@ -97,19 +103,29 @@ pub struct PendingClosure {
     pub location_from_base: Pose2,
     /// Odometry when it was matched.
     pub odom_from_base: Pose2,
-    /// Stamp when it was matched.
+    /// Stamp of the localization that matched it.
     pub stamp: f64,
+    /// Frame at which it was proposed.
+    pub frame: u64,
+    /// Confirmation attempts so far.
+    pub attempts: u32,
 }
 
 impl PendingClosure {
-    /// True when `candidate_from_base`, matched now for `candidate` (the pending location or a
-    /// neighbour of it), agrees with the pending match carried forward by odometry.
-    pub fn confirmed_by(&self, map: &TopoMap, candidate: LocationId, candidate_from_base: Pose2, odom_from_base: Pose2) -> bool {
-        let pending_now = self.location_from_base * self.odom_from_base.between(&odom_from_base);
+    /// The pending match carried forward to the odometry pose `odom_from_base`.
+    pub fn location_from_base_at(&self, odom_from_base: Pose2) -> Pose2 {
+        self.location_from_base * self.odom_from_base.between(&odom_from_base)
+    }
+
+    /// True when `candidate_from_base`, matched now for `candidate` (the pending location or
+    /// one within `max_path` metres of it along the graph), agrees with the pending match
+    /// carried forward by odometry.
+    pub fn confirmed_by(&self, map: &TopoMap, candidate: LocationId, candidate_from_base: Pose2, odom_from_base: Pose2, max_path: f64) -> bool {
+        let pending_now = self.location_from_base_at(odom_from_base);
         let predicted = if candidate == self.location {
             pending_now
-        } else if let Some(pending_from_candidate) = map.edge(self.location, candidate) {
-            pending_from_candidate.inverse() * pending_now
+        } else if let Some(path) = map.shortest_path(self.location, candidate, max_path) {
+            path.start_from_goal.inverse() * pending_now
         } else {
             return false;
         };

@@ -39,6 +39,8 @@ pub struct LocalizedCandidate {
     pub score: f64,
     /// Inliers of the match.
     pub inliers: usize,
+    /// Share of walls within one cell of the location's walls.
+    pub strict_agreement: f64,
 }
 
 /// The result of one localization.
@@ -90,6 +92,7 @@ pub fn localize(
                     location_from_snapshot: alignment.candidate_from_reference,
                     score: alignment.score,
                     inliers: alignment.inliers,
+                    strict_agreement: alignment.strict_agreement,
                 }),
                 Err(failure) => tracing::trace!("candidate {location} rejected: {failure:?}"),
             }

@@ -131,6 +131,12 @@ struct Tracking {
 /// Frames in a row without relocalization before a mapping run on a loaded map starts a new
 /// component (which a later loop closure links).
 const RELOCALIZATION_ATTEMPTS: u32 = 10;
+/// Later frames that try to confirm a loop candidate before it is dropped.
+const LOOP_CONFIRMATION_ATTEMPTS: u32 = 3;
+/// Moving to an older neighbour needs it to be this much nearer than the current origin, m.
+const OLDER_NEIGHBOUR_MARGIN: f64 = 0.25;
+/// Moving to a newer neighbour needs it to be this much nearer, metres.
+const NEWER_NEIGHBOUR_MARGIN: f64 = 1.0;
 /// Neighbours tried per frame when moving along edges.
 const EDGE_MOVES_PER_FRAME: usize = 2;
 
@@ -152,9 +158,36 @@ pub struct Mapper {
     last_localization_stamp: Option<f64>,
     last_correction_stamp: f64,
     last_localization: Option<Localization>,
-    pending_closure: Option<PendingClosure>,
+    pending_closures: Vec<PendingClosure>,
     failed_relocalizations: u32,
     stats: MapperStats,
+    edge_origins: Vec<EdgeOrigin>,
+}
+
+/// Why an edge was added (for diagnostics and pictures).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EdgeKind {
+    /// A new location linked to the previous one by the odometry pose.
+    Odometry,
+    /// A new location linked to a consistently localized location.
+    Localized,
+    /// A switch to a localized location close along the graph.
+    Shortcut,
+    /// A loop closure.
+    LoopClosure,
+}
+
+/// The provenance of one edge.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EdgeOrigin {
+    /// First location.
+    pub u: LocationId,
+    /// Second location.
+    pub v: LocationId,
+    /// Why it was added.
+    pub kind: EdgeKind,
+    /// Frame that added it.
+    pub frame: u64,
 }
 
 impl Mapper {
@@ -188,9 +221,10 @@ impl Mapper {
             last_localization_stamp: None,
             last_correction_stamp: f64::NEG_INFINITY,
             last_localization: None,
-            pending_closure: None,
+            pending_closures: Vec::new(),
             failed_relocalizations: 0,
             stats: MapperStats::default(),
+            edge_origins: Vec::new(),
         }
     }
 
@@ -212,6 +246,11 @@ impl Mapper {
     /// Current location and the robot pose in it.
     pub fn current(&self) -> Option<(LocationId, Pose2)> {
         self.tracking.map(|t| (t.current, t.location_from_base))
+    }
+
+    /// Why each edge added in this session was added.
+    pub fn edge_origins(&self) -> &[EdgeOrigin] {
+        &self.edge_origins
     }
 
     /// Bytes of derived per-location data held in memory (features).
@@ -331,9 +370,21 @@ impl Mapper {
             }
         }
         let location_from_base = self.tracking.map_or(tracking.location_from_base, |t| t.location_from_base);
-        let inside = location_grid.contains_point([location_from_base.x, location_from_base.y]);
-        let near = location_from_base.translation_norm() <= self.config.topomap.max_edge_length;
-        inside && near && location_grid.iou(&snapshot.grid, location_from_base) >= self.config.topomap.iou_threshold
+        let stay = self.fits_location(&location_grid, &snapshot.grid, location_from_base);
+        if !stay {
+            tracing::debug!("frame {}: leaving {} at {location_from_base:?}", self.frame_index - 1, tracking.current);
+        }
+        stay
+    }
+
+    /// The stay test of stage 1 for the robot at `location_from_base` in a location's grid:
+    /// the robot's cell is observed in it, it is within `max_edge_length` of its origin and the
+    /// IoU of the current grid with it reaches `iou_threshold`. Moves and switches use it too,
+    /// so that the robot never enters a location it would leave at once.
+    fn fits_location(&self, location_grid: &LocalGrid, grid: &LocalGrid, location_from_base: Pose2) -> bool {
+        location_grid.contains_point([location_from_base.x, location_from_base.y])
+            && location_from_base.translation_norm() <= self.config.topomap.max_edge_length
+            && location_grid.iou(grid, location_from_base) >= self.config.topomap.iou_threshold
     }
 
     /// Stage 2: moves to the nearest neighbour that the robot is closer to than to the current
@@ -345,6 +396,11 @@ impl Mapper {
         };
         let location_from_base = tracking.location_from_base;
         let own_distance = location_from_base.translation_norm();
+        // Hysteresis keeps the robot from flipping between two locations that lie close
+        // together, and favours the older of two copies of a place.
+        let margin_for = |neighbour: LocationId| {
+            if neighbour < tracking.current { OLDER_NEIGHBOUR_MARGIN } else { NEWER_NEIGHBOUR_MARGIN }
+        };
         let mut candidates: Vec<(f64, LocationId, Pose2)> = self
             .map
             .neighbours(tracking.current)
@@ -353,12 +409,13 @@ impl Mapper {
                 let distance = current_from_neighbour.distance_to(&location_from_base);
                 (distance, *neighbour, *current_from_neighbour)
             })
-            .filter(|(distance, _, _)| {
-                *distance < own_distance || (need_change && *distance <= self.config.topomap.max_edge_length)
+            .filter(|(distance, neighbour, _)| {
+                *distance + margin_for(*neighbour) < own_distance
+                    || (need_change && *distance <= self.config.topomap.max_edge_length)
             })
             .collect();
         candidates.sort_by(|a, b| a.0.total_cmp(&b.0));
-        for (_, neighbour, current_from_neighbour) in candidates.into_iter().take(EDGE_MOVES_PER_FRAME) {
+        for (distance, neighbour, current_from_neighbour) in candidates.into_iter().take(EDGE_MOVES_PER_FRAME) {
             let Some(grid) = self.cache.grid(&self.map, neighbour) else {
                 continue;
             };
@@ -367,6 +424,10 @@ impl Mapper {
             let Ok(alignment) = self.edge_matcher.align_with_guess(&snapshot.grid, &grid, &features, guess) else {
                 continue;
             };
+            let handover = distance + margin_for(neighbour) < own_distance;
+            if !handover && !self.fits_location(&grid, &snapshot.grid, alignment.candidate_from_reference) {
+                continue;
+            }
             tracing::debug!("moved along edge {} → {neighbour} (score {:.2})", tracking.current, alignment.score);
             self.tracking = Some(Tracking {
                 current: neighbour,
@@ -388,9 +449,14 @@ impl Mapper {
         let Some(tracking) = self.tracking else {
             return false;
         };
+        if let Some((location, location_from_base)) = self.confirm_pending_loop(snapshot) {
+            self.close_loop(tracking, location, location_from_base, events);
+            return true;
+        }
         let Some(localization) = self.fresh_localization(snapshot.stamp) else {
             return false;
         };
+        let localization_stamp = localization.stamp;
         let candidates: Vec<_> = localization
             .matched
             .iter()
@@ -402,35 +468,81 @@ impl Mapper {
                 continue;
             }
             let verdict = gates::judge(&self.map, &robot, candidate.location, candidate_from_base, &self.config.topomap);
+            tracing::debug!(
+                "frame {}: candidate {} (score {:.2}, strict {:.2}, {} inliers) from {}: {verdict:?}",
+                self.frame_index - 1,
+                candidate.location,
+                candidate.score,
+                candidate.strict_agreement,
+                candidate.inliers,
+                tracking.current
+            );
             let nearer = candidate_from_base.translation_norm() < tracking.location_from_base.translation_norm();
-            let take = match verdict {
+            let fits = self
+                .cache
+                .grid(&self.map, candidate.location)
+                .is_some_and(|grid| self.fits_location(&grid, &snapshot.grid, candidate_from_base));
+            let take = fits && match verdict {
                 Verdict::Rejected => false,
                 Verdict::Consistent => need_change || nearer,
-                Verdict::Loop => self.loop_confirmed(candidate.location, candidate_from_base, snapshot),
+                Verdict::Loop => {
+                    candidate.score >= self.config.topomap.loop_score_threshold
+                        && candidate.strict_agreement >= self.config.topomap.loop_strict_agreement
+                        && self.loop_confirmed(candidate.location, candidate_from_base, localization_stamp, snapshot)
+                }
             };
             if !take {
                 continue;
             }
+            if verdict == Verdict::Loop {
+                self.close_loop(tracking, candidate.location, candidate_from_base, events);
+                return true;
+            }
             let current_from_candidate = tracking.location_from_base * candidate_from_base.inverse();
             let linked = self.mode == Mode::Mapping
-                && self.map.add_edge(tracking.current, candidate.location, current_from_candidate);
-            if verdict == Verdict::Loop {
-                tracing::info!("loop closed between {} and {} (score {:.2})", tracking.current, candidate.location, candidate.score);
-                self.stats.loop_closures += 1;
-                events.push(Event::LoopClosure { from: tracking.current, to: candidate.location });
-            } else {
-                tracing::debug!("switched {} → {} by localization (edge added: {linked})", tracking.current, candidate.location);
-                events.push(Event::Relocalized { from: tracking.current, to: candidate.location });
-            }
-            self.tracking = Some(Tracking {
-                current: candidate.location,
-                location_from_base: candidate_from_base,
-            });
-            self.pending_closure = None;
-            self.last_localization = None;
+                && self.link(tracking.current, candidate.location, current_from_candidate, EdgeKind::Shortcut);
+            tracing::debug!("switched {} → {} by localization (edge added: {linked})", tracking.current, candidate.location);
+            events.push(Event::Relocalized { from: tracking.current, to: candidate.location });
+            self.switch_to(candidate.location, candidate_from_base);
             return true;
         }
         false
+    }
+
+    /// Links the current location with a confirmed loop candidate and moves there.
+    fn close_loop(&mut self, tracking: Tracking, location: LocationId, location_from_base: Pose2, events: &mut Vec<Event>) {
+        let current_from_location = tracking.location_from_base * location_from_base.inverse();
+        if self.mode == Mode::Mapping {
+            self.link(tracking.current, location, current_from_location, EdgeKind::LoopClosure);
+        }
+        tracing::info!("loop closed between {} and {location}", tracking.current);
+        self.stats.loop_closures += 1;
+        events.push(Event::LoopClosure { from: tracking.current, to: location });
+        self.switch_to(location, location_from_base);
+    }
+
+    fn switch_to(&mut self, location: LocationId, location_from_base: Pose2) {
+        self.tracking = Some(Tracking { current: location, location_from_base });
+        self.pending_closures.clear();
+        self.last_localization = None;
+    }
+
+    /// Confirms the newest loop candidate proposed at an earlier frame by matching the current
+    /// frame against it along its predicted pose (an independent scan and matcher).
+    fn confirm_pending_loop(&mut self, snapshot: &Snapshot) -> Option<(LocationId, Pose2)> {
+        let frame = self.frame_index.saturating_sub(1);
+        let pending = self
+            .pending_closures
+            .iter_mut()
+            .filter(|p| p.frame < frame && p.attempts < LOOP_CONFIRMATION_ATTEMPTS)
+            .max_by_key(|p| p.frame)?;
+        pending.attempts += 1;
+        let (location, guess) = (pending.location, pending.location_from_base_at(snapshot.odom_from_base));
+        let grid = self.cache.grid(&self.map, location)?;
+        let features = self.cache.corners(&self.map, location, &self.edge_matcher);
+        let alignment = self.edge_matcher.align_with_guess(&snapshot.grid, &grid, &features, guess).ok()?;
+        (alignment.strict_agreement >= self.config.topomap.loop_strict_agreement)
+            .then_some((location, alignment.candidate_from_reference))
     }
 
     /// Stage 4: a new location at the robot pose, linked to the current one by the odometry
@@ -462,11 +574,11 @@ impl Mapper {
         self.index.add(&snapshot.descriptor);
         let mut linked = Vec::new();
         if let Some(tracking) = previous {
-            self.map.add_edge(tracking.current, id, tracking.location_from_base);
+            self.link(tracking.current, id, tracking.location_from_base, EdgeKind::Odometry);
             linked.push(tracking.current);
         }
         for (location, location_from_base) in consistent {
-            if self.map.add_edge(id, location, location_from_base.inverse()) {
+            if self.link(id, location, location_from_base.inverse(), EdgeKind::Localized) {
                 linked.push(location);
             }
         }
@@ -483,25 +595,36 @@ impl Mapper {
         self.last_localization = None;
     }
 
-    /// True when a second localization confirms the loop candidate; otherwise remembers it.
-    fn loop_confirmed(&mut self, location: LocationId, location_from_base: Pose2, snapshot: &Snapshot) -> bool {
+    /// True when an independent match confirms the loop candidate: a match from another
+    /// localization, or of another location (the same one or one close along the graph to it)
+    /// in the same localization. Otherwise the candidate is remembered for later.
+    fn loop_confirmed(&mut self, location: LocationId, location_from_base: Pose2, localization_stamp: f64, snapshot: &Snapshot) -> bool {
         let max_age = self.config.topomap.localization_max_age;
-        if let Some(pending) = self.pending_closure {
-            let fresh = snapshot.stamp - pending.stamp <= max_age;
-            if fresh && pending.stamp < snapshot.stamp && pending.confirmed_by(&self.map, location, location_from_base, snapshot.odom_from_base) {
-                return true;
-            }
-            if fresh && pending.stamp == snapshot.stamp {
-                return false;
-            }
-        }
-        self.pending_closure = Some(PendingClosure {
-            location,
-            location_from_base,
-            odom_from_base: snapshot.odom_from_base,
-            stamp: snapshot.stamp,
+        self.pending_closures.retain(|p| snapshot.stamp - p.stamp <= max_age);
+        let independent = |p: &PendingClosure| p.stamp != localization_stamp || p.location != location;
+        let confirmed = self.pending_closures.iter().any(|p| {
+            independent(p)
+                && p.confirmed_by(&self.map, location, location_from_base, snapshot.odom_from_base, self.config.topomap.max_path_estimate_length)
         });
-        false
+        if !confirmed && !self.pending_closures.iter().any(|p| !independent(p)) {
+            self.pending_closures.push(PendingClosure {
+                location,
+                location_from_base,
+                odom_from_base: snapshot.odom_from_base,
+                stamp: localization_stamp,
+                frame: self.frame_index.saturating_sub(1),
+                attempts: 0,
+            });
+        }
+        confirmed
+    }
+
+    fn link(&mut self, u: LocationId, v: LocationId, u_from_v: Pose2, kind: EdgeKind) -> bool {
+        let added = self.map.add_edge(u, v, u_from_v);
+        if added {
+            self.edge_origins.push(EdgeOrigin { u, v, kind, frame: self.frame_index.saturating_sub(1) });
+        }
+        added
     }
 
     fn run_localization(&mut self, snapshot: &Snapshot) {

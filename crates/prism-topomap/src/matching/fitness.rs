@@ -12,6 +12,8 @@ use crate::pose::Pose2;
 
 /// Half-size of the wall dilation window, cells (a 7×7 window).
 const WALL_TOLERANCE_CELLS: usize = 3;
+/// Half-size of the strict wall window, cells (a 3×3 window).
+const STRICT_TOLERANCE_CELLS: usize = 1;
 /// Exponent of the IoU term.
 const IOU_EXPONENT: f64 = 0.25;
 
@@ -23,11 +25,17 @@ pub fn fitness(reference: &LocalGrid, candidate: &LocalGrid, candidate_from_refe
     let walls_candidate: Vec<bool> = candidate.cells().iter().map(|c| *c == Cell::Occupied).collect();
     let near_reference = dilate(&walls_reference, size, WALL_TOLERANCE_CELLS);
     let near_candidate = dilate(&walls_candidate, size, WALL_TOLERANCE_CELLS);
+    let adjacent_candidate = dilate(&walls_candidate, size, STRICT_TOLERANCE_CELLS);
+    let (mut overlapping_walls, mut adjacent_walls) = (0usize, 0usize);
     let (mut good, mut bad) = (0usize, 0usize);
     let (mut intersection, mut union) = (0usize, 0usize);
     for index in 0..size * size {
         let cell_reference = warped.cells()[index];
         let cell_candidate = candidate.cells()[index];
+        if walls_reference[index] && cell_candidate.is_known() {
+            overlapping_walls += 1;
+            adjacent_walls += usize::from(adjacent_candidate[index]);
+        }
         if walls_reference[index] {
             if near_candidate[index] {
                 good += 1;
@@ -48,6 +56,7 @@ pub fn fitness(reference: &LocalGrid, candidate: &LocalGrid, candidate_from_refe
         score: agreement * iou.powf(IOU_EXPONENT),
         wall_agreement: agreement,
         iou,
+        strict_agreement: if overlapping_walls == 0 { 0.0 } else { adjacent_walls as f64 / overlapping_walls as f64 },
     }
 }
 
@@ -60,6 +69,9 @@ pub struct Fitness {
     pub wall_agreement: f64,
     /// Intersection over union of known cells.
     pub iou: f64,
+    /// Share of the reference walls over the candidate's observed area that lie within one
+    /// cell of a candidate wall: a sharper test than `wall_agreement`, for loop closures.
+    pub strict_agreement: f64,
 }
 
 /// Binary dilation with a `(2·radius + 1)²` square window, as two separable passes.

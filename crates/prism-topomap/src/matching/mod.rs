@@ -34,6 +34,8 @@ pub struct Alignment {
     pub iou: f64,
     /// Correspondences kept by Algorithm 1.
     pub inliers: usize,
+    /// Share of reference walls within one cell of a candidate wall ([`Fitness`]).
+    pub strict_agreement: f64,
 }
 
 /// Why a match failed.
@@ -117,12 +119,13 @@ impl ScanMatcher {
         let fit = rigid_fit::align(&pairs, &self.config.outlier_thresholds, self.config.min_matches)
             .ok_or(MatchFailure::TooFewMatches)?;
         let candidate_from_reference = refine::refine(reference, candidate, fit.candidate_from_reference);
-        let Fitness { score, iou, .. } = fitness::fitness(reference, candidate, candidate_from_reference);
+        let Fitness { score, iou, strict_agreement, .. } = fitness::fitness(reference, candidate, candidate_from_reference);
         let alignment = Alignment {
             candidate_from_reference,
             score,
             iou,
             inliers: fit.inliers.len(),
+            strict_agreement,
         };
         if score >= self.config.score_threshold {
             Ok(alignment)
@@ -134,7 +137,8 @@ impl ScanMatcher {
     /// Aligns `reference` to `candidate` starting from a guess of `candidate_from_reference`
     /// (moving along an edge, pose correction): the reference is warped by the guess, matched
     /// with spatial gating, and the residual correction is composed with the guess. A result
-    /// farther than `jump_threshold` from the guess is rejected.
+    /// farther than `jump_threshold` or turned more than `jump_angle_threshold` from the guess is
+    /// rejected.
     pub fn align_with_guess(
         &self,
         reference: &LocalGrid,
@@ -144,14 +148,41 @@ impl ScanMatcher {
     ) -> Result<Alignment, MatchFailure> {
         let prealigned = reference.warped(guess);
         let prealigned_features = self.features(&prealigned);
-        let correction = self.align_features(&prealigned, &prealigned_features, candidate, candidate_features)?;
-        let candidate_from_reference = correction.candidate_from_reference * guess;
-        if candidate_from_reference.distance_to(&guess) > self.config.jump_threshold {
+        let by_features = self
+            .align_features(&prealigned, &prealigned_features, candidate, candidate_features)
+            .map(|correction| Alignment {
+                candidate_from_reference: correction.candidate_from_reference * guess,
+                ..correction
+            });
+        let alignment = match by_features {
+            Ok(alignment) => alignment,
+            // Too few distinctive corners (a corridor, a turn of a 180° scanner): the guess is
+            // good enough for dense refinement alone, which the fitness then judges.
+            Err(_) => self.refine_guess(reference, candidate, guess)?,
+        };
+        let turn = crate::pose::wrap_angle(alignment.candidate_from_reference.theta - guess.theta).abs();
+        if alignment.candidate_from_reference.distance_to(&guess) > self.config.jump_threshold
+            || turn > self.config.jump_angle_threshold
+        {
             return Err(MatchFailure::LowScore(0.0));
         }
-        Ok(Alignment {
-            candidate_from_reference,
-            ..correction
-        })
+        Ok(alignment)
+    }
+
+    /// Dense refinement of a guess ([`refine`]), accepted on its fitness.
+    fn refine_guess(&self, reference: &LocalGrid, candidate: &LocalGrid, guess: Pose2) -> Result<Alignment, MatchFailure> {
+        let candidate_from_reference = refine::refine(reference, candidate, guess);
+        let Fitness { score, iou, strict_agreement, .. } = fitness::fitness(reference, candidate, candidate_from_reference);
+        if score >= self.config.score_threshold {
+            Ok(Alignment {
+                candidate_from_reference,
+                score,
+                iou,
+                inliers: 0,
+                strict_agreement,
+            })
+        } else {
+            Err(MatchFailure::LowScore(score))
+        }
     }
 }
