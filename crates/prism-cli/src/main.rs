@@ -2,13 +2,14 @@
 
 mod export;
 mod metrics;
+mod picture;
 mod run_log;
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 use prism_io::LogKind;
 use prism_topomap::odometry_noise::NoiseLevel;
-use prism_topomap::{Config, Mapper};
+use prism_topomap::{Config, Mapper, Mode};
 use run_log::{OdometrySource, median, peak_rss_mb};
 use std::path::{Path, PathBuf};
 
@@ -88,8 +89,48 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Print the default configuration as TOML.
+    /// Build a map from a log: writes the map file, graph.json, frames.csv and map.png.
+    Map {
+        #[command(flatten)]
+        log: LogArgs,
+        /// Output folder (created if missing).
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Continue this map instead of starting from scratch.
+        #[arg(long)]
+        map: Option<PathBuf>,
+        /// Hide the progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Localize a log in a saved map (the map is not changed).
+    Localize {
+        /// Map file written by `map`.
+        #[arg(long)]
+        map: PathBuf,
+        #[command(flatten)]
+        log: LogArgs,
+        /// Write frames.csv (the location and pose of every frame) here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Hide the progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Summarise a map file.
+    Info {
+        /// Map file.
+        map: PathBuf,
+    },
+    /// Print the configuration in use (defaults, or --config merged over them) as TOML.
     DumpConfig,
+    /// Run the main job on built-in defaults: map the Intel lab log from ../shared/data with
+    /// large odometry noise and write demo/.
+    Demo {
+        /// Output folder.
+        #[arg(long, default_value = "demo")]
+        out: PathBuf,
+    },
 }
 
 fn main() {
@@ -121,7 +162,107 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::EvalLog { log, json } => eval_log(config, &log, json),
+        Command::Map { log, out, map, quiet } => map_log(config, &log, &out, map.as_deref(), quiet),
+        Command::Localize { map, log, out, quiet } => localize(config, &map, &log, out.as_deref(), quiet),
+        Command::Info { map } => info(&map),
+        Command::Demo { out } => demo(config, &out),
     }
+}
+
+/// The map file name inside an output folder.
+const MAP_FILE: &str = "map.prism";
+
+fn map_log(config: Config, args: &LogArgs, out: &Path, continue_from: Option<&Path>, quiet: bool) -> Result<()> {
+    let loaded = run_log::load(&args.log, args.source())?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let mut mapper = match continue_from {
+        Some(path) => {
+            let contents = prism_topomap::map_file::load(path)?;
+            Mapper::from_contents(config, contents, Mode::Mapping).map_err(anyhow::Error::msg)?
+        }
+        None => Mapper::new(config),
+    };
+    let map_path = out.join(MAP_FILE);
+    let autosave_period = mapper.config().topomap.autosave_period;
+    let mut last_save = f64::NEG_INFINITY;
+    let record = run_log::run(&mut mapper, &loaded.frames, !quiet, |mapper, frame| {
+        if autosave_period > 0.0 && frame.stamp - last_save >= autosave_period && !mapper.map().is_empty() {
+            last_save = frame.stamp;
+            prism_topomap::map_file::save(&map_path, &mapper.map_contents())?;
+        }
+        Ok(())
+    })?;
+    prism_topomap::map_file::save(&map_path, &mapper.map_contents())?;
+    export::write_graph_json(mapper.map(), &out.join("graph.json"))?;
+    export::write_frames_csv(&record.frames, &out.join("frames.csv"))?;
+    picture::draw_map(mapper.map(), &loaded.frames, &out.join("map.png"))?;
+    let size = std::fs::metadata(&map_path).map(|m| m.len()).unwrap_or(0);
+    println!(
+        "{} locations, {} edges, {} component(s), {} loop closures; map {} ({:.1} kB, {:.1} kB per location)",
+        mapper.map().len(),
+        mapper.map().edge_count(),
+        mapper.map().components(),
+        mapper.stats().loop_closures,
+        map_path.display(),
+        size as f64 / 1e3,
+        size as f64 / 1e3 / mapper.map().len().max(1) as f64
+    );
+    println!("wrote {}/graph.json, frames.csv, map.png", out.display());
+    if let Some(reference) = &loaded.reference {
+        let figures = metrics::log_metrics(mapper.map(), &record.frames, reference);
+        println!("{}", serde_json::to_string(&figures)?);
+    }
+    Ok(())
+}
+
+fn localize(config: Config, map_path: &Path, args: &LogArgs, out: Option<&Path>, quiet: bool) -> Result<()> {
+    let contents = prism_topomap::map_file::load(map_path)?;
+    let mut mapper = Mapper::from_contents(config, contents, Mode::Localization).map_err(anyhow::Error::msg)?;
+    let loaded = run_log::load(&args.log, args.source())?;
+    let record = run_log::run(&mut mapper, &loaded.frames, !quiet, |_, _| Ok(()))?;
+    let localized = record.frames.iter().filter(|f| f.location.is_some()).count();
+    let first = record.frames.iter().position(|f| f.location.is_some());
+    println!(
+        "localized {localized}/{} frames (first at frame {}); median update {:.2} ms, median localization {:.2} ms",
+        record.frames.len(),
+        first.map_or("none".to_string(), |f| f.to_string()),
+        median(&record.update_seconds) * 1e3,
+        median(&record.localization_seconds) * 1e3
+    );
+    if let Some(out) = out {
+        std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+        export::write_frames_csv(&record.frames, &out.join("frames.csv"))?;
+        println!("wrote {}/frames.csv", out.display());
+    }
+    Ok(())
+}
+
+fn info(path: &Path) -> Result<()> {
+    let contents = prism_topomap::map_file::load(path)?;
+    let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    let (recognizer, dimension, geometry) = (contents.recognizer.clone(), contents.descriptor_dimension, contents.grid_geometry);
+    let map = contents.into_map().map_err(|reason| anyhow::anyhow!("{}: {reason}", path.display()))?;
+    println!("map file    {} (format version {})", path.display(), prism_topomap::map_file::FORMAT_VERSION);
+    println!("size        {:.1} kB ({:.1} kB per location)", size as f64 / 1e3, size as f64 / 1e3 / map.len().max(1) as f64);
+    println!("locations   {}", map.len());
+    println!("edges       {}", map.edge_count());
+    println!("components  {}", map.components());
+    println!("descriptor  {recognizer}, {dimension} values");
+    println!("grids       {} × {} cells at {} m", geometry.size, geometry.size, geometry.resolution);
+    Ok(())
+}
+
+fn demo(config: Config, out: &Path) -> Result<()> {
+    let log = PathBuf::from("../shared/data/carmen/intel-corrected.log.gz");
+    if !log.exists() {
+        bail!(
+            "the demo maps {} and it is not there; run `prism-topomap map <your CARMEN log>` instead",
+            log.display()
+        );
+    }
+    println!("demo: mapping {} with large odometry noise (seed 0)", log.display());
+    let args = LogArgs { log, kind: Kind::Auto, noise: Noise::Large, seed: 0 };
+    map_log(config, &args, out, None, false)
 }
 
 fn eval_log(config: Config, args: &LogArgs, json: bool) -> Result<()> {

@@ -10,6 +10,7 @@ pub mod config;
 pub mod frame;
 pub mod graph;
 pub mod grid;
+pub mod map_file;
 pub mod mapper;
 pub mod matching;
 pub mod odometry_noise;

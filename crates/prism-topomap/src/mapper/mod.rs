@@ -24,6 +24,7 @@ use crate::config::Config;
 use crate::frame::Frame;
 use crate::graph::{Location, LocationId, TopoMap};
 use crate::grid::{LocalGrid, PackedGrid};
+use crate::map_file::MapContents;
 use crate::matching::ScanMatcher;
 use crate::place::{FlatIndex, PlaceRecognizer, ScanContext};
 use crate::pose::Pose2;
@@ -246,6 +247,40 @@ impl Mapper {
     /// Current location and the robot pose in it.
     pub fn current(&self) -> Option<(LocationId, Pose2)> {
         self.tracking.map(|t| (t.current, t.location_from_base))
+    }
+
+    /// A mapper over a map read from a file; fails when the file was made with another
+    /// descriptor or grid geometry than `config` gives.
+    pub fn from_contents(config: Config, contents: MapContents, mode: Mode) -> Result<Self, String> {
+        let recognizer = ScanContext::new(&config.place_recognition);
+        if contents.recognizer != recognizer.name() || contents.descriptor_dimension != recognizer.dimension() {
+            return Err(format!(
+                "the map's descriptors ({}, {} values) differ from the configured ones ({}, {} values)",
+                contents.recognizer,
+                contents.descriptor_dimension,
+                recognizer.name(),
+                recognizer.dimension()
+            ));
+        }
+        if contents.grid_geometry != config.grid.geometry() {
+            return Err(format!(
+                "the map's grids ({:?}) differ from the configured ones ({:?})",
+                contents.grid_geometry,
+                config.grid.geometry()
+            ));
+        }
+        let map = contents.into_map()?;
+        Ok(Self::with_map(config, map, mode))
+    }
+
+    /// What a map file stores of this mapper.
+    pub fn map_contents(&self) -> MapContents {
+        MapContents::from_map(&self.map, self.recognizer.name(), self.recognizer.dimension(), self.config.grid.geometry())
+    }
+
+    /// The mode the mapper runs in.
+    pub fn mode(&self) -> Mode {
+        self.mode
     }
 
     /// Why each edge added in this session was added.
