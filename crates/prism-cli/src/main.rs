@@ -1,9 +1,6 @@
 //! `prism-topomap`: online topological mapping from laser logs and simulated robots.
 
-mod export;
-mod metrics;
-mod picture;
-mod run_log;
+use prism_cli::{export, metrics, picture, run_log};
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
