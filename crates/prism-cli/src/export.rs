@@ -44,7 +44,11 @@ pub fn write_graph_json(map: &TopoMap, path: &Path) -> Result<()> {
         edges: map
             .edges()
             .into_iter()
-            .map(|e| EdgeJson { u: e.u, v: e.v, u_from_v: e.u_from_v.to_array() })
+            .map(|e| EdgeJson {
+                u: e.u,
+                v: e.v,
+                u_from_v: e.u_from_v.to_array(),
+            })
             .collect(),
     };
     let text = serde_json::to_string(&graph)?;
@@ -54,14 +58,19 @@ pub fn write_graph_json(map: &TopoMap, path: &Path) -> Result<()> {
 /// Writes `frames.csv`: `frame,stamp,location,x,y,theta`, one row per input frame; a frame
 /// not yet localized has an empty location and pose.
 pub fn write_frames_csv(frames: &[FrameRecord], path: &Path) -> Result<()> {
-    let file = std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    let file =
+        std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
     let mut out = std::io::BufWriter::new(file);
     writeln!(out, "frame,stamp,location,x,y,theta")?;
     for (index, record) in frames.iter().enumerate() {
         match record.location {
             Some(location) => {
                 let p = record.location_from_base;
-                writeln!(out, "{index},{:.6},{location},{:.6},{:.6},{:.6}", record.stamp, p.x, p.y, p.theta)?;
+                writeln!(
+                    out,
+                    "{index},{:.6},{location},{:.6},{:.6},{:.6}",
+                    record.stamp, p.x, p.y, p.theta
+                )?;
             }
             None => writeln!(out, "{index},{:.6},,,,", record.stamp)?,
         }

@@ -11,7 +11,11 @@ use run_log::{OdometrySource, median, peak_rss_mb};
 use std::path::{Path, PathBuf};
 
 #[derive(Parser)]
-#[command(name = "prism-topomap", version, about = "Online topological mapping (PRISM-TopoMap): a graph of locations with local grids, place recognition and scan-matched edges, no global coordinates.")]
+#[command(
+    name = "prism-topomap",
+    version,
+    about = "Online topological mapping (PRISM-TopoMap): a graph of locations with local grids, place recognition and scan-matched edges, no global coordinates."
+)]
 struct Cli {
     /// Configuration file (TOML, see `dump-config`); defaults are used when absent.
     #[arg(long, global = true)]
@@ -72,7 +76,11 @@ impl LogArgs {
             Kind::Corrected => LogKind::Corrected,
             Kind::Raw => LogKind::Raw,
         };
-        OdometrySource { kind, noise: self.noise.into(), seed: self.seed }
+        OdometrySource {
+            kind,
+            noise: self.noise.into(),
+            seed: self.seed,
+        }
     }
 }
 
@@ -137,8 +145,12 @@ fn main() {
         1 => "info",
         _ => "debug",
     };
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
-    tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).init();
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .init();
     if let Err(error) = run(cli) {
         eprintln!("error: {error:#}");
         std::process::exit(1);
@@ -146,8 +158,11 @@ fn main() {
 }
 
 fn load_config(path: Option<&Path>) -> Result<Config> {
-    let Some(path) = path else { return Ok(Config::default()) };
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading config {}", path.display()))?;
+    let Some(path) = path else {
+        return Ok(Config::default());
+    };
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("reading config {}", path.display()))?;
     Config::from_toml(&text).with_context(|| format!("parsing config {}", path.display()))
 }
 
@@ -159,8 +174,18 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::EvalLog { log, json } => eval_log(config, &log, json),
-        Command::Map { log, out, map, quiet } => map_log(config, &log, &out, map.as_deref(), quiet),
-        Command::Localize { map, log, out, quiet } => localize(config, &map, &log, out.as_deref(), quiet),
+        Command::Map {
+            log,
+            out,
+            map,
+            quiet,
+        } => map_log(config, &log, &out, map.as_deref(), quiet),
+        Command::Localize {
+            map,
+            log,
+            out,
+            quiet,
+        } => localize(config, &map, &log, out.as_deref(), quiet),
         Command::Info { map } => info(&map),
         Command::Demo { out } => demo(config, &out),
     }
@@ -169,7 +194,13 @@ fn run(cli: Cli) -> Result<()> {
 /// The map file name inside an output folder.
 const MAP_FILE: &str = "map.prism";
 
-fn map_log(config: Config, args: &LogArgs, out: &Path, continue_from: Option<&Path>, quiet: bool) -> Result<()> {
+fn map_log(
+    config: Config,
+    args: &LogArgs,
+    out: &Path,
+    continue_from: Option<&Path>,
+    quiet: bool,
+) -> Result<()> {
     let loaded = run_log::load(&args.log, args.source())?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let mut mapper = match continue_from {
@@ -183,7 +214,10 @@ fn map_log(config: Config, args: &LogArgs, out: &Path, continue_from: Option<&Pa
     let autosave_period = mapper.config().topomap.autosave_period;
     let mut last_save = f64::NEG_INFINITY;
     let record = run_log::run(&mut mapper, &loaded.frames, !quiet, |mapper, frame| {
-        if autosave_period > 0.0 && frame.stamp - last_save >= autosave_period && !mapper.map().is_empty() {
+        if autosave_period > 0.0
+            && frame.stamp - last_save >= autosave_period
+            && !mapper.map().is_empty()
+        {
             last_save = frame.stamp;
             prism_topomap::map_file::save(&map_path, &mapper.map_contents())?;
         }
@@ -212,12 +246,23 @@ fn map_log(config: Config, args: &LogArgs, out: &Path, continue_from: Option<&Pa
     Ok(())
 }
 
-fn localize(config: Config, map_path: &Path, args: &LogArgs, out: Option<&Path>, quiet: bool) -> Result<()> {
+fn localize(
+    config: Config,
+    map_path: &Path,
+    args: &LogArgs,
+    out: Option<&Path>,
+    quiet: bool,
+) -> Result<()> {
     let contents = prism_topomap::map_file::load(map_path)?;
-    let mut mapper = Mapper::from_contents(config, contents, Mode::Localization).map_err(anyhow::Error::msg)?;
+    let mut mapper =
+        Mapper::from_contents(config, contents, Mode::Localization).map_err(anyhow::Error::msg)?;
     let loaded = run_log::load(&args.log, args.source())?;
     let record = run_log::run(&mut mapper, &loaded.frames, !quiet, |_, _| Ok(()))?;
-    let localized = record.frames.iter().filter(|f| f.location.is_some()).count();
+    let localized = record
+        .frames
+        .iter()
+        .filter(|f| f.location.is_some())
+        .count();
     let first = record.frames.iter().position(|f| f.location.is_some());
     println!(
         "localized {localized}/{} frames (first at frame {}); median update {:.2} ms, median localization {:.2} ms",
@@ -237,15 +282,32 @@ fn localize(config: Config, map_path: &Path, args: &LogArgs, out: Option<&Path>,
 fn info(path: &Path) -> Result<()> {
     let contents = prism_topomap::map_file::load(path)?;
     let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
-    let (recognizer, dimension, geometry) = (contents.recognizer.clone(), contents.descriptor_dimension, contents.grid_geometry);
-    let map = contents.into_map().map_err(|reason| anyhow::anyhow!("{}: {reason}", path.display()))?;
-    println!("map file    {} (format version {})", path.display(), prism_topomap::map_file::FORMAT_VERSION);
-    println!("size        {:.1} kB ({:.1} kB per location)", size as f64 / 1e3, size as f64 / 1e3 / map.len().max(1) as f64);
+    let (recognizer, dimension, geometry) = (
+        contents.recognizer.clone(),
+        contents.descriptor_dimension,
+        contents.grid_geometry,
+    );
+    let map = contents
+        .into_map()
+        .map_err(|reason| anyhow::anyhow!("{}: {reason}", path.display()))?;
+    println!(
+        "map file    {} (format version {})",
+        path.display(),
+        prism_topomap::map_file::FORMAT_VERSION
+    );
+    println!(
+        "size        {:.1} kB ({:.1} kB per location)",
+        size as f64 / 1e3,
+        size as f64 / 1e3 / map.len().max(1) as f64
+    );
     println!("locations   {}", map.len());
     println!("edges       {}", map.edge_count());
     println!("components  {}", map.components());
     println!("descriptor  {recognizer}, {dimension} values");
-    println!("grids       {} × {} cells at {} m", geometry.size, geometry.size, geometry.resolution);
+    println!(
+        "grids       {} × {} cells at {} m",
+        geometry.size, geometry.size, geometry.resolution
+    );
     Ok(())
 }
 
@@ -257,8 +319,16 @@ fn demo(config: Config, out: &Path) -> Result<()> {
             log.display()
         );
     }
-    println!("demo: mapping {} with large odometry noise (seed 0)", log.display());
-    let args = LogArgs { log, kind: Kind::Auto, noise: Noise::Large, seed: 0 };
+    println!(
+        "demo: mapping {} with large odometry noise (seed 0)",
+        log.display()
+    );
+    let args = LogArgs {
+        log,
+        kind: Kind::Auto,
+        noise: Noise::Large,
+        seed: 0,
+    };
     map_log(config, &args, out, None, false)
 }
 
@@ -266,7 +336,10 @@ fn eval_log(config: Config, args: &LogArgs, json: bool) -> Result<()> {
     let source = args.source();
     let loaded = run_log::load(&args.log, source)?;
     let Some(reference) = loaded.reference.clone() else {
-        bail!("{} has no reference poses (a raw log): eval-log needs a corrected log", args.log.display());
+        bail!(
+            "{} has no reference poses (a raw log): eval-log needs a corrected log",
+            args.log.display()
+        );
     };
     let mut mapper = Mapper::new(config);
     let started = std::time::Instant::now();
@@ -274,13 +347,29 @@ fn eval_log(config: Config, args: &LogArgs, json: bool) -> Result<()> {
     let wall = started.elapsed().as_secs_f64();
     let figures = metrics::log_metrics(mapper.map(), &record.frames, &reference);
     for origin in mapper.edge_origins() {
-        let (Some(u), Some(v)) = (mapper.map().location(origin.u), mapper.map().location(origin.v)) else { continue };
-        let truth = reference[u.created_at_frame as usize].between(&reference[v.created_at_frame as usize]);
-        let Some(stored) = mapper.map().edge(origin.u, origin.v) else { continue };
+        let (Some(u), Some(v)) = (
+            mapper.map().location(origin.u),
+            mapper.map().location(origin.v),
+        ) else {
+            continue;
+        };
+        let truth =
+            reference[u.created_at_frame as usize].between(&reference[v.created_at_frame as usize]);
+        let Some(stored) = mapper.map().edge(origin.u, origin.v) else {
+            continue;
+        };
         let error = truth.distance_to(&stored);
-        let angle = prism_topomap::pose::wrap_angle(truth.theta - stored.theta).abs().to_degrees();
+        let angle = prism_topomap::pose::wrap_angle(truth.theta - stored.theta)
+            .abs()
+            .to_degrees();
         if error > 1.0 || angle > 10.0 {
-            tracing::info!("false edge {}-{} ({:?}, frame {}): {error:.2} m, {angle:.1}°", origin.u, origin.v, origin.kind, origin.frame);
+            tracing::info!(
+                "false edge {}-{} ({:?}, frame {}): {error:.2} m, {angle:.1}°",
+                origin.u,
+                origin.v,
+                origin.kind,
+                origin.frame
+            );
         }
     }
     let stats = mapper.stats();

@@ -60,7 +60,9 @@ pub fn log_metrics(map: &TopoMap, frames: &[FrameRecord], reference: &[Pose2]) -
     let mut worst = 0.0f64;
     let edges = map.edges();
     for edge in &edges {
-        let (Some(fu), Some(fv)) = (creation(edge.u), creation(edge.v)) else { continue };
+        let (Some(fu), Some(fv)) = (creation(edge.u), creation(edge.v)) else {
+            continue;
+        };
         let truth = reference[fu].between(&reference[fv]);
         let error = truth.distance_to(&edge.u_from_v);
         let angle = wrap_angle(truth.theta - edge.u_from_v.theta).abs();
@@ -71,7 +73,9 @@ pub fn log_metrics(map: &TopoMap, frames: &[FrameRecord], reference: &[Pose2]) -
     }
     let mut localized = 0;
     for (index, record) in frames.iter().enumerate() {
-        let Some(created) = record.location.and_then(creation) else { continue };
+        let Some(created) = record.location.and_then(creation) else {
+            continue;
+        };
         let estimate = reference[created] * record.location_from_base;
         if estimate.distance_to(&reference[index]) <= LOCALIZED_DISTANCE {
             localized += 1;
@@ -90,10 +94,10 @@ pub fn log_metrics(map: &TopoMap, frames: &[FrameRecord], reference: &[Pose2]) -
             continue;
         }
         revisits += 1;
-        if let Some(created) = record.location.and_then(creation) {
-            if path[index] - path[created] >= REVISIT_PATH {
-                reused += 1;
-            }
+        if let Some(created) = record.location.and_then(creation)
+            && path[index] - path[created] >= REVISIT_PATH
+        {
+            reused += 1;
         }
     }
     LogMetrics {

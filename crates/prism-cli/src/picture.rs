@@ -23,23 +23,34 @@ pub fn draw_map(map: &TopoMap, frames: &[Frame], path: &Path) -> Result<()> {
     let with_truth = map.locations().iter().all(|l| l.truth.is_some());
     let place = |id: usize| -> Option<Pose2> {
         let location = map.location(id)?;
-        if with_truth { location.truth } else { Some(location.odom_from_location) }
+        if with_truth {
+            location.truth
+        } else {
+            Some(location.odom_from_location)
+        }
     };
     let mut points: Vec<[f64; 2]> = Vec::new();
     if with_truth {
         for frame in frames.iter().step_by(2) {
-            let (Some(world_from_base), RangeData::Scan(scan)) = (frame.truth, &frame.range) else { continue };
+            let (Some(world_from_base), RangeData::Scan(scan)) = (frame.truth, &frame.range) else {
+                continue;
+            };
             for (index, range) in scan.ranges.iter().enumerate() {
                 let range = f64::from(*range);
                 if !range.is_finite() || range <= 0.0 || range >= 15.0 {
                     continue;
                 }
                 let angle = scan.beam_angle(index);
-                points.push(world_from_base.transform_point([range * angle.cos(), range * angle.sin()]));
+                points.push(
+                    world_from_base.transform_point([range * angle.cos(), range * angle.sin()]),
+                );
             }
         }
     }
-    let centres: Vec<[f64; 2]> = (0..map.len()).filter_map(place).map(|p| [p.x, p.y]).collect();
+    let centres: Vec<[f64; 2]> = (0..map.len())
+        .filter_map(place)
+        .map(|p| [p.x, p.y])
+        .collect();
     let all = points.iter().chain(&centres);
     let (mut min, mut max) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
     for p in all {
@@ -72,7 +83,9 @@ pub fn draw_map(map: &TopoMap, frames: &[Frame], path: &Path) -> Result<()> {
         put(&mut image, to_pixel(*p), SCAN);
     }
     for edge in map.edges() {
-        let (Some(a), Some(b)) = (place(edge.u), place(edge.v)) else { continue };
+        let (Some(a), Some(b)) = (place(edge.u), place(edge.v)) else {
+            continue;
+        };
         let (from, to) = (to_pixel([a.x, a.y]), to_pixel([b.x, b.y]));
         let steps = (to.0 - from.0).abs().max((to.1 - from.1).abs()).max(1);
         for k in 0..=steps {
@@ -89,5 +102,7 @@ pub fn draw_map(map: &TopoMap, frames: &[Frame], path: &Path) -> Result<()> {
             }
         }
     }
-    image.save(path).with_context(|| format!("writing {}", path.display()))
+    image
+        .save(path)
+        .with_context(|| format!("writing {}", path.display()))
 }

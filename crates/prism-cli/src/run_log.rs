@@ -32,7 +32,8 @@ pub fn load(path: &Path, source: OdometrySource) -> Result<LoadedLog> {
     let log = CarmenLog::read(path).with_context(|| format!("reading log {}", path.display()))?;
     let mut noiser = OdometryNoiser::new(source.noise, source.seed);
     let frames = log.frames(source.kind, &mut noiser);
-    let reference = (source.kind == LogKind::Corrected).then(|| log.scans.iter().map(|s| s.pose).collect());
+    let reference =
+        (source.kind == LogKind::Corrected).then(|| log.scans.iter().map(|s| s.pose).collect());
     Ok(LoadedLog { frames, reference })
 }
 
@@ -48,11 +49,22 @@ pub struct RunRecord {
 }
 
 /// Feeds every frame to the mapper; `on_frame` runs after each update (autosave, …).
-pub fn run(mapper: &mut Mapper, frames: &[Frame], progress: bool, mut on_frame: impl FnMut(&Mapper, &Frame) -> Result<()>) -> Result<RunRecord> {
-    let bar = if progress { ProgressBar::new(frames.len() as u64) } else { ProgressBar::hidden() };
+pub fn run(
+    mapper: &mut Mapper,
+    frames: &[Frame],
+    progress: bool,
+    mut on_frame: impl FnMut(&Mapper, &Frame) -> Result<()>,
+) -> Result<RunRecord> {
+    let bar = if progress {
+        ProgressBar::new(frames.len() as u64)
+    } else {
+        ProgressBar::hidden()
+    };
     bar.set_style(
-        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} frames {msg}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} frames {msg}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let mut record = RunRecord::default();
     for frame in frames {
@@ -70,14 +82,24 @@ pub fn run(mapper: &mut Mapper, frames: &[Frame], progress: bool, mut on_frame: 
             }
             Err(error) => {
                 tracing::warn!("{error}; frame skipped");
-                let (location, location_from_base) = mapper.current().map_or((None, Pose2::IDENTITY), |(l, p)| (Some(l), p));
-                record.frames.push(FrameRecord { stamp: frame.stamp, location, location_from_base });
+                let (location, location_from_base) = mapper
+                    .current()
+                    .map_or((None, Pose2::IDENTITY), |(l, p)| (Some(l), p));
+                record.frames.push(FrameRecord {
+                    stamp: frame.stamp,
+                    location,
+                    location_from_base,
+                });
             }
         }
         on_frame(mapper, frame)?;
         bar.inc(1);
-        if record.frames.len() % 50 == 0 {
-            bar.set_message(format!("{} locations, {} loops", mapper.map().len(), mapper.stats().loop_closures));
+        if record.frames.len().is_multiple_of(50) {
+            bar.set_message(format!(
+                "{} locations, {} loops",
+                mapper.map().len(),
+                mapper.stats().loop_closures
+            ));
         }
     }
     bar.finish_and_clear();
@@ -92,7 +114,11 @@ pub fn median(values: &[f64]) -> f64 {
     let mut sorted = values.to_vec();
     sorted.sort_by(f64::total_cmp);
     let middle = sorted.len() / 2;
-    if sorted.len() % 2 == 0 { (sorted[middle - 1] + sorted[middle]) / 2.0 } else { sorted[middle] }
+    if sorted.len().is_multiple_of(2) {
+        (sorted[middle - 1] + sorted[middle]) / 2.0
+    } else {
+        sorted[middle]
+    }
 }
 
 /// Peak resident set size of this process, MB (Linux `VmHWM`; 0 elsewhere).
@@ -103,7 +129,11 @@ pub fn peak_rss_mb() -> f64 {
             status
                 .lines()
                 .find(|line| line.starts_with("VmHWM:"))
-                .and_then(|line| line.split_whitespace().nth(1).and_then(|kb| kb.parse::<f64>().ok()))
+                .and_then(|line| {
+                    line.split_whitespace()
+                        .nth(1)
+                        .and_then(|kb| kb.parse::<f64>().ok())
+                })
         })
         .map_or(0.0, |kb| kb / 1024.0)
 }

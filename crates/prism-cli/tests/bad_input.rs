@@ -44,10 +44,24 @@ fn mapper_survives_nan_empty_backwards_and_jumps() {
             ranges.clear(); // an empty scan
         }
         let stamp = if k == 20 { 0.5 } else { k as f64 * 0.2 }; // time goes backwards once
-        let odometry = if k == 30 { Pose2::new(500.0, 0.0, 0.0) } else { Pose2::new(x, 0.0, 0.0) }; // a jump
-        frames.push(Frame { stamp, odom_from_base: odometry, range: scan(ranges), truth: None });
+        let odometry = if k == 30 {
+            Pose2::new(500.0, 0.0, 0.0)
+        } else {
+            Pose2::new(x, 0.0, 0.0)
+        }; // a jump
+        frames.push(Frame {
+            stamp,
+            odom_from_base: odometry,
+            range: scan(ranges),
+            truth: None,
+        });
     }
-    frames.push(Frame { stamp: f64::NAN, odom_from_base: Pose2::new(f64::NAN, 0.0, 0.0), range: scan(room_ranges(0.0)), truth: None });
+    frames.push(Frame {
+        stamp: f64::NAN,
+        odom_from_base: Pose2::new(f64::NAN, 0.0, 0.0),
+        range: scan(room_ranges(0.0)),
+        truth: None,
+    });
     let mut errors = 0;
     for frame in &frames {
         match mapper.update(frame) {
@@ -79,14 +93,22 @@ fn truncated_and_garbage_logs_are_read_up_to_the_damage() {
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
     let log = CarmenLog::read(&cut).expect("the part before the cut is usable");
     assert!(log.truncated.is_some());
-    assert!(log.scans.len() > 100 && log.scans.len() < 910, "{}", log.scans.len());
+    assert!(
+        log.scans.len() > 100 && log.scans.len() < 910,
+        "{}",
+        log.scans.len()
+    );
 
     // Garbage lines between good ones.
     let garbage = dir.join("garbage.log");
     let mut file = std::fs::File::create(&garbage).unwrap();
     writeln!(file, "FLASER 180 not numbers at all").unwrap();
     writeln!(file, "\u{0}\u{1}\u{2} binary junk").unwrap();
-    let ranges = room_ranges(0.0).iter().map(|r| r.to_string()).collect::<Vec<_>>().join(" ");
+    let ranges = room_ranges(0.0)
+        .iter()
+        .map(|r| r.to_string())
+        .collect::<Vec<_>>()
+        .join(" ");
     writeln!(file, "FLASER 180 {ranges} 0 0 0 0 0 0 1.0 host 1.0").unwrap();
     writeln!(file, "FLASER 180 {ranges} 0.1 0 0 0.1 0 0 1.2 host 1.2").unwrap();
     drop(file);
@@ -102,7 +124,12 @@ fn truncated_and_garbage_logs_are_read_up_to_the_damage() {
     // Not a log at all.
     let text = dir.join("notes.txt");
     std::fs::write(&text, "just some notes\n").unwrap();
-    assert!(CarmenLog::read(&text).unwrap_err().to_string().contains("no usable FLASER"));
+    assert!(
+        CarmenLog::read(&text)
+            .unwrap_err()
+            .to_string()
+            .contains("no usable FLASER")
+    );
 }
 
 #[test]
@@ -111,7 +138,12 @@ fn corrupt_map_file_is_a_clear_error_and_does_not_touch_the_saved_map() {
     std::fs::create_dir_all(&dir).unwrap();
     let mut mapper = Mapper::new(Config::default());
     for k in 0..5 {
-        let frame = Frame { stamp: k as f64, odom_from_base: Pose2::new(k as f64 * 0.2, 0.0, 0.0), range: scan(room_ranges(k as f64 * 0.2)), truth: None };
+        let frame = Frame {
+            stamp: k as f64,
+            odom_from_base: Pose2::new(k as f64 * 0.2, 0.0, 0.0),
+            range: scan(room_ranges(k as f64 * 0.2)),
+            truth: None,
+        };
         mapper.update(&frame).unwrap();
     }
     let path = dir.join("map.prism");

@@ -12,8 +12,14 @@ use prism_topomap::{Config, Mapper, Mode};
 
 #[test]
 fn intel_lab_large_noise_maps_saves_and_relocalizes() {
-    let Some(log) = common::carmen_log("intel-corrected.log.gz") else { return };
-    let source = OdometrySource { kind: LogKind::Corrected, noise: NoiseLevel::Large, seed: 1 };
+    let Some(log) = common::carmen_log("intel-corrected.log.gz") else {
+        return;
+    };
+    let source = OdometrySource {
+        kind: LogKind::Corrected,
+        noise: NoiseLevel::Large,
+        seed: 1,
+    };
     let loaded = run_log::load(&log, source).unwrap();
     let reference = loaded.reference.clone().unwrap();
     let mut mapper = Mapper::new(Config::default());
@@ -22,31 +28,56 @@ fn intel_lab_large_noise_maps_saves_and_relocalizes() {
     eprintln!("{figures:?}");
     assert_eq!(figures.components, 1);
     assert!(figures.localized_fraction >= 0.95, "{figures:?}");
-    assert!(mapper.stats().loop_closures > 0, "no loop closed on a log full of loops");
+    assert!(
+        mapper.stats().loop_closures > 0,
+        "no loop closed on a log full of loops"
+    );
 
     let dir = std::env::temp_dir().join(format!("prism-e2e-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("map.prism");
     map_file::save(&path, &mapper.map_contents()).unwrap();
     let per_location = std::fs::metadata(&path).unwrap().len() as f64 / mapper.map().len() as f64;
-    assert!(per_location <= 20_000.0, "{per_location} bytes per location");
+    assert!(
+        per_location <= 20_000.0,
+        "{per_location} bytes per location"
+    );
     let contents = map_file::load(&path).unwrap();
-    let mut localizer = Mapper::from_contents(Config::default(), contents, Mode::Localization).unwrap();
-    assert!(localizer.map().locations() == mapper.map().locations(), "locations changed on reload");
+    let mut localizer =
+        Mapper::from_contents(Config::default(), contents, Mode::Localization).unwrap();
+    assert!(
+        localizer.map().locations() == mapper.map().locations(),
+        "locations changed on reload"
+    );
     let sorted = |mut edges: Vec<prism_topomap::graph::Edge>| {
         edges.sort_by_key(|e| (e.u, e.v));
         edges
     };
-    assert!(sorted(localizer.map().edges()) == sorted(mapper.map().edges()), "edges changed on reload");
+    assert!(
+        sorted(localizer.map().edges()) == sorted(mapper.map().edges()),
+        "edges changed on reload"
+    );
 
     // Localization only: the second half of the log, with other noise, in the frozen map.
-    let second = OdometrySource { kind: LogKind::Corrected, noise: NoiseLevel::Large, seed: 7 };
+    let second = OdometrySource {
+        kind: LogKind::Corrected,
+        noise: NoiseLevel::Large,
+        seed: 7,
+    };
     let frames = run_log::load(&log, second).unwrap().frames;
     let half = frames.len() / 2;
     let record = run_log::run(&mut localizer, &frames[half..], false, |_, _| Ok(())).unwrap();
-    assert_eq!(localizer.map().len(), mapper.map().len(), "localization must not change the map");
+    assert_eq!(
+        localizer.map().len(),
+        mapper.map().len(),
+        "localization must not change the map"
+    );
     assert_eq!(localizer.map().edge_count(), mapper.map().edge_count());
-    let first = record.frames.iter().position(|f| f.location.is_some()).expect("relocalized");
+    let first = record
+        .frames
+        .iter()
+        .position(|f| f.location.is_some())
+        .expect("relocalized");
     let mut close = 0;
     for (k, frame) in record.frames.iter().enumerate().skip(first) {
         let location = localizer.map().location(frame.location.unwrap()).unwrap();

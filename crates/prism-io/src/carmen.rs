@@ -42,7 +42,9 @@ pub enum CarmenError {
         source: std::io::Error,
     },
     /// The file holds no usable FLASER message.
-    #[error("{path} holds no usable FLASER message ({lines} lines read, {skipped} skipped): not a CARMEN laser log?")]
+    #[error(
+        "{path} holds no usable FLASER message ({lines} lines read, {skipped} skipped): not a CARMEN laser log?"
+    )]
     NoScans {
         /// The log path.
         path: PathBuf,
@@ -65,7 +67,10 @@ pub enum LogKind {
 impl LogKind {
     /// Guesses from the file name: names containing "corrected" are corrected logs.
     pub fn from_path(path: &Path) -> LogKind {
-        let name = path.file_name().map(|n| n.to_string_lossy().to_lowercase()).unwrap_or_default();
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().to_lowercase())
+            .unwrap_or_default();
         if name.contains("corrected") {
             LogKind::Corrected
         } else {
@@ -130,10 +135,18 @@ impl CarmenLog {
             });
         }
         if let Some(reason) = &log.log.truncated {
-            tracing::warn!("{}: log ends abruptly ({reason}); using the {} scans before the cut", path.display(), log.log.scans.len());
+            tracing::warn!(
+                "{}: log ends abruptly ({reason}); using the {} scans before the cut",
+                path.display(),
+                log.log.scans.len()
+            );
         }
         if log.log.skipped_lines > 0 {
-            tracing::warn!("{}: skipped {} malformed lines", path.display(), log.log.skipped_lines);
+            tracing::warn!(
+                "{}: skipped {} malformed lines",
+                path.display(),
+                log.log.skipped_lines
+            );
         }
         Ok(log.log)
     }
@@ -193,10 +206,14 @@ impl CarmenLog {
                 }
             }
         }
-        if let Some(max) = log.params.get("robot_front_laser_max").and_then(|v| v.parse::<f32>().ok()) {
-            if max.is_finite() && max > 0.0 {
-                log.laser_max = max;
-            }
+        if let Some(max) = log
+            .params
+            .get("robot_front_laser_max")
+            .and_then(|v| v.parse::<f32>().ok())
+            && max.is_finite()
+            && max > 0.0
+        {
+            log.laser_max = max;
         }
         Parsed { log, lines_read }
     }

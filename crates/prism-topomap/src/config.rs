@@ -237,7 +237,6 @@ impl Default for Config {
 }
 
 impl Config {
-
     /// Reads a configuration from TOML; missing fields take their defaults.
     pub fn from_toml(text: &str) -> Result<Self, toml::de::Error> {
         toml::from_str(text)

@@ -82,7 +82,12 @@ impl TopoMap {
     /// nothing) for a self-loop, an unknown id, a non-finite pose or an existing edge: the
     /// first edge between two locations is kept.
     pub fn add_edge(&mut self, u: LocationId, v: LocationId, u_from_v: Pose2) -> bool {
-        if u == v || u >= self.len() || v >= self.len() || !u_from_v.is_finite() || self.edge(u, v).is_some() {
+        if u == v
+            || u >= self.len()
+            || v >= self.len()
+            || !u_from_v.is_finite()
+            || self.edge(u, v).is_some()
+        {
             return false;
         }
         self.adjacency[u].push((v, u_from_v));
@@ -112,7 +117,11 @@ impl TopoMap {
 
     /// `u_from_v` when the edge exists.
     pub fn edge(&self, u: LocationId, v: LocationId) -> Option<Pose2> {
-        self.adjacency.get(u)?.iter().find(|(w, _)| *w == v).map(|(_, pose)| *pose)
+        self.adjacency
+            .get(u)?
+            .iter()
+            .find(|(w, _)| *w == v)
+            .map(|(_, pose)| *pose)
     }
 
     /// Neighbours of `u` with `u_from_neighbour`.
@@ -126,7 +135,11 @@ impl TopoMap {
         for (u, list) in self.adjacency.iter().enumerate() {
             for (v, u_from_v) in list {
                 if u < *v {
-                    edges.push(Edge { u, v: *v, u_from_v: *u_from_v });
+                    edges.push(Edge {
+                        u,
+                        v: *v,
+                        u_from_v: *u_from_v,
+                    });
                 }
             }
         }
@@ -163,7 +176,12 @@ impl TopoMap {
 
     /// Dijkstra shortest path by edge translation length; stops early at the goal and gives
     /// up beyond `max_length` metres.
-    pub fn shortest_path(&self, start: LocationId, goal: LocationId, max_length: f64) -> Option<GraphPath> {
+    pub fn shortest_path(
+        &self,
+        start: LocationId,
+        goal: LocationId,
+        max_length: f64,
+    ) -> Option<GraphPath> {
         if start >= self.len() || goal >= self.len() {
             return None;
         }
@@ -171,8 +189,15 @@ impl TopoMap {
         let mut previous: Vec<Option<LocationId>> = vec![None; self.len()];
         let mut heap = BinaryHeap::new();
         distance[start] = 0.0;
-        heap.push(Visit { distance: 0.0, location: start });
-        while let Some(Visit { distance: d, location: u }) = heap.pop() {
+        heap.push(Visit {
+            distance: 0.0,
+            location: start,
+        });
+        while let Some(Visit {
+            distance: d,
+            location: u,
+        }) = heap.pop()
+        {
             if u == goal {
                 break;
             }
@@ -184,7 +209,10 @@ impl TopoMap {
                 if candidate < distance[*v] {
                     distance[*v] = candidate;
                     previous[*v] = Some(u);
-                    heap.push(Visit { distance: candidate, location: *v });
+                    heap.push(Visit {
+                        distance: candidate,
+                        location: *v,
+                    });
                 }
             }
         }
@@ -219,7 +247,10 @@ impl Eq for Visit {}
 impl Ord for Visit {
     fn cmp(&self, other: &Self) -> Ordering {
         // Reversed: BinaryHeap is a max-heap and Dijkstra pops the nearest first.
-        other.distance.total_cmp(&self.distance).then(other.location.cmp(&self.location))
+        other
+            .distance
+            .total_cmp(&self.distance)
+            .then(other.location.cmp(&self.location))
     }
 }
 
@@ -254,7 +285,10 @@ mod tests {
         let b_from_c = Pose2::new(1.0, 1.0, -0.2);
         assert!(map.add_edge(ids[0], ids[1], a_from_b));
         assert!(map.add_edge(ids[1], ids[2], b_from_c));
-        assert!(!map.add_edge(ids[1], ids[0], Pose2::IDENTITY), "first edge wins");
+        assert!(
+            !map.add_edge(ids[1], ids[0], Pose2::IDENTITY),
+            "first edge wins"
+        );
         assert!(!map.add_edge(ids[2], ids[2], Pose2::IDENTITY));
         assert_eq!(map.edge(ids[1], ids[0]), Some(a_from_b.inverse()));
         assert_eq!(map.components(), 2);

@@ -77,7 +77,12 @@ pub struct MapContents {
 
 impl MapContents {
     /// The contents of a map.
-    pub fn from_map(map: &TopoMap, recognizer: &str, descriptor_dimension: usize, grid_geometry: GridGeometry) -> Self {
+    pub fn from_map(
+        map: &TopoMap,
+        recognizer: &str,
+        descriptor_dimension: usize,
+        grid_geometry: GridGeometry,
+    ) -> Self {
         Self {
             recognizer: recognizer.to_string(),
             descriptor_dimension,
@@ -95,7 +100,9 @@ impl MapContents {
                 return Err(format!("location {id} has a malformed grid"));
             }
             if location.descriptor.len() != self.descriptor_dimension {
-                return Err(format!("location {id} has a descriptor of the wrong length"));
+                return Err(format!(
+                    "location {id} has a descriptor of the wrong length"
+                ));
             }
             map.add_location(location);
         }
@@ -110,7 +117,10 @@ impl MapContents {
 
 /// Encodes and writes `contents` to `path` atomically.
 pub fn save(path: &Path, contents: &MapContents) -> Result<(), MapFileError> {
-    let io_error = |source| MapFileError::Io { path: path.to_path_buf(), source };
+    let io_error = |source| MapFileError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
     let encoded = postcard::to_allocvec(contents).map_err(|e| MapFileError::Corrupt {
         path: path.to_path_buf(),
         reason: format!("encoding failed: {e}"),
@@ -125,7 +135,10 @@ pub fn save(path: &Path, contents: &MapContents) -> Result<(), MapFileError> {
     bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
     bytes.extend_from_slice(&payload);
 
-    let file_name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_else(|| "map".into());
+    let file_name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_else(|| "map".into());
     let temporary = path.with_file_name(format!(".{file_name}.tmp"));
     let write = || -> std::io::Result<()> {
         let mut file = std::fs::File::create(&temporary)?;
@@ -148,12 +161,21 @@ pub fn save(path: &Path, contents: &MapContents) -> Result<(), MapFileError> {
 
 /// Reads and checks a map file.
 pub fn load(path: &Path) -> Result<MapContents, MapFileError> {
-    let bytes = std::fs::read(path).map_err(|source| MapFileError::Io { path: path.to_path_buf(), source })?;
+    let bytes = std::fs::read(path).map_err(|source| MapFileError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
     decode(&bytes).map_err(|failure| match failure {
         DecodeFailure::NotAMap => MapFileError::NotAMap(path.to_path_buf()),
-        DecodeFailure::Version(found) => MapFileError::UnsupportedVersion { path: path.to_path_buf(), found },
+        DecodeFailure::Version(found) => MapFileError::UnsupportedVersion {
+            path: path.to_path_buf(),
+            found,
+        },
         DecodeFailure::Truncated => MapFileError::Truncated(path.to_path_buf()),
-        DecodeFailure::Corrupt(reason) => MapFileError::Corrupt { path: path.to_path_buf(), reason },
+        DecodeFailure::Corrupt(reason) => MapFileError::Corrupt {
+            path: path.to_path_buf(),
+            reason,
+        },
     })
 }
 
@@ -171,7 +193,8 @@ fn decode(bytes: &[u8]) -> Result<MapContents, DecodeFailure> {
     if bytes.len() < HEADER_LEN {
         return Err(DecodeFailure::Truncated);
     }
-    let word = |at: usize| u32::from_le_bytes([bytes[at], bytes[at + 1], bytes[at + 2], bytes[at + 3]]);
+    let word =
+        |at: usize| u32::from_le_bytes([bytes[at], bytes[at + 1], bytes[at + 2], bytes[at + 3]]);
     let version = word(8);
     if version != FORMAT_VERSION {
         return Err(DecodeFailure::Version(version));
@@ -181,7 +204,9 @@ fn decode(bytes: &[u8]) -> Result<MapContents, DecodeFailure> {
     length.copy_from_slice(&bytes[16..24]);
     let length = u64::from_le_bytes(length);
     if length > MAX_PAYLOAD {
-        return Err(DecodeFailure::Corrupt(format!("payload length {length} is implausible")));
+        return Err(DecodeFailure::Corrupt(format!(
+            "payload length {length} is implausible"
+        )));
     }
     let payload = &bytes[HEADER_LEN..];
     if (payload.len() as u64) < length {
@@ -195,7 +220,8 @@ fn decode(bytes: &[u8]) -> Result<MapContents, DecodeFailure> {
     DeflateDecoder::new(payload)
         .read_to_end(&mut encoded)
         .map_err(|e| DecodeFailure::Corrupt(format!("decompression failed: {e}")))?;
-    postcard::from_bytes(&encoded).map_err(|e| DecodeFailure::Corrupt(format!("decoding failed: {e}")))
+    postcard::from_bytes(&encoded)
+        .map_err(|e| DecodeFailure::Corrupt(format!("decoding failed: {e}")))
 }
 
 #[cfg(test)]
@@ -229,7 +255,8 @@ mod tests {
     }
 
     fn temporary(name: &str) -> PathBuf {
-        let dir = std::env::temp_dir().join(format!("prism-map-file-{}-{name}", std::process::id()));
+        let dir =
+            std::env::temp_dir().join(format!("prism-map-file-{}-{name}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         dir.join("map.prism")
     }
@@ -268,7 +295,10 @@ mod tests {
         let mut future = good.clone();
         future[8] = 99;
         std::fs::write(&path, &future).unwrap();
-        assert!(matches!(load(&path), Err(MapFileError::UnsupportedVersion { found: 99, .. })));
+        assert!(matches!(
+            load(&path),
+            Err(MapFileError::UnsupportedVersion { found: 99, .. })
+        ));
 
         // A save into a missing folder fails and leaves no partial file behind.
         let missing = path.with_file_name("no-such-dir").join("map.prism");

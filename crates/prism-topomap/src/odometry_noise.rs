@@ -47,7 +47,9 @@ impl std::str::FromStr for NoiseLevel {
             "zero" => Ok(NoiseLevel::Zero),
             "medium" => Ok(NoiseLevel::Medium),
             "large" => Ok(NoiseLevel::Large),
-            other => Err(format!("unknown noise level {other:?}: expected zero, medium or large")),
+            other => Err(format!(
+                "unknown noise level {other:?}: expected zero, medium or large"
+            )),
         }
     }
 }
@@ -126,7 +128,11 @@ mod tests {
         let mut poses = Vec::new();
         let mut pose = Pose2::IDENTITY;
         for k in 0..2000 {
-            let step = if k % 250 == 249 { Pose2::new(0.0, 0.0, std::f64::consts::FRAC_PI_2) } else { Pose2::new(0.05, 0.0, 0.0) };
+            let step = if k % 250 == 249 {
+                Pose2::new(0.0, 0.0, std::f64::consts::FRAC_PI_2)
+            } else {
+                Pose2::new(0.05, 0.0, 0.0)
+            };
             pose = pose * step;
             poses.push((k as f64 * 0.2, pose));
         }
@@ -155,12 +161,21 @@ mod tests {
         assert!(final_error(NoiseLevel::Zero, 0) < 1e-9);
         let mean = |level| (0..8).map(|seed| final_error(level, seed)).sum::<f64>() / 8.0;
         let (medium, large) = (mean(NoiseLevel::Medium), mean(NoiseLevel::Large));
-        assert!(medium > 0.01 && large > 1.5 * medium, "medium {medium}, large {large}");
+        assert!(
+            medium > 0.01 && large > 1.5 * medium,
+            "medium {medium}, large {large}"
+        );
     }
 
     #[test]
     fn same_seed_same_odometry() {
-        assert_eq!(final_error(NoiseLevel::Large, 3), final_error(NoiseLevel::Large, 3));
-        assert_ne!(final_error(NoiseLevel::Large, 3), final_error(NoiseLevel::Large, 4));
+        assert_eq!(
+            final_error(NoiseLevel::Large, 3),
+            final_error(NoiseLevel::Large, 3)
+        );
+        assert_ne!(
+            final_error(NoiseLevel::Large, 3),
+            final_error(NoiseLevel::Large, 4)
+        );
     }
 }

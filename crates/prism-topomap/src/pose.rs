@@ -97,7 +97,8 @@ impl Pose2 {
 impl Mul for Pose2 {
     type Output = Pose2;
 
-    /// `a_from_c = a_from_b * b_from_c`.
+    /// `a_from_c = a_from_b * b_from_c`: rotations compose by adding their angles.
+    #[allow(clippy::suspicious_arithmetic_impl)]
     fn mul(self, b_from_c: Pose2) -> Pose2 {
         let [x, y] = self.transform_point([b_from_c.x, b_from_c.y]);
         Pose2::new(x, y, self.theta + b_from_c.theta)

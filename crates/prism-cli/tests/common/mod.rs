@@ -5,13 +5,18 @@ use std::path::PathBuf;
 
 /// The CARMEN log of that name, or `None` (after a notice) when the shared data is absent.
 pub fn carmen_log(name: &str) -> Option<PathBuf> {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/carmen").join(name);
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data/carmen")
+        .join(name);
     if path.exists() {
         return Some(path);
     }
     if std::env::var("CI").is_ok_and(|v| v == "true") {
         panic!("CI=true but {} is missing", path.display());
     }
-    eprintln!("skipping: {} not found (the shared data sits beside the project root)", path.display());
+    eprintln!(
+        "skipping: {} not found (the shared data sits beside the project root)",
+        path.display()
+    );
     None
 }

@@ -13,6 +13,9 @@ pub fn carmen_log(name: &str) -> Option<PathBuf> {
     if std::env::var("CI").is_ok_and(|v| v == "true") {
         panic!("CI=true but {} is missing", path.display());
     }
-    eprintln!("skipping: {} not found (the shared data sits beside the project root)", path.display());
+    eprintln!(
+        "skipping: {} not found (the shared data sits beside the project root)",
+        path.display()
+    );
     None
 }

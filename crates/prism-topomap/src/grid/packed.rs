@@ -30,7 +30,8 @@ impl PackedGrid {
         let mut grid = LocalGrid::unknown(self.geometry);
         let size = self.geometry.size;
         for index in 0..size * size {
-            let code = (self.bytes[index / CELLS_PER_BYTE] >> (2 * (index % CELLS_PER_BYTE))) & 0b11;
+            let code =
+                (self.bytes[index / CELLS_PER_BYTE] >> (2 * (index % CELLS_PER_BYTE))) & 0b11;
             grid.set(index / size, index % size, Cell::from_code(code));
         }
         grid
@@ -46,7 +47,8 @@ impl PackedGrid {
         self.geometry.size > 0
             && self.geometry.resolution.is_finite()
             && self.geometry.resolution > 0.0
-            && self.bytes.len() == (self.geometry.size * self.geometry.size).div_ceil(CELLS_PER_BYTE)
+            && self.bytes.len()
+                == (self.geometry.size * self.geometry.size).div_ceil(CELLS_PER_BYTE)
     }
 
     /// Bytes used by the cells.

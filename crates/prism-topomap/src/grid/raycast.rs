@@ -41,7 +41,10 @@ impl LocalGrid {
                 continue;
             }
             let angle = scan.beam_angle(index) + scan.base_from_laser.theta;
-            let hit = [origin[0] + range * angle.cos(), origin[1] + range * angle.sin()];
+            let hit = [
+                origin[0] + range * angle.cos(),
+                origin[1] + range * angle.sin(),
+            ];
             let Some((row, col)) = geometry.cell_of(hit) else {
                 continue;
             };
@@ -180,8 +183,16 @@ mod tests {
         let grid = LocalGrid::from_scan(&wall_scan(3.0), &config);
         assert_eq!(grid.at_point([3.02, 0.0]), Cell::Occupied);
         assert_eq!(grid.at_point([1.5, 0.5]), Cell::Free);
-        assert_eq!(grid.at_point([4.0, 0.0]), Cell::Unknown, "nothing behind the wall");
-        assert_eq!(grid.at_point([-2.0, 0.0]), Cell::Unknown, "no return: nothing marked");
+        assert_eq!(
+            grid.at_point([4.0, 0.0]),
+            Cell::Unknown,
+            "nothing behind the wall"
+        );
+        assert_eq!(
+            grid.at_point([-2.0, 0.0]),
+            Cell::Unknown,
+            "no return: nothing marked"
+        );
     }
 
     #[test]
@@ -204,8 +215,12 @@ mod tests {
         for k in -20..=20 {
             let y = k as f32 * 0.05;
             cloud.points.push([4.0, y, 0.0]); // wall
-            cloud.points.push([2.0, y, config.floor_height as f32 - 0.2]); // floor
-            cloud.points.push([-3.0, y, config.ceiling_height as f32 + 0.5]); // ceiling
+            cloud
+                .points
+                .push([2.0, y, config.floor_height as f32 - 0.2]); // floor
+            cloud
+                .points
+                .push([-3.0, y, config.ceiling_height as f32 + 0.5]); // ceiling
         }
         cloud.points.push([f32::NAN, 0.0, 0.0]);
         let grid = LocalGrid::from_cloud(&cloud, &config);

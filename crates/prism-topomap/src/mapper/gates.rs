@@ -55,7 +55,13 @@ pub struct RobotState {
 }
 
 /// Judges the match `candidate_from_base` of location `candidate`.
-pub fn judge(map: &TopoMap, robot: &RobotState, candidate: LocationId, candidate_from_base: Pose2, config: &TopoMapConfig) -> Verdict {
+pub fn judge(
+    map: &TopoMap,
+    robot: &RobotState,
+    candidate: LocationId,
+    candidate_from_base: Pose2,
+    config: &TopoMapConfig,
+) -> Verdict {
     let agrees = |predicted: Pose2, distance: f64, angle: f64| {
         predicted.distance_to(&candidate_from_base) <= distance
             && wrap_angle(predicted.theta - candidate_from_base.theta).abs() <= angle
@@ -77,7 +83,11 @@ pub fn judge(map: &TopoMap, robot: &RobotState, candidate: LocationId, candidate
             };
         }
         let tolerance = config.path_agreement + LOOP_PATH_AGREEMENT_PER_METRE * path.length;
-        if !agrees(predicted, tolerance, LOOP_PATH_ANGLE + LOOP_PATH_ANGLE_PER_METRE * path.length) {
+        if !agrees(
+            predicted,
+            tolerance,
+            LOOP_PATH_ANGLE + LOOP_PATH_ANGLE_PER_METRE * path.length,
+        ) {
             return Verdict::Rejected;
         }
     }
@@ -120,7 +130,14 @@ impl PendingClosure {
     /// True when `candidate_from_base`, matched now for `candidate` (the pending location or
     /// one within `max_path` metres of it along the graph), agrees with the pending match
     /// carried forward by odometry.
-    pub fn confirmed_by(&self, map: &TopoMap, candidate: LocationId, candidate_from_base: Pose2, odom_from_base: Pose2, max_path: f64) -> bool {
+    pub fn confirmed_by(
+        &self,
+        map: &TopoMap,
+        candidate: LocationId,
+        candidate_from_base: Pose2,
+        odom_from_base: Pose2,
+        max_path: f64,
+    ) -> bool {
         let pending_now = self.location_from_base_at(odom_from_base);
         let predicted = if candidate == self.location {
             pending_now

@@ -58,7 +58,11 @@ pub struct Localization {
 
 impl Localization {
     /// `location_from_base` now for a candidate, given the current odometry pose.
-    pub fn location_from_base(&self, candidate: &LocalizedCandidate, odom_from_base: Pose2) -> Pose2 {
+    pub fn location_from_base(
+        &self,
+        candidate: &LocalizedCandidate,
+        odom_from_base: Pose2,
+    ) -> Pose2 {
         candidate.location_from_snapshot * self.odom_from_snapshot.between(&odom_from_base)
     }
 }

@@ -38,16 +38,32 @@ impl FeatureCache {
     }
 
     /// ORB features of a location's grid.
-    pub fn orb(&mut self, map: &TopoMap, location: LocationId, matcher: &ScanMatcher) -> Arc<Features> {
+    pub fn orb(
+        &mut self,
+        map: &TopoMap,
+        location: LocationId,
+        matcher: &ScanMatcher,
+    ) -> Arc<Features> {
         self.features(map, location, matcher, true)
     }
 
     /// Corner features of a location's grid.
-    pub fn corners(&mut self, map: &TopoMap, location: LocationId, matcher: &ScanMatcher) -> Arc<Features> {
+    pub fn corners(
+        &mut self,
+        map: &TopoMap,
+        location: LocationId,
+        matcher: &ScanMatcher,
+    ) -> Arc<Features> {
         self.features(map, location, matcher, false)
     }
 
-    fn features(&mut self, map: &TopoMap, location: LocationId, matcher: &ScanMatcher, orb: bool) -> Arc<Features> {
+    fn features(
+        &mut self,
+        map: &TopoMap,
+        location: LocationId,
+        matcher: &ScanMatcher,
+        orb: bool,
+    ) -> Arc<Features> {
         let cached = if orb { &self.orb } else { &self.corners };
         if let Some(Some(features)) = cached.get(location) {
             return features.clone();
@@ -56,7 +72,11 @@ impl FeatureCache {
             Some(grid) => Arc::new(matcher.features(&grid)),
             None => Arc::new(Features::default()),
         };
-        let slot = if orb { &mut self.orb } else { &mut self.corners };
+        let slot = if orb {
+            &mut self.orb
+        } else {
+            &mut self.corners
+        };
         if slot.len() <= location {
             slot.resize(location + 1, None);
         }

@@ -200,7 +200,8 @@ impl Mapper {
     /// A mapper over a loaded map: `Mapping` continues it, `Localization` keeps it frozen.
     /// Either way the robot is first placed in the map by global localization.
     pub fn with_map(config: Config, map: TopoMap, mode: Mode) -> Self {
-        let recognizer: Box<dyn PlaceRecognizer> = Box::new(ScanContext::new(&config.place_recognition));
+        let recognizer: Box<dyn PlaceRecognizer> =
+            Box::new(ScanContext::new(&config.place_recognition));
         let mut index = FlatIndex::new(recognizer.dimension());
         for location in map.locations() {
             index.add(&location.descriptor);
@@ -251,9 +252,15 @@ impl Mapper {
 
     /// A mapper over a map read from a file; fails when the file was made with another
     /// descriptor or grid geometry than `config` gives.
-    pub fn from_contents(config: Config, contents: MapContents, mode: Mode) -> Result<Self, String> {
+    pub fn from_contents(
+        config: Config,
+        contents: MapContents,
+        mode: Mode,
+    ) -> Result<Self, String> {
         let recognizer = ScanContext::new(&config.place_recognition);
-        if contents.recognizer != recognizer.name() || contents.descriptor_dimension != recognizer.dimension() {
+        if contents.recognizer != recognizer.name()
+            || contents.descriptor_dimension != recognizer.dimension()
+        {
             return Err(format!(
                 "the map's descriptors ({}, {} values) differ from the configured ones ({}, {} values)",
                 contents.recognizer,
@@ -275,7 +282,12 @@ impl Mapper {
 
     /// What a map file stores of this mapper.
     pub fn map_contents(&self) -> MapContents {
-        MapContents::from_map(&self.map, self.recognizer.name(), self.recognizer.dimension(), self.config.grid.geometry())
+        MapContents::from_map(
+            &self.map,
+            self.recognizer.name(),
+            self.recognizer.dimension(),
+            self.config.grid.geometry(),
+        )
     }
 
     /// The mode the mapper runs in.
@@ -329,7 +341,9 @@ impl Mapper {
         Ok(UpdateReport {
             frame_index,
             location: self.tracking.map(|t| t.current),
-            location_from_base: self.tracking.map_or(Pose2::IDENTITY, |t| t.location_from_base),
+            location_from_base: self
+                .tracking
+                .map_or(Pose2::IDENTITY, |t| t.location_from_base),
             events,
             update_seconds: total - localization_seconds.unwrap_or(0.0),
             localization_seconds,
@@ -337,7 +351,13 @@ impl Mapper {
     }
 
     /// The four stages of Sec. IV-A, in order.
-    fn maintain_graph(&mut self, snapshot: &Snapshot, frame: &Frame, frame_index: u64, events: &mut Vec<Event>) {
+    fn maintain_graph(
+        &mut self,
+        snapshot: &Snapshot,
+        frame: &Frame,
+        frame_index: u64,
+        events: &mut Vec<Event>,
+    ) {
         let Some(tracking) = self.tracking else {
             self.initialize(snapshot, frame, frame_index, events);
             return;
@@ -352,36 +372,54 @@ impl Mapper {
         if need_change {
             match self.mode {
                 Mode::Mapping => self.add_location(snapshot, frame, frame_index, events),
-                Mode::Localization => tracing::debug!("frame {frame_index}: outside every location, dead reckoning"),
+                Mode::Localization => {
+                    tracing::debug!("frame {frame_index}: outside every location, dead reckoning")
+                }
             }
         }
     }
 
     /// Places the robot: the first location of an empty map, or global localization in a
     /// loaded one (every frame until it succeeds).
-    fn initialize(&mut self, snapshot: &Snapshot, frame: &Frame, frame_index: u64, events: &mut Vec<Event>) {
+    fn initialize(
+        &mut self,
+        snapshot: &Snapshot,
+        frame: &Frame,
+        frame_index: u64,
+        events: &mut Vec<Event>,
+    ) {
         if self.map.is_empty() {
             if self.mode == Mode::Mapping {
                 self.add_location(snapshot, frame, frame_index, events);
             }
             return;
         }
-        if self.last_localization.as_ref().is_none_or(|l| l.stamp != snapshot.stamp) {
-            self.run_localization(snapshot);
-        }
-        let best = self
+        if self
             .last_localization
             .as_ref()
-            .and_then(|l| l.matched.first().map(|c| (c.location, l.location_from_base(c, snapshot.odom_from_base))));
+            .is_none_or(|l| l.stamp != snapshot.stamp)
+        {
+            self.run_localization(snapshot);
+        }
+        let best = self.last_localization.as_ref().and_then(|l| {
+            l.matched
+                .first()
+                .map(|c| (c.location, l.location_from_base(c, snapshot.odom_from_base)))
+        });
         if let Some((location, location_from_base)) = best {
             tracing::info!("frame {frame_index}: relocalized in location {location}");
-            self.tracking = Some(Tracking { current: location, location_from_base });
+            self.tracking = Some(Tracking {
+                current: location,
+                location_from_base,
+            });
             events.push(Event::Initialized(location));
             return;
         }
         self.failed_relocalizations += 1;
         if self.mode == Mode::Mapping && self.failed_relocalizations >= RELOCALIZATION_ATTEMPTS {
-            tracing::warn!("frame {frame_index}: not relocalized in the loaded map; starting a new component");
+            tracing::warn!(
+                "frame {frame_index}: not relocalized in the loaded map; starting a new component"
+            );
             self.add_location(snapshot, frame, frame_index, events);
         }
     }
@@ -393,21 +431,32 @@ impl Mapper {
         let Some(location_grid) = self.cache.grid(&self.map, tracking.current) else {
             return false;
         };
-        if snapshot.stamp - self.last_correction_stamp >= self.config.topomap.pose_correction_period {
+        if snapshot.stamp - self.last_correction_stamp >= self.config.topomap.pose_correction_period
+        {
             self.last_correction_stamp = snapshot.stamp;
-            let features = self.cache.corners(&self.map, tracking.current, &self.edge_matcher);
-            if let Ok(alignment) =
-                self.edge_matcher
-                    .align_with_guess(&snapshot.grid, &location_grid, &features, tracking.location_from_base)
-            {
+            let features = self
+                .cache
+                .corners(&self.map, tracking.current, &self.edge_matcher);
+            if let Ok(alignment) = self.edge_matcher.align_with_guess(
+                &snapshot.grid,
+                &location_grid,
+                &features,
+                tracking.location_from_base,
+            ) {
                 self.stats.pose_corrections += 1;
                 self.set_pose(alignment.candidate_from_reference);
             }
         }
-        let location_from_base = self.tracking.map_or(tracking.location_from_base, |t| t.location_from_base);
+        let location_from_base = self
+            .tracking
+            .map_or(tracking.location_from_base, |t| t.location_from_base);
         let stay = self.fits_location(&location_grid, &snapshot.grid, location_from_base);
         if !stay {
-            tracing::debug!("frame {}: leaving {} at {location_from_base:?}", self.frame_index - 1, tracking.current);
+            tracing::debug!(
+                "frame {}: leaving {} at {location_from_base:?}",
+                self.frame_index - 1,
+                tracking.current
+            );
         }
         stay
     }
@@ -416,7 +465,12 @@ impl Mapper {
     /// the robot's cell is observed in it, it is within `max_edge_length` of its origin and the
     /// IoU of the current grid with it reaches `iou_threshold`. Moves and switches use it too,
     /// so that the robot never enters a location it would leave at once.
-    fn fits_location(&self, location_grid: &LocalGrid, grid: &LocalGrid, location_from_base: Pose2) -> bool {
+    fn fits_location(
+        &self,
+        location_grid: &LocalGrid,
+        grid: &LocalGrid,
+        location_from_base: Pose2,
+    ) -> bool {
         location_grid.contains_point([location_from_base.x, location_from_base.y])
             && location_from_base.translation_norm() <= self.config.topomap.max_edge_length
             && location_grid.iou(grid, location_from_base) >= self.config.topomap.iou_threshold
@@ -425,7 +479,12 @@ impl Mapper {
     /// Stage 2: moves to the nearest neighbour that the robot is closer to than to the current
     /// location's origin (any neighbour within `max_edge_length` once the current location is
     /// left), if scan matching along the edge confirms the odometry-predicted pose.
-    fn move_along_edge(&mut self, snapshot: &Snapshot, need_change: bool, events: &mut Vec<Event>) -> bool {
+    fn move_along_edge(
+        &mut self,
+        snapshot: &Snapshot,
+        need_change: bool,
+        events: &mut Vec<Event>,
+    ) -> bool {
         let Some(tracking) = self.tracking else {
             return false;
         };
@@ -434,7 +493,11 @@ impl Mapper {
         // Hysteresis keeps the robot from flipping between two locations that lie close
         // together, and favours the older of two copies of a place.
         let margin_for = |neighbour: LocationId| {
-            if neighbour < tracking.current { OLDER_NEIGHBOUR_MARGIN } else { NEWER_NEIGHBOUR_MARGIN }
+            if neighbour < tracking.current {
+                OLDER_NEIGHBOUR_MARGIN
+            } else {
+                NEWER_NEIGHBOUR_MARGIN
+            }
         };
         let mut candidates: Vec<(f64, LocationId, Pose2)> = self
             .map
@@ -450,27 +513,41 @@ impl Mapper {
             })
             .collect();
         candidates.sort_by(|a, b| a.0.total_cmp(&b.0));
-        for (distance, neighbour, current_from_neighbour) in candidates.into_iter().take(EDGE_MOVES_PER_FRAME) {
+        for (distance, neighbour, current_from_neighbour) in
+            candidates.into_iter().take(EDGE_MOVES_PER_FRAME)
+        {
             let Some(grid) = self.cache.grid(&self.map, neighbour) else {
                 continue;
             };
             let features = self.cache.corners(&self.map, neighbour, &self.edge_matcher);
             let guess = current_from_neighbour.inverse() * location_from_base;
-            let Ok(alignment) = self.edge_matcher.align_with_guess(&snapshot.grid, &grid, &features, guess) else {
+            let Ok(alignment) =
+                self.edge_matcher
+                    .align_with_guess(&snapshot.grid, &grid, &features, guess)
+            else {
                 continue;
             };
             let handover = distance + margin_for(neighbour) < own_distance;
-            if !handover && !self.fits_location(&grid, &snapshot.grid, alignment.candidate_from_reference) {
+            if !handover
+                && !self.fits_location(&grid, &snapshot.grid, alignment.candidate_from_reference)
+            {
                 continue;
             }
-            tracing::debug!("moved along edge {} → {neighbour} (score {:.2})", tracking.current, alignment.score);
+            tracing::debug!(
+                "moved along edge {} → {neighbour} (score {:.2})",
+                tracking.current,
+                alignment.score
+            );
             self.tracking = Some(Tracking {
                 current: neighbour,
                 location_from_base: alignment.candidate_from_reference,
             });
             self.last_correction_stamp = snapshot.stamp;
             self.stats.edge_moves += 1;
-            events.push(Event::MovedAlongEdge { from: tracking.current, to: neighbour });
+            events.push(Event::MovedAlongEdge {
+                from: tracking.current,
+                to: neighbour,
+            });
             return true;
         }
         false
@@ -480,7 +557,12 @@ impl Mapper {
     /// along the graph) is taken when the current location was left or the robot is nearer to
     /// its origin; a loop candidate is taken once a second localization confirms it, and the
     /// switch adds the closing edge.
-    fn switch_to_localized(&mut self, snapshot: &Snapshot, need_change: bool, events: &mut Vec<Event>) -> bool {
+    fn switch_to_localized(
+        &mut self,
+        snapshot: &Snapshot,
+        need_change: bool,
+        events: &mut Vec<Event>,
+    ) -> bool {
         let Some(tracking) = self.tracking else {
             return false;
         };
@@ -495,14 +577,25 @@ impl Mapper {
         let candidates: Vec<_> = localization
             .matched
             .iter()
-            .map(|c| (*c, localization.location_from_base(c, snapshot.odom_from_base)))
+            .map(|c| {
+                (
+                    *c,
+                    localization.location_from_base(c, snapshot.odom_from_base),
+                )
+            })
             .collect();
         let robot = self.robot_state(snapshot, tracking);
         for (candidate, candidate_from_base) in candidates {
             if candidate.location == tracking.current {
                 continue;
             }
-            let verdict = gates::judge(&self.map, &robot, candidate.location, candidate_from_base, &self.config.topomap);
+            let verdict = gates::judge(
+                &self.map,
+                &robot,
+                candidate.location,
+                candidate_from_base,
+                &self.config.topomap,
+            );
             tracing::debug!(
                 "frame {}: candidate {} (score {:.2}, strict {:.2}, {} inliers) from {}: {verdict:?}",
                 self.frame_index - 1,
@@ -512,20 +605,28 @@ impl Mapper {
                 candidate.inliers,
                 tracking.current
             );
-            let nearer = candidate_from_base.translation_norm() < tracking.location_from_base.translation_norm();
+            let nearer = candidate_from_base.translation_norm()
+                < tracking.location_from_base.translation_norm();
             let fits = self
                 .cache
                 .grid(&self.map, candidate.location)
                 .is_some_and(|grid| self.fits_location(&grid, &snapshot.grid, candidate_from_base));
-            let take = fits && match verdict {
-                Verdict::Rejected => false,
-                Verdict::Consistent => need_change || nearer,
-                Verdict::Loop => {
-                    candidate.score >= self.config.topomap.loop_score_threshold
-                        && candidate.strict_agreement >= self.config.topomap.loop_strict_agreement
-                        && self.loop_confirmed(candidate.location, candidate_from_base, localization_stamp, snapshot)
-                }
-            };
+            let take = fits
+                && match verdict {
+                    Verdict::Rejected => false,
+                    Verdict::Consistent => need_change || nearer,
+                    Verdict::Loop => {
+                        candidate.score >= self.config.topomap.loop_score_threshold
+                            && candidate.strict_agreement
+                                >= self.config.topomap.loop_strict_agreement
+                            && self.loop_confirmed(
+                                candidate.location,
+                                candidate_from_base,
+                                localization_stamp,
+                                snapshot,
+                            )
+                    }
+                };
             if !take {
                 continue;
             }
@@ -533,11 +634,24 @@ impl Mapper {
                 self.close_loop(tracking, candidate.location, candidate_from_base, events);
                 return true;
             }
-            let current_from_candidate = tracking.location_from_base * candidate_from_base.inverse();
+            let current_from_candidate =
+                tracking.location_from_base * candidate_from_base.inverse();
             let linked = self.mode == Mode::Mapping
-                && self.link(tracking.current, candidate.location, current_from_candidate, EdgeKind::Shortcut);
-            tracing::debug!("switched {} → {} by localization (edge added: {linked})", tracking.current, candidate.location);
-            events.push(Event::Relocalized { from: tracking.current, to: candidate.location });
+                && self.link(
+                    tracking.current,
+                    candidate.location,
+                    current_from_candidate,
+                    EdgeKind::Shortcut,
+                );
+            tracing::debug!(
+                "switched {} → {} by localization (edge added: {linked})",
+                tracking.current,
+                candidate.location
+            );
+            events.push(Event::Relocalized {
+                from: tracking.current,
+                to: candidate.location,
+            });
             self.switch_to(candidate.location, candidate_from_base);
             return true;
         }
@@ -545,19 +659,36 @@ impl Mapper {
     }
 
     /// Links the current location with a confirmed loop candidate and moves there.
-    fn close_loop(&mut self, tracking: Tracking, location: LocationId, location_from_base: Pose2, events: &mut Vec<Event>) {
+    fn close_loop(
+        &mut self,
+        tracking: Tracking,
+        location: LocationId,
+        location_from_base: Pose2,
+        events: &mut Vec<Event>,
+    ) {
         let current_from_location = tracking.location_from_base * location_from_base.inverse();
         if self.mode == Mode::Mapping {
-            self.link(tracking.current, location, current_from_location, EdgeKind::LoopClosure);
+            self.link(
+                tracking.current,
+                location,
+                current_from_location,
+                EdgeKind::LoopClosure,
+            );
         }
         tracing::info!("loop closed between {} and {location}", tracking.current);
         self.stats.loop_closures += 1;
-        events.push(Event::LoopClosure { from: tracking.current, to: location });
+        events.push(Event::LoopClosure {
+            from: tracking.current,
+            to: location,
+        });
         self.switch_to(location, location_from_base);
     }
 
     fn switch_to(&mut self, location: LocationId, location_from_base: Pose2) {
-        self.tracking = Some(Tracking { current: location, location_from_base });
+        self.tracking = Some(Tracking {
+            current: location,
+            location_from_base,
+        });
         self.pending_closures.clear();
         self.last_localization = None;
     }
@@ -572,17 +703,29 @@ impl Mapper {
             .filter(|p| p.frame < frame && p.attempts < LOOP_CONFIRMATION_ATTEMPTS)
             .max_by_key(|p| p.frame)?;
         pending.attempts += 1;
-        let (location, guess) = (pending.location, pending.location_from_base_at(snapshot.odom_from_base));
+        let (location, guess) = (
+            pending.location,
+            pending.location_from_base_at(snapshot.odom_from_base),
+        );
         let grid = self.cache.grid(&self.map, location)?;
         let features = self.cache.corners(&self.map, location, &self.edge_matcher);
-        let alignment = self.edge_matcher.align_with_guess(&snapshot.grid, &grid, &features, guess).ok()?;
+        let alignment = self
+            .edge_matcher
+            .align_with_guess(&snapshot.grid, &grid, &features, guess)
+            .ok()?;
         (alignment.strict_agreement >= self.config.topomap.loop_strict_agreement)
             .then_some((location, alignment.candidate_from_reference))
     }
 
     /// Stage 4: a new location at the robot pose, linked to the current one by the odometry
     /// pose and to every consistently localized location by its matched pose.
-    fn add_location(&mut self, snapshot: &Snapshot, frame: &Frame, frame_index: u64, events: &mut Vec<Event>) {
+    fn add_location(
+        &mut self,
+        snapshot: &Snapshot,
+        frame: &Frame,
+        frame_index: u64,
+        events: &mut Vec<Event>,
+    ) {
         let location = Location {
             grid: PackedGrid::pack(&snapshot.grid),
             descriptor: snapshot.descriptor.clone(),
@@ -594,26 +737,48 @@ impl Mapper {
         };
         let previous = self.tracking;
         let robot = previous.map(|tracking| self.robot_state(snapshot, tracking));
-        let consistent: Vec<(LocationId, Pose2)> = match (self.fresh_localization(snapshot.stamp), robot) {
-            (Some(localization), Some(robot)) => localization
-                .matched
-                .iter()
-                .map(|c| (c.location, localization.location_from_base(c, snapshot.odom_from_base)))
-                .filter(|(location, location_from_base)| {
-                    gates::judge(&self.map, &robot, *location, *location_from_base, &self.config.topomap) == Verdict::Consistent
-                })
-                .collect(),
-            _ => Vec::new(),
-        };
+        let consistent: Vec<(LocationId, Pose2)> =
+            match (self.fresh_localization(snapshot.stamp), robot) {
+                (Some(localization), Some(robot)) => localization
+                    .matched
+                    .iter()
+                    .map(|c| {
+                        (
+                            c.location,
+                            localization.location_from_base(c, snapshot.odom_from_base),
+                        )
+                    })
+                    .filter(|(location, location_from_base)| {
+                        gates::judge(
+                            &self.map,
+                            &robot,
+                            *location,
+                            *location_from_base,
+                            &self.config.topomap,
+                        ) == Verdict::Consistent
+                    })
+                    .collect(),
+                _ => Vec::new(),
+            };
         let id = self.map.add_location(location);
         self.index.add(&snapshot.descriptor);
         let mut linked = Vec::new();
         if let Some(tracking) = previous {
-            self.link(tracking.current, id, tracking.location_from_base, EdgeKind::Odometry);
+            self.link(
+                tracking.current,
+                id,
+                tracking.location_from_base,
+                EdgeKind::Odometry,
+            );
             linked.push(tracking.current);
         }
         for (location, location_from_base) in consistent {
-            if self.link(id, location, location_from_base.inverse(), EdgeKind::Localized) {
+            if self.link(
+                id,
+                location,
+                location_from_base.inverse(),
+                EdgeKind::Localized,
+            ) {
                 linked.push(location);
             }
         }
@@ -621,7 +786,10 @@ impl Mapper {
         if previous.is_none() {
             events.push(Event::Initialized(id));
         }
-        events.push(Event::NewLocation { location: id, linked });
+        events.push(Event::NewLocation {
+            location: id,
+            linked,
+        });
         self.tracking = Some(Tracking {
             current: id,
             location_from_base: Pose2::IDENTITY,
@@ -633,13 +801,27 @@ impl Mapper {
     /// True when an independent match confirms the loop candidate: a match from another
     /// localization, or of another location (the same one or one close along the graph to it)
     /// in the same localization. Otherwise the candidate is remembered for later.
-    fn loop_confirmed(&mut self, location: LocationId, location_from_base: Pose2, localization_stamp: f64, snapshot: &Snapshot) -> bool {
+    fn loop_confirmed(
+        &mut self,
+        location: LocationId,
+        location_from_base: Pose2,
+        localization_stamp: f64,
+        snapshot: &Snapshot,
+    ) -> bool {
         let max_age = self.config.topomap.localization_max_age;
-        self.pending_closures.retain(|p| snapshot.stamp - p.stamp <= max_age);
-        let independent = |p: &PendingClosure| p.stamp != localization_stamp || p.location != location;
+        self.pending_closures
+            .retain(|p| snapshot.stamp - p.stamp <= max_age);
+        let independent =
+            |p: &PendingClosure| p.stamp != localization_stamp || p.location != location;
         let confirmed = self.pending_closures.iter().any(|p| {
             independent(p)
-                && p.confirmed_by(&self.map, location, location_from_base, snapshot.odom_from_base, self.config.topomap.max_path_estimate_length)
+                && p.confirmed_by(
+                    &self.map,
+                    location,
+                    location_from_base,
+                    snapshot.odom_from_base,
+                    self.config.topomap.max_path_estimate_length,
+                )
         });
         if !confirmed && !self.pending_closures.iter().any(|p| !independent(p)) {
             self.pending_closures.push(PendingClosure {
@@ -657,7 +839,12 @@ impl Mapper {
     fn link(&mut self, u: LocationId, v: LocationId, u_from_v: Pose2, kind: EdgeKind) -> bool {
         let added = self.map.add_edge(u, v, u_from_v);
         if added {
-            self.edge_origins.push(EdgeOrigin { u, v, kind, frame: self.frame_index.saturating_sub(1) });
+            self.edge_origins.push(EdgeOrigin {
+                u,
+                v,
+                kind,
+                frame: self.frame_index.saturating_sub(1),
+            });
         }
         added
     }
@@ -736,7 +923,10 @@ impl Mapper {
     fn monotonic_stamp(&mut self, stamp: f64, frame_index: u64) -> f64 {
         let stamp = match self.previous_stamp {
             Some(previous) if stamp < previous => {
-                tracing::warn!("frame {frame_index}: time went backwards by {:.3} s; holding the clock", previous - stamp);
+                tracing::warn!(
+                    "frame {frame_index}: time went backwards by {:.3} s; holding the clock",
+                    previous - stamp
+                );
                 previous
             }
             _ => stamp,

@@ -21,7 +21,11 @@ fn hamming(a: &BinaryDescriptor, b: &BinaryDescriptor) -> u32 {
 }
 
 /// Ratio-tested nearest neighbours over all candidate features.
-pub fn ratio_matches(reference: &Features, candidate: &Features, ratio: f32) -> Vec<Correspondence> {
+pub fn ratio_matches(
+    reference: &Features,
+    candidate: &Features,
+    ratio: f32,
+) -> Vec<Correspondence> {
     gated(reference, candidate, ratio, |_, _| true)
 }
 
@@ -50,7 +54,12 @@ fn gated(
     for (point, descriptor) in reference.points.iter().zip(&reference.descriptors) {
         let mut best: Option<(u32, usize)> = None;
         let mut second = u32::MAX;
-        for (index, (other_point, other)) in candidate.points.iter().zip(&candidate.descriptors).enumerate() {
+        for (index, (other_point, other)) in candidate
+            .points
+            .iter()
+            .zip(&candidate.descriptors)
+            .enumerate()
+        {
             if !admissible(point, other_point) {
                 continue;
             }

@@ -51,7 +51,11 @@ fn to_metric(geometry: &GridGeometry, col: f32, row: f32) -> [f64; 2] {
 }
 
 /// ORB features of a wall image.
-pub fn orb_features(image: &Image<u8, 1>, geometry: &GridGeometry, max_features: usize) -> Features {
+pub fn orb_features(
+    image: &Image<u8, 1>,
+    geometry: &GridGeometry,
+    max_features: usize,
+) -> Features {
     let detector = OrbDetector {
         n_keypoints: max_features,
         ..OrbDetector::default()
@@ -90,7 +94,11 @@ pub fn corner_features(
     if corners.is_empty() {
         return Features::default();
     }
-    let pixels: Vec<f32> = image.as_slice().iter().map(|p| f32::from(*p) / 255.0).collect();
+    let pixels: Vec<f32> = image
+        .as_slice()
+        .iter()
+        .map(|p| f32::from(*p) / 255.0)
+        .collect();
     let Ok(image_f32) = Image::<f32, 1>::new(size, pixels) else {
         return Features::default();
     };
@@ -98,7 +106,10 @@ pub fn corner_features(
         n_scales: 1,
         ..OrbDetector::default()
     };
-    let keypoints: Vec<(f32, f32)> = corners.iter().map(|(row, col)| (*row as f32, *col as f32)).collect();
+    let keypoints: Vec<(f32, f32)> = corners
+        .iter()
+        .map(|(row, col)| (*row as f32, *col as f32))
+        .collect();
     let scales = vec![1.0; keypoints.len()];
     let orientations = vec![0.0; keypoints.len()];
     let Ok((descriptors, computed)) =
@@ -116,7 +127,9 @@ pub fn corner_features(
         let Some(descriptor) = next_descriptor.next() else {
             break;
         };
-        features.points.push(to_metric(geometry, *col as f32, *row as f32));
+        features
+            .points
+            .push(to_metric(geometry, *col as f32, *row as f32));
         features.descriptors.push(descriptor);
     }
     features

@@ -18,11 +18,23 @@ const STRICT_TOLERANCE_CELLS: usize = 1;
 const IOU_EXPONENT: f64 = 0.25;
 
 /// The fitness of `candidate_from_reference` and the IoU it gives, in `[0, 1]`.
-pub fn fitness(reference: &LocalGrid, candidate: &LocalGrid, candidate_from_reference: Pose2) -> Fitness {
+pub fn fitness(
+    reference: &LocalGrid,
+    candidate: &LocalGrid,
+    candidate_from_reference: Pose2,
+) -> Fitness {
     let warped = reference.warped(candidate_from_reference);
     let size = candidate.size();
-    let walls_reference: Vec<bool> = warped.cells().iter().map(|c| *c == Cell::Occupied).collect();
-    let walls_candidate: Vec<bool> = candidate.cells().iter().map(|c| *c == Cell::Occupied).collect();
+    let walls_reference: Vec<bool> = warped
+        .cells()
+        .iter()
+        .map(|c| *c == Cell::Occupied)
+        .collect();
+    let walls_candidate: Vec<bool> = candidate
+        .cells()
+        .iter()
+        .map(|c| *c == Cell::Occupied)
+        .collect();
     let near_reference = dilate(&walls_reference, size, WALL_TOLERANCE_CELLS);
     let near_candidate = dilate(&walls_candidate, size, WALL_TOLERANCE_CELLS);
     let adjacent_candidate = dilate(&walls_candidate, size, STRICT_TOLERANCE_CELLS);
@@ -46,17 +58,30 @@ pub fn fitness(reference: &LocalGrid, candidate: &LocalGrid, candidate_from_refe
         if walls_candidate[index] && cell_reference == Cell::Free && !near_reference[index] {
             bad += 1;
         }
-        let (known_reference, known_candidate) = (cell_reference.is_known(), cell_candidate.is_known());
+        let (known_reference, known_candidate) =
+            (cell_reference.is_known(), cell_candidate.is_known());
         intersection += usize::from(known_reference && known_candidate);
         union += usize::from(known_reference || known_candidate);
     }
-    let iou = if union == 0 { 0.0 } else { intersection as f64 / union as f64 };
-    let agreement = if good + bad == 0 { 0.0 } else { good as f64 / (good + bad) as f64 };
+    let iou = if union == 0 {
+        0.0
+    } else {
+        intersection as f64 / union as f64
+    };
+    let agreement = if good + bad == 0 {
+        0.0
+    } else {
+        good as f64 / (good + bad) as f64
+    };
     Fitness {
         score: agreement * iou.powf(IOU_EXPONENT),
         wall_agreement: agreement,
         iou,
-        strict_agreement: if overlapping_walls == 0 { 0.0 } else { adjacent_walls as f64 / overlapping_walls as f64 },
+        strict_agreement: if overlapping_walls == 0 {
+            0.0
+        } else {
+            adjacent_walls as f64 / overlapping_walls as f64
+        },
     }
 }
 
@@ -105,7 +130,8 @@ mod tests {
         let mut grid = LocalGrid::unknown(GridGeometry::new(0.1, 5.0));
         for row in 10..90 {
             for col in 10..90 {
-                let wall = row == 10 || row == 89 || col == 10 || col == 89 || (row == 50 && col < 40);
+                let wall =
+                    row == 10 || row == 89 || col == 10 || col == 89 || (row == 50 && col < 40);
                 grid.set(row, col, if wall { Cell::Occupied } else { Cell::Free });
             }
         }

@@ -78,7 +78,9 @@ impl ScanMatcher {
         let image = wall_image::wall_image(grid);
         let geometry = grid.geometry();
         match self.config.detector_type {
-            DetectorType::Orb => features::orb_features(&image, &geometry, self.config.max_features),
+            DetectorType::Orb => {
+                features::orb_features(&image, &geometry, self.config.max_features)
+            }
             DetectorType::HarrisWithDistance => {
                 features::corner_features(&image, &geometry, self.config.max_features)
             }
@@ -86,10 +88,19 @@ impl ScanMatcher {
     }
 
     /// Aligns `reference` to `candidate` without a guess (global localization).
-    pub fn align(&self, reference: &LocalGrid, candidate: &LocalGrid) -> Result<Alignment, MatchFailure> {
+    pub fn align(
+        &self,
+        reference: &LocalGrid,
+        candidate: &LocalGrid,
+    ) -> Result<Alignment, MatchFailure> {
         let reference_features = self.features(reference);
         let candidate_features = self.features(candidate);
-        self.align_features(reference, &reference_features, candidate, &candidate_features)
+        self.align_features(
+            reference,
+            &reference_features,
+            candidate,
+            &candidate_features,
+        )
     }
 
     /// Aligns with precomputed features; the grids are needed for the fitness.
@@ -116,10 +127,20 @@ impl ScanMatcher {
                 self.config.search_radius,
             ),
         };
-        let fit = rigid_fit::align(&pairs, &self.config.outlier_thresholds, self.config.min_matches)
-            .ok_or(MatchFailure::TooFewMatches)?;
-        let candidate_from_reference = refine::refine(reference, candidate, fit.candidate_from_reference);
-        let Fitness { score, iou, strict_agreement, .. } = fitness::fitness(reference, candidate, candidate_from_reference);
+        let fit = rigid_fit::align(
+            &pairs,
+            &self.config.outlier_thresholds,
+            self.config.min_matches,
+        )
+        .ok_or(MatchFailure::TooFewMatches)?;
+        let candidate_from_reference =
+            refine::refine(reference, candidate, fit.candidate_from_reference);
+        let Fitness {
+            score,
+            iou,
+            strict_agreement,
+            ..
+        } = fitness::fitness(reference, candidate, candidate_from_reference);
         let alignment = Alignment {
             candidate_from_reference,
             score,
@@ -149,7 +170,12 @@ impl ScanMatcher {
         let prealigned = reference.warped(guess);
         let prealigned_features = self.features(&prealigned);
         let by_features = self
-            .align_features(&prealigned, &prealigned_features, candidate, candidate_features)
+            .align_features(
+                &prealigned,
+                &prealigned_features,
+                candidate,
+                candidate_features,
+            )
             .map(|correction| Alignment {
                 candidate_from_reference: correction.candidate_from_reference * guess,
                 ..correction
@@ -160,7 +186,8 @@ impl ScanMatcher {
             // good enough for dense refinement alone, which the fitness then judges.
             Err(_) => self.refine_guess(reference, candidate, guess)?,
         };
-        let turn = crate::pose::wrap_angle(alignment.candidate_from_reference.theta - guess.theta).abs();
+        let turn =
+            crate::pose::wrap_angle(alignment.candidate_from_reference.theta - guess.theta).abs();
         if alignment.candidate_from_reference.distance_to(&guess) > self.config.jump_threshold
             || turn > self.config.jump_angle_threshold
         {
@@ -170,9 +197,19 @@ impl ScanMatcher {
     }
 
     /// Dense refinement of a guess ([`refine`]), accepted on its fitness.
-    fn refine_guess(&self, reference: &LocalGrid, candidate: &LocalGrid, guess: Pose2) -> Result<Alignment, MatchFailure> {
+    fn refine_guess(
+        &self,
+        reference: &LocalGrid,
+        candidate: &LocalGrid,
+        guess: Pose2,
+    ) -> Result<Alignment, MatchFailure> {
         let candidate_from_reference = refine::refine(reference, candidate, guess);
-        let Fitness { score, iou, strict_agreement, .. } = fitness::fitness(reference, candidate, candidate_from_reference);
+        let Fitness {
+            score,
+            iou,
+            strict_agreement,
+            ..
+        } = fitness::fitness(reference, candidate, candidate_from_reference);
         if score >= self.config.score_threshold {
             Ok(Alignment {
                 candidate_from_reference,

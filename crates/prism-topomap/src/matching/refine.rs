@@ -15,7 +15,9 @@ use crate::grid::{Cell, LocalGrid};
 use crate::pose::Pose2;
 
 /// Correspondence gates of the ICP iterations, metres.
-const GATES: [f64; 12] = [0.5, 0.5, 0.4, 0.3, 0.3, 0.25, 0.2, 0.2, 0.2, 0.15, 0.15, 0.15];
+const GATES: [f64; 12] = [
+    0.5, 0.5, 0.4, 0.3, 0.3, 0.25, 0.2, 0.2, 0.2, 0.15, 0.15, 0.15,
+];
 /// Fewer wall pairs than this leave the estimate unchanged.
 const MIN_PAIRS: usize = 20;
 /// A refinement that moves the estimate farther than this is distrusted, metres.
@@ -51,7 +53,10 @@ pub fn refine(reference: &LocalGrid, candidate: &LocalGrid, guess: Pose2) -> Pos
                 continue;
             };
             let c = candidate.geometry().centre_of(row, col);
-            let d_theta = [-sin * point[0] - cos * point[1], cos * point[0] - sin * point[1]];
+            let d_theta = [
+                -sin * point[0] - cos * point[1],
+                cos * point[0] - sin * point[1],
+            ];
             let residual = [q[0] - c[0], q[1] - c[1]];
             match normals.normal(row, col) {
                 Some(n) => normal_equations.add(
@@ -70,7 +75,11 @@ pub fn refine(reference: &LocalGrid, candidate: &LocalGrid, guess: Pose2) -> Pos
         let Some(step) = normal_equations.solve() else {
             return guess;
         };
-        estimate = Pose2::new(estimate.x + step[0], estimate.y + step[1], estimate.theta + step[2]);
+        estimate = Pose2::new(
+            estimate.x + step[0],
+            estimate.y + step[1],
+            estimate.theta + step[2],
+        );
     }
     if !estimate.is_finite() || estimate.distance_to(&guess) > MAX_SHIFT {
         return guess;
@@ -102,7 +111,8 @@ impl NormalEquations {
     fn solve(&self) -> Option<[f64; 3]> {
         let m = &self.jtj;
         let det = |m: &[[f64; 3]; 3]| {
-            m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+                - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
                 + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
         };
         let full = det(m);
@@ -113,8 +123,8 @@ impl NormalEquations {
         let mut step = [0.0; 3];
         for (k, value) in step.iter_mut().enumerate() {
             let mut replaced = *m;
-            for row in 0..3 {
-                replaced[row][k] = -self.jtr[row];
+            for (row, value) in replaced.iter_mut().zip(&self.jtr) {
+                row[k] = -value;
             }
             *value = det(&replaced) / full;
         }
@@ -140,7 +150,10 @@ impl<'a> NormalCache<'a> {
     /// line-like.
     fn normal(&mut self, row: usize, col: usize) -> Option<[f64; 2]> {
         let grid = self.grid;
-        *self.cache.entry((row, col)).or_insert_with(|| wall_normal(grid, row, col))
+        *self
+            .cache
+            .entry((row, col))
+            .or_insert_with(|| wall_normal(grid, row, col))
     }
 }
 
@@ -158,7 +171,10 @@ fn wall_normal(grid: &LocalGrid, row: usize, col: usize) -> Option<[f64; 2]> {
         return None;
     }
     let n = cells.len() as f64;
-    let mean = [cells.iter().map(|p| p[0]).sum::<f64>() / n, cells.iter().map(|p| p[1]).sum::<f64>() / n];
+    let mean = [
+        cells.iter().map(|p| p[0]).sum::<f64>() / n,
+        cells.iter().map(|p| p[1]).sum::<f64>() / n,
+    ];
     let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
     for p in &cells {
         let (dx, dy) = (p[0] - mean[0], p[1] - mean[1]);

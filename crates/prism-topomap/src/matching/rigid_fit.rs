@@ -45,8 +45,14 @@ pub fn fit(pairs: &[Correspondence]) -> Option<Pose2> {
     }
     let (mut sxx, mut syy, mut sxy, mut syx) = (0.0, 0.0, 0.0, 0.0);
     for pair in pairs {
-        let p = [pair.in_reference[0] - p_mean[0], pair.in_reference[1] - p_mean[1]];
-        let q = [pair.in_candidate[0] - q_mean[0], pair.in_candidate[1] - q_mean[1]];
+        let p = [
+            pair.in_reference[0] - p_mean[0],
+            pair.in_reference[1] - p_mean[1],
+        ];
+        let q = [
+            pair.in_candidate[0] - q_mean[0],
+            pair.in_candidate[1] - q_mean[1],
+        ];
         sxx += p[0] * q[0];
         syy += p[1] * q[1];
         sxy += p[0] * q[1];
@@ -65,7 +71,11 @@ fn residual(candidate_from_reference: &Pose2, pair: &Correspondence) -> f64 {
 }
 
 fn inliers_of(pose: &Pose2, pairs: &[Correspondence], threshold: f64) -> Vec<Correspondence> {
-    pairs.iter().filter(|p| residual(pose, p) < threshold).copied().collect()
+    pairs
+        .iter()
+        .filter(|p| residual(pose, p) < threshold)
+        .copied()
+        .collect()
 }
 
 /// xorshift64*: a tiny deterministic generator, enough to pick sample pairs.

@@ -42,7 +42,8 @@ impl FlatIndex {
         if descriptor.len() == self.dimension && descriptor.iter().all(|v| v.is_finite()) {
             self.data.extend_from_slice(descriptor);
         } else {
-            self.data.extend(std::iter::repeat_n(f32::INFINITY, self.dimension));
+            self.data
+                .extend(std::iter::repeat_n(f32::INFINITY, self.dimension));
         }
     }
 
@@ -57,7 +58,11 @@ impl FlatIndex {
             .enumerate()
             .map(|(row, stored)| Neighbour {
                 row,
-                distance: stored.iter().zip(query).map(|(a, b)| (a - b) * (a - b)).sum(),
+                distance: stored
+                    .iter()
+                    .zip(query)
+                    .map(|(a, b)| (a - b) * (a - b))
+                    .sum(),
             })
             .filter(|n| n.distance.is_finite())
             .collect();
@@ -79,7 +84,10 @@ mod tests {
         index.add(&[1.0, 0.0]);
         index.add(&[f32::NAN, 0.0]);
         let found = index.search(&[0.9, 0.1], 5);
-        assert_eq!(found.iter().map(|n| n.row).collect::<Vec<_>>(), vec![2, 0, 1]);
+        assert_eq!(
+            found.iter().map(|n| n.row).collect::<Vec<_>>(),
+            vec![2, 0, 1]
+        );
         assert_eq!(index.len(), 4);
         assert!(index.search(&[1.0], 3).is_empty());
     }

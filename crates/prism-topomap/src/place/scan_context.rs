@@ -32,7 +32,11 @@ impl ScanContext {
         Self {
             num_rings: config.num_rings.max(1),
             num_sectors: config.num_sectors.max(1),
-            max_radius: if config.max_radius > 0.0 { config.max_radius } else { 15.0 },
+            max_radius: if config.max_radius > 0.0 {
+                config.max_radius
+            } else {
+                15.0
+            },
         }
     }
 
@@ -46,7 +50,8 @@ impl ScanContext {
             }
             let ring = ((radius / self.max_radius) * self.num_rings as f64) as usize;
             let angle = y.atan2(x) + PI;
-            let sector = ((angle / (2.0 * PI)) * self.num_sectors as f64) as usize % self.num_sectors;
+            let sector =
+                ((angle / (2.0 * PI)) * self.num_sectors as f64) as usize % self.num_sectors;
             let bin = &mut bins[ring.min(self.num_rings - 1) * self.num_sectors + sector];
             *bin = bin.max(value);
         };
@@ -66,11 +71,18 @@ impl ScanContext {
                 }
             }
             RangeData::Cloud(cloud) => {
-                let finite = cloud.points.iter().filter(|p| p.iter().all(|v| v.is_finite()));
+                let finite = cloud
+                    .points
+                    .iter()
+                    .filter(|p| p.iter().all(|v| v.is_finite()));
                 let lowest = finite.clone().map(|p| p[2]).fold(f32::INFINITY, f32::min);
                 for point in finite {
                     // A small offset keeps the lowest points distinguishable from empty bins.
-                    put(f64::from(point[0]), f64::from(point[1]), point[2] - lowest + 0.1);
+                    put(
+                        f64::from(point[0]),
+                        f64::from(point[1]),
+                        point[2] - lowest + 0.1,
+                    );
                 }
             }
         }
@@ -123,7 +135,12 @@ mod tests {
         let base_from_world = Pose2::new(offset, 0.0, yaw).inverse();
         for k in 0..400 {
             let t = k as f64 / 400.0;
-            for wall in [[-6.0 + 12.0 * t, -3.0], [-6.0 + 12.0 * t, 3.0], [-6.0, -3.0 + 6.0 * t], [6.0, -3.0 + 6.0 * t]] {
+            for wall in [
+                [-6.0 + 12.0 * t, -3.0],
+                [-6.0 + 12.0 * t, 3.0],
+                [-6.0, -3.0 + 6.0 * t],
+                [6.0, -3.0 + 6.0 * t],
+            ] {
                 let p = base_from_world.transform_point(wall);
                 for z in [0.0f32, 1.0, 2.0] {
                     cloud.points.push([p[0] as f32, p[1] as f32, z]);
@@ -139,9 +156,15 @@ mod tests {
         let a = sc.describe(&RangeData::Cloud(room_cloud(0.0, 0.0)), &[]);
         let b = sc.describe(&RangeData::Cloud(room_cloud(1.0, 0.0)), &[]);
         let c = sc.describe(&RangeData::Cloud(room_cloud(0.0, 4.0)), &[]);
-        let distance = |x: &[f32], y: &[f32]| x.iter().zip(y).map(|(p, q)| (p - q) * (p - q)).sum::<f32>();
+        let distance =
+            |x: &[f32], y: &[f32]| x.iter().zip(y).map(|(p, q)| (p - q) * (p - q)).sum::<f32>();
         assert_eq!(a.len(), sc.dimension());
-        assert!(distance(&a, &b) < 0.2 * distance(&a, &c), "{} vs {}", distance(&a, &b), distance(&a, &c));
+        assert!(
+            distance(&a, &b) < 0.2 * distance(&a, &c),
+            "{} vs {}",
+            distance(&a, &b),
+            distance(&a, &c)
+        );
         let empty = sc.describe(&RangeData::Scan(LaserScan::default()), &[]);
         assert!(empty.iter().all(|v| v.is_finite()));
     }
