@@ -194,6 +194,9 @@ pub struct TopoMapConfig {
     /// A loop closure needs at least this share of walls within one cell of the location's
     /// walls, in the localization match and in the confirming match.
     pub loop_strict_agreement: f64,
+    /// Locations that the graph's own path estimate places near the robot, verified at each
+    /// localization besides the `top_k` retrieved ones (0: place recognition only).
+    pub nearby_candidates: usize,
     /// Seconds between two corrections of the pose in the current location by scan matching.
     pub pose_correction_period: f64,
     /// Skip a frame whose odometry moved farther than this since the previous one, metres.
@@ -217,6 +220,7 @@ impl Default for TopoMapConfig {
             max_path_estimate_length: 20.0,
             loop_score_threshold: 0.8,
             loop_strict_agreement: 0.93,
+            nearby_candidates: 0,
             pose_correction_period: 1.0,
             max_odometry_jump: 5.0,
             autosave_period: 60.0,

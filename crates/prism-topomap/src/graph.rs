@@ -236,6 +236,64 @@ impl TopoMap {
     }
 }
 
+/// A location reached from a start location by a shortest path.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reached {
+    /// The location.
+    pub location: LocationId,
+    /// Composition of the edges along the shortest path: `start_from_location`.
+    pub start_from_location: Pose2,
+    /// Length of that path, metres.
+    pub path_length: f64,
+}
+
+impl TopoMap {
+    /// Every location within `max_length` metres of `start` along the graph, with its pose
+    /// composed along the shortest-path tree (Dijkstra), nearest first.
+    pub fn reachable(&self, start: LocationId, max_length: f64) -> Vec<Reached> {
+        if start >= self.len() {
+            return Vec::new();
+        }
+        let mut best = vec![f64::INFINITY; self.len()];
+        let mut pose = vec![Pose2::IDENTITY; self.len()];
+        let mut done = vec![false; self.len()];
+        let mut heap = BinaryHeap::new();
+        let mut out = Vec::new();
+        best[start] = 0.0;
+        heap.push(Visit {
+            distance: 0.0,
+            location: start,
+        });
+        while let Some(Visit {
+            distance,
+            location: u,
+        }) = heap.pop()
+        {
+            if done[u] || distance > max_length {
+                continue;
+            }
+            done[u] = true;
+            out.push(Reached {
+                location: u,
+                start_from_location: pose[u],
+                path_length: distance,
+            });
+            for (v, u_from_v) in &self.adjacency[u] {
+                let candidate = distance + u_from_v.translation_norm();
+                if candidate < best[*v] {
+                    best[*v] = candidate;
+                    pose[*v] = pose[u] * *u_from_v;
+                    heap.push(Visit {
+                        distance: candidate,
+                        location: *v,
+                    });
+                }
+            }
+        }
+        out
+    }
+}
+
 #[derive(PartialEq)]
 struct Visit {
     distance: f64,

@@ -157,4 +157,41 @@ impl LocalGrid {
     pub fn known_cells(&self) -> usize {
         self.cells.iter().filter(|c| c.is_known()).count()
     }
+
+    /// The smallest window holding every cell that satisfies `keep`, grown by `margin` cells
+    /// and clipped to the grid; `None` when no cell does.
+    pub fn bounding_window(&self, margin: usize, keep: impl Fn(Cell) -> bool) -> Option<Window> {
+        let size = self.size();
+        let (mut rows, mut cols) = ((usize::MAX, 0), (usize::MAX, 0));
+        for (index, cell) in self.cells.iter().enumerate() {
+            if keep(*cell) {
+                let (row, col) = (index / size, index % size);
+                rows = (rows.0.min(row), rows.1.max(row));
+                cols = (cols.0.min(col), cols.1.max(col));
+            }
+        }
+        (rows.0 != usize::MAX).then(|| Window {
+            rows: rows.0.saturating_sub(margin)..(rows.1 + margin + 1).min(size),
+            cols: cols.0.saturating_sub(margin)..(cols.1 + margin + 1).min(size),
+        })
+    }
+}
+
+/// A rectangle of cells, `rows × cols` (half-open ranges).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Window {
+    /// Row range.
+    pub rows: std::ops::Range<usize>,
+    /// Column range.
+    pub cols: std::ops::Range<usize>,
+}
+
+impl Window {
+    /// The smallest window holding both.
+    pub fn union(&self, other: &Window) -> Window {
+        Window {
+            rows: self.rows.start.min(other.rows.start)..self.rows.end.max(other.rows.end),
+            cols: self.cols.start.min(other.cols.start)..self.cols.end.max(other.cols.end),
+        }
+    }
 }

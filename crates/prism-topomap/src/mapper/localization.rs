@@ -67,7 +67,8 @@ impl Localization {
     }
 }
 
-/// Retrieves `top_k` locations for the snapshot and verifies each by global scan matching.
+/// Retrieves `top_k` locations for the snapshot, adds the `extra` candidates (locations that
+/// the graph itself places near the robot), and verifies each by global scan matching.
 pub fn localize(
     snapshot: &Snapshot,
     map: &TopoMap,
@@ -75,13 +76,19 @@ pub fn localize(
     matcher: &ScanMatcher,
     cache: &mut FeatureCache,
     top_k: usize,
+    extra: &[LocationId],
 ) -> Localization {
-    let retrieved: Vec<LocationId> = index
+    let mut retrieved: Vec<LocationId> = index
         .search(&snapshot.descriptor, top_k)
         .into_iter()
         .map(|n| n.row)
         .filter(|row| *row < map.len())
         .collect();
+    for location in extra {
+        if !retrieved.contains(location) {
+            retrieved.push(*location);
+        }
+    }
     let mut matched = Vec::new();
     if !retrieved.is_empty() {
         let snapshot_features = matcher.features(&snapshot.grid);

@@ -138,6 +138,10 @@ const LOOP_CONFIRMATION_ATTEMPTS: u32 = 3;
 const OLDER_NEIGHBOUR_MARGIN: f64 = 0.25;
 /// Moving to a newer neighbour needs it to be this much nearer, metres.
 const NEWER_NEIGHBOUR_MARGIN: f64 = 1.0;
+/// How far along the graph nearby locations are looked for, metres.
+const NEARBY_SEARCH_PATH: f64 = 60.0;
+/// Entering a location needs this much more IoU than staying in it.
+const ENTER_IOU_MARGIN: f64 = 0.02;
 /// Neighbours tried per frame when moving along edges.
 const EDGE_MOVES_PER_FRAME: usize = 2;
 
@@ -288,6 +292,11 @@ impl Mapper {
             self.recognizer.dimension(),
             self.config.grid.geometry(),
         )
+    }
+
+    /// The latest localization result, if one is held (for display and diagnostics).
+    pub fn last_localization(&self) -> Option<&Localization> {
+        self.last_localization.as_ref()
     }
 
     /// The mode the mapper runs in.
@@ -471,9 +480,36 @@ impl Mapper {
         grid: &LocalGrid,
         location_from_base: Pose2,
     ) -> bool {
+        self.overlaps(
+            location_grid,
+            grid,
+            location_from_base,
+            self.config.topomap.iou_threshold,
+        )
+    }
+
+    /// The stay test with an IoU margin: entering a location asks for more overlap than
+    /// staying in it, so that the robot does not flip between locations at the threshold.
+    fn can_enter(
+        &self,
+        location_grid: &LocalGrid,
+        grid: &LocalGrid,
+        location_from_base: Pose2,
+    ) -> bool {
+        let threshold = self.config.topomap.iou_threshold + ENTER_IOU_MARGIN;
+        self.overlaps(location_grid, grid, location_from_base, threshold)
+    }
+
+    fn overlaps(
+        &self,
+        location_grid: &LocalGrid,
+        grid: &LocalGrid,
+        location_from_base: Pose2,
+        iou_threshold: f64,
+    ) -> bool {
         location_grid.contains_point([location_from_base.x, location_from_base.y])
             && location_from_base.translation_norm() <= self.config.topomap.max_edge_length
-            && location_grid.iou(grid, location_from_base) >= self.config.topomap.iou_threshold
+            && location_grid.iou(grid, location_from_base) >= iou_threshold
     }
 
     /// Stage 2: moves to the nearest neighbour that the robot is closer to than to the current
@@ -529,7 +565,7 @@ impl Mapper {
             };
             let handover = distance + margin_for(neighbour) < own_distance;
             if !handover
-                && !self.fits_location(&grid, &snapshot.grid, alignment.candidate_from_reference)
+                && !self.can_enter(&grid, &snapshot.grid, alignment.candidate_from_reference)
             {
                 continue;
             }
@@ -610,7 +646,7 @@ impl Mapper {
             let fits = self
                 .cache
                 .grid(&self.map, candidate.location)
-                .is_some_and(|grid| self.fits_location(&grid, &snapshot.grid, candidate_from_base));
+                .is_some_and(|grid| self.can_enter(&grid, &snapshot.grid, candidate_from_base));
             let take = fits
                 && match verdict {
                     Verdict::Rejected => false,
@@ -851,6 +887,7 @@ impl Mapper {
 
     fn run_localization(&mut self, snapshot: &Snapshot) {
         self.last_localization_stamp = Some(snapshot.stamp);
+        let nearby = self.nearby_by_graph();
         let localization = localization::localize(
             snapshot,
             &self.map,
@@ -858,12 +895,47 @@ impl Mapper {
             &self.global_matcher,
             &mut self.cache,
             self.config.place_recognition.top_k,
+            &nearby,
         );
         self.stats.localizations += 1;
         if !localization.matched.is_empty() {
             self.stats.successful_localizations += 1;
         }
         self.last_localization = Some(localization);
+    }
+
+    /// Locations that the graph's own estimate places near the robot but that are not the
+    /// current location or its neighbours (stage 2 handles those): candidates that place
+    /// recognition may miss. The search radius grows with the path length, as path estimates
+    /// accumulate edge errors.
+    fn nearby_by_graph(&self) -> Vec<LocationId> {
+        let topomap = &self.config.topomap;
+        let Some(tracking) = self.tracking.filter(|_| topomap.nearby_candidates > 0) else {
+            return Vec::new();
+        };
+        let neighbours = self.map.neighbours(tracking.current);
+        let mut nearby: Vec<(f64, LocationId)> = self
+            .map
+            .reachable(tracking.current, NEARBY_SEARCH_PATH)
+            .into_iter()
+            .filter(|r| {
+                r.location != tracking.current && neighbours.iter().all(|(n, _)| *n != r.location)
+            })
+            .filter_map(|r| {
+                let distance = r
+                    .start_from_location
+                    .distance_to(&tracking.location_from_base);
+                let radius = topomap.max_edge_length * 0.6
+                    + topomap.path_agreement_per_metre * r.path_length;
+                (distance <= radius).then_some((distance, r.location))
+            })
+            .collect();
+        nearby.sort_by(|a, b| a.0.total_cmp(&b.0));
+        nearby
+            .into_iter()
+            .take(topomap.nearby_candidates)
+            .map(|(_, location)| location)
+            .collect()
     }
 
     fn localization_due(&self, stamp: f64) -> bool {

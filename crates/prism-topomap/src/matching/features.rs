@@ -7,6 +7,7 @@
 //!
 //! Keypoints are returned as metric points of the grid frame.
 
+use super::wall_image::WallImage;
 use crate::grid::GridGeometry;
 use kornia_image::{Image, ImageSize};
 use kornia_imgproc::features::{HarrisResponse, OrbDetector};
@@ -42,20 +43,21 @@ const HARRIS_RELATIVE_THRESHOLD: f32 = 0.01;
 /// Non-maximum suppression half-window, pixels.
 const NMS_RADIUS: usize = 2;
 
-fn to_metric(geometry: &GridGeometry, col: f32, row: f32) -> [f64; 2] {
+fn to_metric(geometry: &GridGeometry, origin: (usize, usize), col: f32, row: f32) -> [f64; 2] {
     let radius = geometry.radius();
     [
-        (f64::from(row) + 0.5) * geometry.resolution - radius,
-        (f64::from(col) + 0.5) * geometry.resolution - radius,
+        (f64::from(row) + origin.0 as f64 + 0.5) * geometry.resolution - radius,
+        (f64::from(col) + origin.1 as f64 + 0.5) * geometry.resolution - radius,
     ]
 }
 
 /// ORB features of a wall image.
 pub fn orb_features(
-    image: &Image<u8, 1>,
+    wall_image: &WallImage,
     geometry: &GridGeometry,
     max_features: usize,
 ) -> Features {
+    let image = &wall_image.image;
     let detector = OrbDetector {
         n_keypoints: max_features,
         ..OrbDetector::default()
@@ -67,7 +69,7 @@ pub fn orb_features(
         points: orb
             .keypoints_xy
             .iter()
-            .map(|[col, row]| to_metric(geometry, *col, *row))
+            .map(|[col, row]| to_metric(geometry, wall_image.origin, *col, *row))
             .collect(),
         descriptors: orb.descriptors,
     }
@@ -75,10 +77,11 @@ pub fn orb_features(
 
 /// Harris corners of a wall image, strongest first, with unsteered BRIEF descriptors.
 pub fn corner_features(
-    image: &Image<u8, 1>,
+    wall_image: &WallImage,
     geometry: &GridGeometry,
     max_features: usize,
 ) -> Features {
+    let image = &wall_image.image;
     let size = image.size();
     let Ok(mut response) = Image::<f32, 1>::from_size_val(size, 0.0) else {
         return Features::default();
@@ -127,9 +130,12 @@ pub fn corner_features(
         let Some(descriptor) = next_descriptor.next() else {
             break;
         };
-        features
-            .points
-            .push(to_metric(geometry, *col as f32, *row as f32));
+        features.points.push(to_metric(
+            geometry,
+            wall_image.origin,
+            *col as f32,
+            *row as f32,
+        ));
         features.descriptors.push(descriptor);
     }
     features
