@@ -144,7 +144,7 @@ impl Default for MatcherConfig {
             max_features: 500,
             search_radius: 1.5,
             jump_threshold: 1.0,
-            jump_angle_threshold: 0.2,
+            jump_angle_threshold: 0.1,
         }
     }
 }

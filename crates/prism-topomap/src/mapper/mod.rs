@@ -140,6 +140,11 @@ const OLDER_NEIGHBOUR_MARGIN: f64 = 0.25;
 const NEWER_NEIGHBOUR_MARGIN: f64 = 1.0;
 /// How far along the graph nearby locations are looked for, metres.
 const NEARBY_SEARCH_PATH: f64 = 60.0;
+/// Frames during which the location just left can only be re-entered by a handover.
+const NO_RETURN_FRAMES: u64 = 10;
+/// A second opinion agrees with a localized pose within these, metres and radians.
+const SECOND_OPINION_DISTANCE: f64 = 0.3;
+const SECOND_OPINION_ANGLE: f64 = 0.05;
 /// Entering a location needs this much more IoU than staying in it.
 const ENTER_IOU_MARGIN: f64 = 0.02;
 /// Neighbours tried per frame when moving along edges.
@@ -167,6 +172,7 @@ pub struct Mapper {
     failed_relocalizations: u32,
     stats: MapperStats,
     edge_origins: Vec<EdgeOrigin>,
+    left_location: Option<(LocationId, u64)>,
 }
 
 /// Why an edge was added (for diagnostics and pictures).
@@ -231,6 +237,7 @@ impl Mapper {
             failed_relocalizations: 0,
             stats: MapperStats::default(),
             edge_origins: Vec::new(),
+            left_location: None,
         }
     }
 
@@ -564,11 +571,18 @@ impl Mapper {
                 continue;
             };
             let handover = distance + margin_for(neighbour) < own_distance;
+            // Leaving a location for one just left is how a robot at the edge of both flips
+            // between them every frame, compounding small match errors: only a handover may
+            // go back.
+            let just_left = self
+                .left_location
+                .is_some_and(|(left, frame)| left == neighbour && self.frame_index - frame <= NO_RETURN_FRAMES);
             if !handover
-                && !self.can_enter(&grid, &snapshot.grid, alignment.candidate_from_reference)
+                && (just_left || !self.can_enter(&grid, &snapshot.grid, alignment.candidate_from_reference))
             {
                 continue;
             }
+            self.left_location = Some((tracking.current, self.frame_index));
             tracing::debug!(
                 "moved along edge {} → {neighbour} (score {:.2})",
                 tracking.current,
@@ -670,6 +684,9 @@ impl Mapper {
                 self.close_loop(tracking, candidate.location, candidate_from_base, events);
                 return true;
             }
+            let Some(candidate_from_base) = self.second_opinion(snapshot, candidate.location, candidate_from_base) else {
+                continue;
+            };
             let current_from_candidate =
                 tracking.location_from_base * candidate_from_base.inverse();
             let linked = self.mode == Mode::Mapping
@@ -692,6 +709,22 @@ impl Mapper {
             return true;
         }
         false
+    }
+
+    /// A second, independent match of a localized pose before it becomes an edge: the corner
+    /// matcher, started from the ORB pose, must land within [`SECOND_OPINION_DISTANCE`] and
+    /// [`SECOND_OPINION_ANGLE`] of it. Returns the refined pose.
+    fn second_opinion(&mut self, snapshot: &Snapshot, location: LocationId, location_from_base: Pose2) -> Option<Pose2> {
+        let grid = self.cache.grid(&self.map, location)?;
+        let features = self.cache.corners(&self.map, location, &self.edge_matcher);
+        let alignment = self
+            .edge_matcher
+            .align_with_guess(&snapshot.grid, &grid, &features, location_from_base)
+            .ok()?;
+        let refined = alignment.candidate_from_reference;
+        let turn = crate::pose::wrap_angle(refined.theta - location_from_base.theta).abs();
+        (refined.distance_to(&location_from_base) <= SECOND_OPINION_DISTANCE && turn <= SECOND_OPINION_ANGLE)
+            .then_some(refined)
     }
 
     /// Links the current location with a confirmed loop candidate and moves there.
@@ -796,6 +829,27 @@ impl Mapper {
                     .collect(),
                 _ => Vec::new(),
             };
+        let consistent: Vec<(LocationId, Pose2)> = consistent
+            .into_iter()
+            .filter_map(|(location, location_from_base)| {
+                self.second_opinion(snapshot, location, location_from_base).map(|pose| (location, pose))
+            })
+            .collect();
+        // The odometry link is only as good as the pose in the current location: correct it
+        // against that location once more.
+        let previous = previous.map(|tracking| {
+            let corrected = self
+                .cache
+                .grid(&self.map, tracking.current)
+                .and_then(|grid| {
+                    let features = self.cache.corners(&self.map, tracking.current, &self.edge_matcher);
+                    self.edge_matcher
+                        .align_with_guess(&snapshot.grid, &grid, &features, tracking.location_from_base)
+                        .ok()
+                })
+                .map_or(tracking.location_from_base, |alignment| alignment.candidate_from_reference);
+            Tracking { location_from_base: corrected, ..tracking }
+        });
         let id = self.map.add_location(location);
         self.index.add(&snapshot.descriptor);
         let mut linked = Vec::new();
