@@ -143,7 +143,7 @@ impl Default for MatcherConfig {
             ratio_test: 0.8,
             max_features: 500,
             search_radius: 1.5,
-            jump_threshold: 1.0,
+            jump_threshold: 0.5,
             jump_angle_threshold: 0.1,
         }
     }

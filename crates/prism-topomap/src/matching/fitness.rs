@@ -24,26 +24,33 @@ pub fn fitness(
     candidate_from_reference: Pose2,
 ) -> Fitness {
     let warped = reference.warped(candidate_from_reference);
-    let size = candidate.size();
-    let walls_reference: Vec<bool> = warped
-        .cells()
-        .iter()
-        .map(|c| *c == Cell::Occupied)
-        .collect();
-    let walls_candidate: Vec<bool> = candidate
-        .cells()
-        .iter()
-        .map(|c| *c == Cell::Occupied)
-        .collect();
-    let near_reference = dilate(&walls_reference, size, WALL_TOLERANCE_CELLS);
-    let near_candidate = dilate(&walls_candidate, size, WALL_TOLERANCE_CELLS);
-    let adjacent_candidate = dilate(&walls_candidate, size, STRICT_TOLERANCE_CELLS);
+    // Cells outside the window of known cells are unknown in both grids and add nothing; the
+    // margin keeps the dilations exact.
+    let margin = WALL_TOLERANCE_CELLS + 1;
+    let window = match (
+        warped.bounding_window(margin, Cell::is_known),
+        candidate.bounding_window(margin, Cell::is_known),
+    ) {
+        (Some(a), Some(b)) => a.union(&b),
+        (Some(a), None) | (None, Some(a)) => a,
+        (None, None) => return Fitness { score: 0.0, wall_agreement: 0.0, iou: 0.0, strict_agreement: 0.0 },
+    };
+    let (height, width) = (window.rows.len(), window.cols.len());
+    let cut = |grid: &LocalGrid| -> Vec<Cell> {
+        window.rows.clone().flat_map(|row| window.cols.clone().map(move |col| (row, col))).map(|(row, col)| grid.get(row, col)).collect()
+    };
+    let (cells_reference, cells_candidate) = (cut(&warped), cut(candidate));
+    let walls_reference: Vec<bool> = cells_reference.iter().map(|c| *c == Cell::Occupied).collect();
+    let walls_candidate: Vec<bool> = cells_candidate.iter().map(|c| *c == Cell::Occupied).collect();
+    let near_reference = dilate(&walls_reference, width, height, WALL_TOLERANCE_CELLS);
+    let near_candidate = dilate(&walls_candidate, width, height, WALL_TOLERANCE_CELLS);
+    let adjacent_candidate = dilate(&walls_candidate, width, height, STRICT_TOLERANCE_CELLS);
     let (mut overlapping_walls, mut adjacent_walls) = (0usize, 0usize);
     let (mut good, mut bad) = (0usize, 0usize);
     let (mut intersection, mut union) = (0usize, 0usize);
-    for index in 0..size * size {
-        let cell_reference = warped.cells()[index];
-        let cell_candidate = candidate.cells()[index];
+    for index in 0..width * height {
+        let cell_reference = cells_reference[index];
+        let cell_candidate = cells_candidate[index];
         if walls_reference[index] && cell_candidate.is_known() {
             overlapping_walls += 1;
             adjacent_walls += usize::from(adjacent_candidate[index]);
@@ -58,8 +65,7 @@ pub fn fitness(
         if walls_candidate[index] && cell_reference == Cell::Free && !near_reference[index] {
             bad += 1;
         }
-        let (known_reference, known_candidate) =
-            (cell_reference.is_known(), cell_candidate.is_known());
+        let (known_reference, known_candidate) = (cell_reference.is_known(), cell_candidate.is_known());
         intersection += usize::from(known_reference && known_candidate);
         union += usize::from(known_reference || known_candidate);
     }
@@ -99,23 +105,24 @@ pub struct Fitness {
     pub strict_agreement: f64,
 }
 
-/// Binary dilation with a `(2·radius + 1)²` square window, as two separable passes.
-fn dilate(mask: &[bool], size: usize, radius: usize) -> Vec<bool> {
+/// Binary dilation with a `(2·radius + 1)²` square window over a `width × height` mask, as
+/// two separable passes.
+fn dilate(mask: &[bool], width: usize, height: usize, radius: usize) -> Vec<bool> {
     let mut rows = vec![false; mask.len()];
-    for row in 0..size {
-        let line = &mask[row * size..(row + 1) * size];
-        for col in 0..size {
+    for row in 0..height {
+        let line = &mask[row * width..(row + 1) * width];
+        for col in 0..width {
             let lo = col.saturating_sub(radius);
-            let hi = (col + radius).min(size - 1);
-            rows[row * size + col] = line[lo..=hi].iter().any(|b| *b);
+            let hi = (col + radius).min(width - 1);
+            rows[row * width + col] = line[lo..=hi].iter().any(|b| *b);
         }
     }
     let mut out = vec![false; mask.len()];
-    for row in 0..size {
+    for row in 0..height {
         let lo = row.saturating_sub(radius);
-        let hi = (row + radius).min(size - 1);
-        for col in 0..size {
-            out[row * size + col] = (lo..=hi).any(|r| rows[r * size + col]);
+        let hi = (row + radius).min(height - 1);
+        for col in 0..width {
+            out[row * width + col] = (lo..=hi).any(|r| rows[r * width + col]);
         }
     }
     out
