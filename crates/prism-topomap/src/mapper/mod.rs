@@ -140,6 +140,8 @@ const OLDER_NEIGHBOUR_MARGIN: f64 = 0.25;
 const NEWER_NEIGHBOUR_MARGIN: f64 = 1.0;
 /// How far along the graph nearby locations are looked for, metres.
 const NEARBY_SEARCH_PATH: f64 = 60.0;
+/// A consistently localized older location is taken even when it is this much farther.
+const OLDER_PREFERENCE: f64 = 1.5;
 /// Frames during which the location just left can only be re-entered by a handover.
 const NO_RETURN_FRAMES: u64 = 10;
 /// A second opinion agrees with a localized pose within these, metres and radians.
@@ -655,7 +657,10 @@ impl Mapper {
                 candidate.inliers,
                 tracking.current
             );
-            let nearer = candidate_from_base.translation_norm()
+            // Of two copies of a place, the older one is the map's: prefer it unless it is
+            // much farther (see OLDER_NEIGHBOUR_MARGIN for the same rule along edges).
+            let preference = if candidate.location < tracking.current { -OLDER_PREFERENCE } else { 0.0 };
+            let nearer = candidate_from_base.translation_norm() + preference
                 < tracking.location_from_base.translation_norm();
             let fits = self
                 .cache
