@@ -252,3 +252,28 @@ impl Config {
         toml::to_string_pretty(self).unwrap_or_default()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn toml_round_trip_and_reference_names() {
+        let config = Config::default();
+        let text = config.to_toml();
+        assert!(
+            text.contains("iou_threshold")
+                && text.contains("outlier_thresholds")
+                && text.contains("top_k")
+        );
+        assert_eq!(Config::from_toml(&text).unwrap(), config);
+        // A partial file keeps the other defaults; the reference's period name is accepted.
+        let partial = Config::from_toml("[topomap]\nlocalization_frequency = 2.0\n").unwrap();
+        assert_eq!(partial.topomap.localization_period, 2.0);
+        assert_eq!(
+            partial.scan_matching_along_edge.detector_type,
+            DetectorType::HarrisWithDistance
+        );
+        assert!(Config::from_toml("[topomap]\nno_such_key = 1\n").is_err());
+    }
+}

@@ -25,7 +25,7 @@ use crate::frame::Frame;
 use crate::graph::{Location, LocationId, TopoMap};
 use crate::grid::{LocalGrid, PackedGrid};
 use crate::map_file::MapContents;
-use crate::matching::ScanMatcher;
+use crate::matching::{Alignment, ScanMatcher};
 use crate::place::{FlatIndex, PlaceRecognizer, ScanContext};
 use crate::pose::Pose2;
 use gates::{PendingClosure, RobotState, Verdict};
@@ -452,13 +452,9 @@ impl Mapper {
         if snapshot.stamp - self.last_correction_stamp >= self.config.topomap.pose_correction_period
         {
             self.last_correction_stamp = snapshot.stamp;
-            let features = self
-                .cache
-                .corners(&self.map, tracking.current, &self.edge_matcher);
-            if let Ok(alignment) = self.edge_matcher.align_with_guess(
+            if let Some(alignment) = self.match_along(
                 &snapshot.grid,
-                &location_grid,
-                &features,
+                tracking.current,
                 tracking.location_from_base,
             ) {
                 self.stats.pose_corrections += 1;
@@ -561,26 +557,23 @@ impl Mapper {
         for (distance, neighbour, current_from_neighbour) in
             candidates.into_iter().take(EDGE_MOVES_PER_FRAME)
         {
-            let Some(grid) = self.cache.grid(&self.map, neighbour) else {
+            let guess = current_from_neighbour.inverse() * location_from_base;
+            let Some(alignment) = self.match_along(&snapshot.grid, neighbour, guess) else {
                 continue;
             };
-            let features = self.cache.corners(&self.map, neighbour, &self.edge_matcher);
-            let guess = current_from_neighbour.inverse() * location_from_base;
-            let Ok(alignment) =
-                self.edge_matcher
-                    .align_with_guess(&snapshot.grid, &grid, &features, guess)
-            else {
+            let Some(grid) = self.cache.grid(&self.map, neighbour) else {
                 continue;
             };
             let handover = distance + margin_for(neighbour) < own_distance;
             // Leaving a location for one just left is how a robot at the edge of both flips
             // between them every frame, compounding small match errors: only a handover may
             // go back.
-            let just_left = self
-                .left_location
-                .is_some_and(|(left, frame)| left == neighbour && self.frame_index - frame <= NO_RETURN_FRAMES);
+            let just_left = self.left_location.is_some_and(|(left, frame)| {
+                left == neighbour && self.frame_index - frame <= NO_RETURN_FRAMES
+            });
             if !handover
-                && (just_left || !self.can_enter(&grid, &snapshot.grid, alignment.candidate_from_reference))
+                && (just_left
+                    || !self.can_enter(&grid, &snapshot.grid, alignment.candidate_from_reference))
             {
                 continue;
             }
@@ -659,7 +652,11 @@ impl Mapper {
             );
             // Of two copies of a place, the older one is the map's: prefer it unless it is
             // much farther (see OLDER_NEIGHBOUR_MARGIN for the same rule along edges).
-            let preference = if candidate.location < tracking.current { -OLDER_PREFERENCE } else { 0.0 };
+            let preference = if candidate.location < tracking.current {
+                -OLDER_PREFERENCE
+            } else {
+                0.0
+            };
             let nearer = candidate_from_base.translation_norm() + preference
                 < tracking.location_from_base.translation_norm();
             let fits = self
@@ -689,7 +686,9 @@ impl Mapper {
                 self.close_loop(tracking, candidate.location, candidate_from_base, events);
                 return true;
             }
-            let Some(candidate_from_base) = self.second_opinion(snapshot, candidate.location, candidate_from_base) else {
+            let Some(candidate_from_base) =
+                self.second_opinion(snapshot, candidate.location, candidate_from_base)
+            else {
                 continue;
             };
             let current_from_candidate =
@@ -716,19 +715,36 @@ impl Mapper {
         false
     }
 
+    /// Matches a grid against a location starting from a predicted pose, with the along-edge
+    /// matcher (corner features, spatial gating, jump thresholds).
+    fn match_along(
+        &mut self,
+        grid: &LocalGrid,
+        location: LocationId,
+        guess: Pose2,
+    ) -> Option<Alignment> {
+        let location_grid = self.cache.grid(&self.map, location)?;
+        let features = self.cache.corners(&self.map, location, &self.edge_matcher);
+        self.edge_matcher
+            .align_with_guess(grid, &location_grid, &features, guess)
+            .ok()
+    }
+
     /// A second, independent match of a localized pose before it becomes an edge: the corner
     /// matcher, started from the ORB pose, must land within [`SECOND_OPINION_DISTANCE`] and
     /// [`SECOND_OPINION_ANGLE`] of it. Returns the refined pose.
-    fn second_opinion(&mut self, snapshot: &Snapshot, location: LocationId, location_from_base: Pose2) -> Option<Pose2> {
-        let grid = self.cache.grid(&self.map, location)?;
-        let features = self.cache.corners(&self.map, location, &self.edge_matcher);
-        let alignment = self
-            .edge_matcher
-            .align_with_guess(&snapshot.grid, &grid, &features, location_from_base)
-            .ok()?;
-        let refined = alignment.candidate_from_reference;
+    fn second_opinion(
+        &mut self,
+        snapshot: &Snapshot,
+        location: LocationId,
+        location_from_base: Pose2,
+    ) -> Option<Pose2> {
+        let refined = self
+            .match_along(&snapshot.grid, location, location_from_base)?
+            .candidate_from_reference;
         let turn = crate::pose::wrap_angle(refined.theta - location_from_base.theta).abs();
-        (refined.distance_to(&location_from_base) <= SECOND_OPINION_DISTANCE && turn <= SECOND_OPINION_ANGLE)
+        (refined.distance_to(&location_from_base) <= SECOND_OPINION_DISTANCE
+            && turn <= SECOND_OPINION_ANGLE)
             .then_some(refined)
     }
 
@@ -781,12 +797,7 @@ impl Mapper {
             pending.location,
             pending.location_from_base_at(snapshot.odom_from_base),
         );
-        let grid = self.cache.grid(&self.map, location)?;
-        let features = self.cache.corners(&self.map, location, &self.edge_matcher);
-        let alignment = self
-            .edge_matcher
-            .align_with_guess(&snapshot.grid, &grid, &features, guess)
-            .ok()?;
+        let alignment = self.match_along(&snapshot.grid, location, guess)?;
         (alignment.strict_agreement >= self.config.topomap.loop_strict_agreement)
             .then_some((location, alignment.candidate_from_reference))
     }
@@ -837,23 +848,26 @@ impl Mapper {
         let consistent: Vec<(LocationId, Pose2)> = consistent
             .into_iter()
             .filter_map(|(location, location_from_base)| {
-                self.second_opinion(snapshot, location, location_from_base).map(|pose| (location, pose))
+                self.second_opinion(snapshot, location, location_from_base)
+                    .map(|pose| (location, pose))
             })
             .collect();
         // The odometry link is only as good as the pose in the current location: correct it
         // against that location once more.
         let previous = previous.map(|tracking| {
             let corrected = self
-                .cache
-                .grid(&self.map, tracking.current)
-                .and_then(|grid| {
-                    let features = self.cache.corners(&self.map, tracking.current, &self.edge_matcher);
-                    self.edge_matcher
-                        .align_with_guess(&snapshot.grid, &grid, &features, tracking.location_from_base)
-                        .ok()
-                })
-                .map_or(tracking.location_from_base, |alignment| alignment.candidate_from_reference);
-            Tracking { location_from_base: corrected, ..tracking }
+                .match_along(
+                    &snapshot.grid,
+                    tracking.current,
+                    tracking.location_from_base,
+                )
+                .map_or(tracking.location_from_base, |alignment| {
+                    alignment.candidate_from_reference
+                });
+            Tracking {
+                location_from_base: corrected,
+                ..tracking
+            }
         });
         let id = self.map.add_location(location);
         self.index.add(&snapshot.descriptor);

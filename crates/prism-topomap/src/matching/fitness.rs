@@ -33,15 +33,33 @@ pub fn fitness(
     ) {
         (Some(a), Some(b)) => a.union(&b),
         (Some(a), None) | (None, Some(a)) => a,
-        (None, None) => return Fitness { score: 0.0, wall_agreement: 0.0, iou: 0.0, strict_agreement: 0.0 },
+        (None, None) => {
+            return Fitness {
+                score: 0.0,
+                wall_agreement: 0.0,
+                iou: 0.0,
+                strict_agreement: 0.0,
+            };
+        }
     };
     let (height, width) = (window.rows.len(), window.cols.len());
     let cut = |grid: &LocalGrid| -> Vec<Cell> {
-        window.rows.clone().flat_map(|row| window.cols.clone().map(move |col| (row, col))).map(|(row, col)| grid.get(row, col)).collect()
+        window
+            .rows
+            .clone()
+            .flat_map(|row| window.cols.clone().map(move |col| (row, col)))
+            .map(|(row, col)| grid.get(row, col))
+            .collect()
     };
     let (cells_reference, cells_candidate) = (cut(&warped), cut(candidate));
-    let walls_reference: Vec<bool> = cells_reference.iter().map(|c| *c == Cell::Occupied).collect();
-    let walls_candidate: Vec<bool> = cells_candidate.iter().map(|c| *c == Cell::Occupied).collect();
+    let walls_reference: Vec<bool> = cells_reference
+        .iter()
+        .map(|c| *c == Cell::Occupied)
+        .collect();
+    let walls_candidate: Vec<bool> = cells_candidate
+        .iter()
+        .map(|c| *c == Cell::Occupied)
+        .collect();
     let near_reference = dilate(&walls_reference, width, height, WALL_TOLERANCE_CELLS);
     let near_candidate = dilate(&walls_candidate, width, height, WALL_TOLERANCE_CELLS);
     let adjacent_candidate = dilate(&walls_candidate, width, height, STRICT_TOLERANCE_CELLS);
@@ -65,7 +83,8 @@ pub fn fitness(
         if walls_candidate[index] && cell_reference == Cell::Free && !near_reference[index] {
             bad += 1;
         }
-        let (known_reference, known_candidate) = (cell_reference.is_known(), cell_candidate.is_known());
+        let (known_reference, known_candidate) =
+            (cell_reference.is_known(), cell_candidate.is_known());
         intersection += usize::from(known_reference && known_candidate);
         union += usize::from(known_reference || known_candidate);
     }
