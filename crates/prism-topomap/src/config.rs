@@ -220,7 +220,7 @@ impl Default for TopoMapConfig {
             max_path_estimate_length: 20.0,
             loop_score_threshold: 0.8,
             loop_strict_agreement: 0.93,
-            nearby_candidates: 0,
+            nearby_candidates: 3,
             pose_correction_period: 1.0,
             max_odometry_jump: 5.0,
             autosave_period: 60.0,

@@ -41,6 +41,9 @@ pub struct LocalizedCandidate {
     pub inliers: usize,
     /// Share of walls within one cell of the location's walls.
     pub strict_agreement: f64,
+    /// Found by matching along a pose predicted by the graph (the along-edge matcher) rather
+    /// than by place recognition and global (ORB) matching.
+    pub along_prediction: bool,
 }
 
 /// The result of one localization.
@@ -67,8 +70,7 @@ impl Localization {
     }
 }
 
-/// Retrieves `top_k` locations for the snapshot, adds the `extra` candidates (locations that
-/// the graph itself places near the robot), and verifies each by global scan matching.
+/// Retrieves `top_k` locations for the snapshot and verifies each by global scan matching.
 pub fn localize(
     snapshot: &Snapshot,
     map: &TopoMap,
@@ -76,19 +78,13 @@ pub fn localize(
     matcher: &ScanMatcher,
     cache: &mut FeatureCache,
     top_k: usize,
-    extra: &[LocationId],
 ) -> Localization {
-    let mut retrieved: Vec<LocationId> = index
+    let retrieved: Vec<LocationId> = index
         .search(&snapshot.descriptor, top_k)
         .into_iter()
         .map(|n| n.row)
         .filter(|row| *row < map.len())
         .collect();
-    for location in extra {
-        if !retrieved.contains(location) {
-            retrieved.push(*location);
-        }
-    }
     let mut matched = Vec::new();
     if !retrieved.is_empty() {
         let snapshot_features = matcher.features(&snapshot.grid);
@@ -104,6 +100,7 @@ pub fn localize(
                     score: alignment.score,
                     inliers: alignment.inliers,
                     strict_agreement: alignment.strict_agreement,
+                    along_prediction: false,
                 }),
                 Err(failure) => tracing::trace!("candidate {location} rejected: {failure:?}"),
             }

@@ -686,9 +686,12 @@ impl Mapper {
                 self.close_loop(tracking, candidate.location, candidate_from_base, events);
                 return true;
             }
-            let Some(candidate_from_base) =
-                self.second_opinion(snapshot, candidate.location, candidate_from_base)
-            else {
+            let Some(candidate_from_base) = self.second_opinion(
+                snapshot,
+                candidate.location,
+                candidate_from_base,
+                candidate.along_prediction,
+            ) else {
                 continue;
             };
             let current_from_candidate =
@@ -730,22 +733,38 @@ impl Mapper {
             .ok()
     }
 
-    /// A second, independent match of a localized pose before it becomes an edge: the corner
-    /// matcher, started from the ORB pose, must land within [`SECOND_OPINION_DISTANCE`] and
-    /// [`SECOND_OPINION_ANGLE`] of it. Returns the refined pose.
+    /// A second, independent match of a localized pose before it becomes an edge, by the
+    /// other matcher: the corner matcher started from an ORB pose, or global ORB matching for
+    /// a pose found along a graph prediction (which a wrong prediction could have misled). It
+    /// must land within [`SECOND_OPINION_DISTANCE`] and [`SECOND_OPINION_ANGLE`]. Returns the
+    /// pose of the along-edge match, the more precise of the two.
     fn second_opinion(
         &mut self,
         snapshot: &Snapshot,
         location: LocationId,
         location_from_base: Pose2,
+        along_prediction: bool,
     ) -> Option<Pose2> {
-        let refined = self
-            .match_along(&snapshot.grid, location, location_from_base)?
-            .candidate_from_reference;
-        let turn = crate::pose::wrap_angle(refined.theta - location_from_base.theta).abs();
-        (refined.distance_to(&location_from_base) <= SECOND_OPINION_DISTANCE
-            && turn <= SECOND_OPINION_ANGLE)
-            .then_some(refined)
+        let other = if along_prediction {
+            let grid = self.cache.grid(&self.map, location)?;
+            let features = self.cache.orb(&self.map, location, &self.global_matcher);
+            let snapshot_features = self.global_matcher.features(&snapshot.grid);
+            self.global_matcher
+                .align_features(&snapshot.grid, &snapshot_features, &grid, &features)
+                .ok()?
+                .candidate_from_reference
+        } else {
+            self.match_along(&snapshot.grid, location, location_from_base)?
+                .candidate_from_reference
+        };
+        let turn = crate::pose::wrap_angle(other.theta - location_from_base.theta).abs();
+        let agree = other.distance_to(&location_from_base) <= SECOND_OPINION_DISTANCE
+            && turn <= SECOND_OPINION_ANGLE;
+        agree.then_some(if along_prediction {
+            location_from_base
+        } else {
+            other
+        })
     }
 
     /// Links the current location with a confirmed loop candidate and moves there.
@@ -822,7 +841,7 @@ impl Mapper {
         };
         let previous = self.tracking;
         let robot = previous.map(|tracking| self.robot_state(snapshot, tracking));
-        let consistent: Vec<(LocationId, Pose2)> =
+        let consistent: Vec<(LocationId, Pose2, bool)> =
             match (self.fresh_localization(snapshot.stamp), robot) {
                 (Some(localization), Some(robot)) => localization
                     .matched
@@ -831,9 +850,10 @@ impl Mapper {
                         (
                             c.location,
                             localization.location_from_base(c, snapshot.odom_from_base),
+                            c.along_prediction,
                         )
                     })
-                    .filter(|(location, location_from_base)| {
+                    .filter(|(location, location_from_base, _)| {
                         gates::judge(
                             &self.map,
                             &robot,
@@ -847,8 +867,8 @@ impl Mapper {
             };
         let consistent: Vec<(LocationId, Pose2)> = consistent
             .into_iter()
-            .filter_map(|(location, location_from_base)| {
-                self.second_opinion(snapshot, location, location_from_base)
+            .filter_map(|(location, location_from_base, along_prediction)| {
+                self.second_opinion(snapshot, location, location_from_base, along_prediction)
                     .map(|pose| (location, pose))
             })
             .collect();
@@ -960,16 +980,35 @@ impl Mapper {
 
     fn run_localization(&mut self, snapshot: &Snapshot) {
         self.last_localization_stamp = Some(snapshot.stamp);
-        let nearby = self.nearby_by_graph();
-        let localization = localization::localize(
+        let mut localization = localization::localize(
             snapshot,
             &self.map,
             &self.index,
             &self.global_matcher,
             &mut self.cache,
             self.config.place_recognition.top_k,
-            &nearby,
         );
+        // Locations the graph places near the robot are verified along their predicted pose:
+        // the along-edge matcher cannot slide far from it, so corridor aliasing cannot enter.
+        for (location, predicted) in self.nearby_by_graph() {
+            if localization.matched.iter().any(|c| c.location == location) {
+                continue;
+            }
+            localization.retrieved.push(location);
+            if let Some(alignment) = self.match_along(&snapshot.grid, location, predicted) {
+                localization.matched.push(localization::LocalizedCandidate {
+                    location,
+                    location_from_snapshot: alignment.candidate_from_reference,
+                    score: alignment.score,
+                    inliers: alignment.inliers,
+                    strict_agreement: alignment.strict_agreement,
+                    along_prediction: true,
+                });
+            }
+        }
+        localization
+            .matched
+            .sort_by(|a, b| b.score.total_cmp(&a.score));
         self.stats.localizations += 1;
         if !localization.matched.is_empty() {
             self.stats.successful_localizations += 1;
@@ -981,13 +1020,13 @@ impl Mapper {
     /// current location or its neighbours (stage 2 handles those): candidates that place
     /// recognition may miss. The search radius grows with the path length, as path estimates
     /// accumulate edge errors.
-    fn nearby_by_graph(&self) -> Vec<LocationId> {
+    fn nearby_by_graph(&self) -> Vec<(LocationId, Pose2)> {
         let topomap = &self.config.topomap;
         let Some(tracking) = self.tracking.filter(|_| topomap.nearby_candidates > 0) else {
             return Vec::new();
         };
         let neighbours = self.map.neighbours(tracking.current);
-        let mut nearby: Vec<(f64, LocationId)> = self
+        let mut nearby: Vec<(f64, LocationId, Pose2)> = self
             .map
             .reachable(tracking.current, NEARBY_SEARCH_PATH)
             .into_iter()
@@ -995,19 +1034,19 @@ impl Mapper {
                 r.location != tracking.current && neighbours.iter().all(|(n, _)| *n != r.location)
             })
             .filter_map(|r| {
-                let distance = r
-                    .start_from_location
-                    .distance_to(&tracking.location_from_base);
+                let location_from_base =
+                    r.start_from_location.inverse() * tracking.location_from_base;
+                let distance = location_from_base.translation_norm();
                 let radius = topomap.max_edge_length * 0.6
                     + topomap.path_agreement_per_metre * r.path_length;
-                (distance <= radius).then_some((distance, r.location))
+                (distance <= radius).then_some((distance, r.location, location_from_base))
             })
             .collect();
         nearby.sort_by(|a, b| a.0.total_cmp(&b.0));
         nearby
             .into_iter()
             .take(topomap.nearby_candidates)
-            .map(|(_, location)| location)
+            .map(|(_, location, location_from_base)| (location, location_from_base))
             .collect()
     }
 
