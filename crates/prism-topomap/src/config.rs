@@ -197,6 +197,8 @@ pub struct TopoMapConfig {
     /// Locations that the graph's own path estimate places near the robot, verified at each
     /// localization besides the `top_k` retrieved ones (0: place recognition only).
     pub nearby_candidates: usize,
+    /// Refine each odometry increment by matching the frame against the previous one.
+    pub scan_odometry: bool,
     /// Seconds between two corrections of the pose in the current location by scan matching.
     pub pose_correction_period: f64,
     /// Skip a frame whose odometry moved farther than this since the previous one, metres.
@@ -221,6 +223,7 @@ impl Default for TopoMapConfig {
             loop_score_threshold: 0.8,
             loop_strict_agreement: 0.93,
             nearby_candidates: 3,
+            scan_odometry: true,
             pose_correction_period: 1.0,
             max_odometry_jump: 5.0,
             autosave_period: 60.0,

@@ -175,6 +175,10 @@ pub struct Mapper {
     stats: MapperStats,
     edge_origins: Vec<EdgeOrigin>,
     left_location: Option<(LocationId, u64)>,
+    previous_scan: Option<Arc<LocalGrid>>,
+    /// Frame index (as counted after its increment) and stamp of the last match against a
+    /// location.
+    last_match: (u64, f64),
 }
 
 /// Why an edge was added (for diagnostics and pictures).
@@ -240,6 +244,8 @@ impl Mapper {
             stats: MapperStats::default(),
             edge_origins: Vec::new(),
             left_location: None,
+            previous_scan: None,
+            last_match: (u64::MAX, f64::NEG_INFINITY),
         }
     }
 
@@ -334,9 +340,16 @@ impl Mapper {
             return Err(FrameError::NonFinite(frame_index));
         }
         let stamp = self.monotonic_stamp(frame.stamp, frame_index);
-        self.dead_reckon(frame.odom_from_base, frame_index);
+        let before = self.tracking.map(|t| t.location_from_base);
+        let increment = self.dead_reckon(frame.odom_from_base, frame_index);
 
         let grid = Arc::new(LocalGrid::from_range(&frame.range, &self.config.grid));
+        if let (Some(before), Some(increment)) = (before, increment) {
+            self.refine_increment(&grid, before, increment, stamp);
+        }
+        if self.config.topomap.scan_odometry && grid.known_cells() > 0 {
+            self.previous_scan = Some(grid.clone());
+        }
         let mut events = Vec::new();
         let mut localization_seconds = None;
         if grid.known_cells() == 0 {
@@ -458,6 +471,10 @@ impl Mapper {
                 tracking.location_from_base,
             ) {
                 self.stats.pose_corrections += 1;
+                self.last_match = (
+                    self.frame_index,
+                    self.previous_stamp.unwrap_or(f64::NEG_INFINITY),
+                );
                 self.set_pose(alignment.candidate_from_reference);
             }
         }
@@ -589,6 +606,10 @@ impl Mapper {
             });
             self.last_correction_stamp = snapshot.stamp;
             self.stats.edge_moves += 1;
+            self.last_match = (
+                self.frame_index,
+                self.previous_stamp.unwrap_or(f64::NEG_INFINITY),
+            );
             events.push(Event::MovedAlongEdge {
                 from: tracking.current,
                 to: neighbour,
@@ -794,6 +815,10 @@ impl Mapper {
     }
 
     fn switch_to(&mut self, location: LocationId, location_from_base: Pose2) {
+        self.last_match = (
+            self.frame_index,
+            self.previous_stamp.unwrap_or(f64::NEG_INFINITY),
+        );
         self.tracking = Some(Tracking {
             current: location,
             location_from_base,
@@ -1082,23 +1107,53 @@ impl Mapper {
         }
     }
 
-    /// Advances `location_from_base` by the odometry increment; an increment longer than
-    /// `max_odometry_jump` is not applied (scan matching recovers the pose).
-    fn dead_reckon(&mut self, odom_from_base: Pose2, frame_index: u64) {
-        let Some(previous) = self.previous_odometry.replace(odom_from_base) else {
-            return;
-        };
+    /// Advances `location_from_base` by the odometry increment `previous_from_current` and
+    /// returns it; an increment longer than `max_odometry_jump` is not applied (scan matching
+    /// recovers the pose).
+    fn dead_reckon(&mut self, odom_from_base: Pose2, frame_index: u64) -> Option<Pose2> {
+        let previous = self.previous_odometry.replace(odom_from_base)?;
         let increment = previous.between(&odom_from_base);
         if increment.translation_norm() > self.config.topomap.max_odometry_jump {
             tracing::warn!(
                 "frame {frame_index}: odometry jumped {:.1} m; increment ignored",
                 increment.translation_norm()
             );
-            return;
+            self.previous_scan = None;
+            return None;
         }
         self.odometer += increment.translation_norm();
         if let Some(tracking) = &mut self.tracking {
             tracking.location_from_base = tracking.location_from_base * increment;
+        }
+        Some(increment)
+    }
+
+    /// Scan odometry (`scan_odometry`): the odometry increment is refined by matching the
+    /// frame against the previous one along it. Consecutive scans overlap far more than a
+    /// scan and a location do, so the heading drift of wheel odometry is caught every frame.
+    /// It runs only when no match against a location has fixed the pose at the previous frame
+    /// or within `pose_correction_period`, so that it costs nothing while those succeed.
+    fn refine_increment(&mut self, grid: &LocalGrid, before: Pose2, increment: Pose2, stamp: f64) {
+        let Some(previous_grid) = self.previous_scan.take() else {
+            return;
+        };
+        let (matched_frame, matched_stamp) = self.last_match;
+        if matched_frame.saturating_add(1) == self.frame_index
+            || stamp - matched_stamp <= self.config.topomap.pose_correction_period
+        {
+            return;
+        }
+        let previous_features = self.edge_matcher.features(&previous_grid);
+        let Ok(alignment) =
+            self.edge_matcher
+                .align_with_guess(grid, &previous_grid, &previous_features, increment)
+        else {
+            return;
+        };
+        if let Some(tracking) = &mut self.tracking
+            && tracking.location_from_base == before * increment
+        {
+            tracking.location_from_base = before * alignment.candidate_from_reference;
         }
     }
 
