@@ -34,12 +34,12 @@ const LOGGED_SKIPS: usize = 5;
 #[derive(Debug, Error)]
 pub enum CarmenError {
     /// The file could not be opened or read from the start.
-    #[error("cannot read {path}: {source}")]
+    #[error("cannot read {path}: {error}")]
     Io {
         /// The log path.
         path: PathBuf,
-        /// The underlying error.
-        source: std::io::Error,
+        /// The underlying error (in the message, not chained, so that it shows once).
+        error: std::io::Error,
     },
     /// The file holds no usable FLASER message.
     #[error(
@@ -113,9 +113,9 @@ pub struct CarmenLog {
 impl CarmenLog {
     /// Reads a log, gzipped or not (detected from the content, not the name).
     pub fn read(path: &Path) -> Result<Self, CarmenError> {
-        let io_error = |source| CarmenError::Io {
+        let io_error = |error| CarmenError::Io {
             path: path.to_path_buf(),
-            source,
+            error,
         };
         let mut file = File::open(path).map_err(io_error)?;
         let mut magic = [0u8; 2];

@@ -29,12 +29,12 @@ const MAX_PAYLOAD: u64 = 4 << 30;
 #[derive(Debug, Error)]
 pub enum MapFileError {
     /// Reading or writing failed.
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Io {
         /// The file.
         path: PathBuf,
-        /// The cause.
-        source: std::io::Error,
+        /// The cause (in the message, not chained, so that it shows once).
+        error: std::io::Error,
     },
     /// The file does not start with the map magic.
     #[error("{0}: not a prism-topomap map file")]
@@ -117,9 +117,9 @@ impl MapContents {
 
 /// Encodes and writes `contents` to `path` atomically.
 pub fn save(path: &Path, contents: &MapContents) -> Result<(), MapFileError> {
-    let io_error = |source| MapFileError::Io {
+    let io_error = |error| MapFileError::Io {
         path: path.to_path_buf(),
-        source,
+        error,
     };
     let encoded = postcard::to_allocvec(contents).map_err(|e| MapFileError::Corrupt {
         path: path.to_path_buf(),
@@ -161,9 +161,9 @@ pub fn save(path: &Path, contents: &MapContents) -> Result<(), MapFileError> {
 
 /// Reads and checks a map file.
 pub fn load(path: &Path) -> Result<MapContents, MapFileError> {
-    let bytes = std::fs::read(path).map_err(|source| MapFileError::Io {
+    let bytes = std::fs::read(path).map_err(|error| MapFileError::Io {
         path: path.to_path_buf(),
-        source,
+        error,
     })?;
     decode(&bytes).map_err(|failure| match failure {
         DecodeFailure::NotAMap => MapFileError::NotAMap(path.to_path_buf()),
