@@ -212,7 +212,7 @@ impl Default for TopoMapConfig {
         Self {
             iou_threshold: 0.3,
             max_edge_length: 5.0,
-            localization_period: 1.0,
+            localization_period: 0.5,
             localization_max_age: 5.0,
             drift_coef: 0.3,
             drift_offset: 5.0,
@@ -222,7 +222,7 @@ impl Default for TopoMapConfig {
             max_path_estimate_length: 20.0,
             loop_score_threshold: 0.8,
             loop_strict_agreement: 0.93,
-            nearby_candidates: 3,
+            nearby_candidates: 5,
             scan_odometry: true,
             pose_correction_period: 1.0,
             max_odometry_jump: 5.0,

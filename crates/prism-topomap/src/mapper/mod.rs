@@ -139,7 +139,7 @@ const OLDER_NEIGHBOUR_MARGIN: f64 = 0.25;
 /// Moving to a newer neighbour needs it to be this much nearer, metres.
 const NEWER_NEIGHBOUR_MARGIN: f64 = 1.0;
 /// How far along the graph nearby locations are looked for, metres.
-const NEARBY_SEARCH_PATH: f64 = 60.0;
+const NEARBY_SEARCH_PATH: f64 = 100.0;
 /// A consistently localized older location is taken even when it is this much farther.
 const OLDER_PREFERENCE: f64 = 1.5;
 /// Frames during which the location just left can only be re-entered by a handover.
