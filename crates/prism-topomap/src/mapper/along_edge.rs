@@ -1,0 +1,91 @@
+//! Stage 2 of Sec. IV-A: move along an edge to a neighbour, verified by scan matching with
+//! the edge as the initial guess.
+
+use super::*;
+
+impl Mapper {
+    /// Stage 2: moves to the nearest neighbour that the robot is closer to than to the current
+    /// location's origin (any neighbour within `max_edge_length` once the current location is
+    /// left), if scan matching along the edge confirms the odometry-predicted pose.
+    pub(super) fn move_along_edge(
+        &mut self,
+        snapshot: &Snapshot,
+        need_change: bool,
+        events: &mut Vec<Event>,
+    ) -> bool {
+        let Some(tracking) = self.tracking else {
+            return false;
+        };
+        let location_from_base = tracking.location_from_base;
+        let own_distance = location_from_base.translation_norm();
+        // Hysteresis keeps the robot from flipping between two locations that lie close
+        // together, and favours the older of two copies of a place.
+        let margin_for = |neighbour: LocationId| {
+            if neighbour < tracking.current {
+                OLDER_NEIGHBOUR_MARGIN
+            } else {
+                NEWER_NEIGHBOUR_MARGIN
+            }
+        };
+        let mut candidates: Vec<(f64, LocationId, Pose2)> = self
+            .map
+            .neighbours(tracking.current)
+            .iter()
+            .map(|(neighbour, current_from_neighbour)| {
+                let distance = current_from_neighbour.distance_to(&location_from_base);
+                (distance, *neighbour, *current_from_neighbour)
+            })
+            .filter(|(distance, neighbour, _)| {
+                *distance + margin_for(*neighbour) < own_distance
+                    || (need_change && *distance <= self.config.topomap.max_edge_length)
+            })
+            .collect();
+        candidates.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for (distance, neighbour, current_from_neighbour) in
+            candidates.into_iter().take(EDGE_MOVES_PER_FRAME)
+        {
+            let guess = current_from_neighbour.inverse() * location_from_base;
+            let Some(alignment) = self.match_along(&snapshot.grid, neighbour, guess) else {
+                continue;
+            };
+            let Some(grid) = self.cache.grid(&self.map, neighbour) else {
+                continue;
+            };
+            let handover = distance + margin_for(neighbour) < own_distance;
+            // Leaving a location for one just left is how a robot at the edge of both flips
+            // between them every frame, compounding small match errors: only a handover may
+            // go back.
+            let just_left = self.left_location.is_some_and(|(left, frame)| {
+                left == neighbour && self.frame_index - frame <= NO_RETURN_FRAMES
+            });
+            if !handover
+                && (just_left
+                    || !self.can_enter(&grid, &snapshot.grid, alignment.candidate_from_reference))
+            {
+                continue;
+            }
+            self.left_location = Some((tracking.current, self.frame_index));
+            tracing::debug!(
+                "moved along edge {} → {neighbour} (score {:.2})",
+                tracking.current,
+                alignment.score
+            );
+            self.tracking = Some(Tracking {
+                current: neighbour,
+                location_from_base: alignment.candidate_from_reference,
+            });
+            self.last_correction_stamp = snapshot.stamp;
+            self.stats.edge_moves += 1;
+            self.last_match = (
+                self.frame_index,
+                self.previous_stamp.unwrap_or(f64::NEG_INFINITY),
+            );
+            events.push(Event::MovedAlongEdge {
+                from: tracking.current,
+                to: neighbour,
+            });
+            return true;
+        }
+        false
+    }
+}

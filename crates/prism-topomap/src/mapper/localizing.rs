@@ -1,0 +1,94 @@
+//! When the mapper localizes, with which candidates, and how long a result stays usable.
+
+use super::*;
+
+impl Mapper {
+    pub(super) fn run_localization(&mut self, snapshot: &Snapshot) {
+        self.last_localization_stamp = Some(snapshot.stamp);
+        let mut localization = localization::localize(
+            snapshot,
+            &self.map,
+            &self.index,
+            &self.global_matcher,
+            &mut self.cache,
+            self.config.place_recognition.top_k,
+        );
+        // Locations the graph places near the robot are verified along their predicted pose:
+        // the along-edge matcher cannot slide far from it, so corridor aliasing cannot enter.
+        for (location, predicted) in self.nearby_by_graph() {
+            if localization.matched.iter().any(|c| c.location == location) {
+                continue;
+            }
+            localization.retrieved.push(location);
+            if let Some(alignment) = self.match_along(&snapshot.grid, location, predicted) {
+                localization.matched.push(localization::LocalizedCandidate {
+                    location,
+                    location_from_snapshot: alignment.candidate_from_reference,
+                    score: alignment.score,
+                    inliers: alignment.inliers,
+                    strict_agreement: alignment.strict_agreement,
+                    along_prediction: true,
+                });
+            }
+        }
+        localization
+            .matched
+            .sort_by(|a, b| b.score.total_cmp(&a.score));
+        self.stats.localizations += 1;
+        if !localization.matched.is_empty() {
+            self.stats.successful_localizations += 1;
+        }
+        self.last_localization = Some(localization);
+    }
+
+    /// Locations that the graph's own estimate places near the robot but that are not the
+    /// current location or its neighbours (stage 2 handles those): candidates that place
+    /// recognition may miss. The search radius grows with the path length, as path estimates
+    /// accumulate edge errors.
+    pub(super) fn nearby_by_graph(&self) -> Vec<(LocationId, Pose2)> {
+        let topomap = &self.config.topomap;
+        let Some(tracking) = self.tracking.filter(|_| topomap.nearby_candidates > 0) else {
+            return Vec::new();
+        };
+        let neighbours = self.map.neighbours(tracking.current);
+        let mut nearby: Vec<(f64, LocationId, Pose2)> = self
+            .map
+            .reachable(tracking.current, NEARBY_SEARCH_PATH)
+            .into_iter()
+            .filter(|r| {
+                r.location != tracking.current && neighbours.iter().all(|(n, _)| *n != r.location)
+            })
+            .filter_map(|r| {
+                let location_from_base =
+                    r.start_from_location.inverse() * tracking.location_from_base;
+                let distance = location_from_base.translation_norm();
+                let radius = topomap.max_edge_length * 0.6
+                    + topomap.path_agreement_per_metre * r.path_length;
+                (distance <= radius).then_some((distance, r.location, location_from_base))
+            })
+            .collect();
+        nearby.sort_by(|a, b| a.0.total_cmp(&b.0));
+        nearby
+            .into_iter()
+            .take(topomap.nearby_candidates)
+            .map(|(_, location, location_from_base)| (location, location_from_base))
+            .collect()
+    }
+
+    pub(super) fn localization_due(&self, stamp: f64) -> bool {
+        !self.map.is_empty()
+            && self.tracking.is_some()
+            && self
+                .last_localization_stamp
+                .is_none_or(|last| stamp - last >= self.config.topomap.localization_period)
+    }
+
+    /// The last localization if it is at most `localization_max_age` old. A localization
+    /// taken before the current location changed is still usable: its poses are carried
+    /// forward by odometry.
+    pub(super) fn fresh_localization(&self, stamp: f64) -> Option<&Localization> {
+        self.last_localization
+            .as_ref()
+            .filter(|l| stamp - l.stamp <= self.config.topomap.localization_max_age)
+    }
+}

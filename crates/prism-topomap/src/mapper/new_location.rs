@@ -1,0 +1,131 @@
+//! Stage 4 of Sec. IV-A: add a location at the robot pose, linked to the previous one and to
+//! the consistently localized ones.
+
+use super::*;
+
+impl Mapper {
+    /// Stage 4: a new location at the robot pose, linked to the current one by the odometry
+    /// pose and to every consistently localized location by its matched pose.
+    pub(super) fn add_location(
+        &mut self,
+        snapshot: &Snapshot,
+        frame: &Frame,
+        frame_index: u64,
+        events: &mut Vec<Event>,
+    ) {
+        let location = Location {
+            grid: PackedGrid::pack(&snapshot.grid),
+            descriptor: snapshot.descriptor.clone(),
+            odom_from_location: snapshot.odom_from_base,
+            odometer_at_creation: self.odometer,
+            created_at_frame: frame_index,
+            created_at_stamp: snapshot.stamp,
+            truth: frame.truth,
+        };
+        let previous = self.tracking;
+        let robot = previous.map(|tracking| self.robot_state(snapshot, tracking));
+        let consistent: Vec<(LocationId, Pose2, bool)> =
+            match (self.fresh_localization(snapshot.stamp), robot) {
+                (Some(localization), Some(robot)) => localization
+                    .matched
+                    .iter()
+                    .map(|c| {
+                        (
+                            c.location,
+                            localization.location_from_base(c, snapshot.odom_from_base),
+                            c.along_prediction,
+                        )
+                    })
+                    .filter(|(location, location_from_base, _)| {
+                        gates::judge(
+                            &self.map,
+                            &robot,
+                            *location,
+                            *location_from_base,
+                            &self.config.topomap,
+                        ) == Verdict::Consistent
+                    })
+                    .collect(),
+                _ => Vec::new(),
+            };
+        let consistent: Vec<(LocationId, Pose2)> = consistent
+            .into_iter()
+            .filter_map(|(location, location_from_base, along_prediction)| {
+                self.second_opinion(snapshot, location, location_from_base, along_prediction)
+                    .map(|pose| (location, pose))
+            })
+            .collect();
+        // The odometry link is only as good as the pose in the current location: correct it
+        // against that location once more.
+        let previous = previous.map(|tracking| {
+            let corrected = self
+                .match_along(
+                    &snapshot.grid,
+                    tracking.current,
+                    tracking.location_from_base,
+                )
+                .map_or(tracking.location_from_base, |alignment| {
+                    alignment.candidate_from_reference
+                });
+            Tracking {
+                location_from_base: corrected,
+                ..tracking
+            }
+        });
+        let id = self.map.add_location(location);
+        self.index.add(&snapshot.descriptor);
+        let mut linked = Vec::new();
+        if let Some(tracking) = previous {
+            self.link(
+                tracking.current,
+                id,
+                tracking.location_from_base,
+                EdgeKind::Odometry,
+            );
+            linked.push(tracking.current);
+        }
+        for (location, location_from_base) in consistent {
+            if self.link(
+                id,
+                location,
+                location_from_base.inverse(),
+                EdgeKind::Localized,
+            ) {
+                linked.push(location);
+            }
+        }
+        tracing::debug!("frame {frame_index}: new location {id} linked to {linked:?}");
+        if previous.is_none() {
+            events.push(Event::Initialized(id));
+        }
+        events.push(Event::NewLocation {
+            location: id,
+            linked,
+        });
+        self.tracking = Some(Tracking {
+            current: id,
+            location_from_base: Pose2::IDENTITY,
+        });
+        self.last_correction_stamp = snapshot.stamp;
+        self.last_localization = None;
+    }
+
+    pub(super) fn link(
+        &mut self,
+        u: LocationId,
+        v: LocationId,
+        u_from_v: Pose2,
+        kind: EdgeKind,
+    ) -> bool {
+        let added = self.map.add_edge(u, v, u_from_v);
+        if added {
+            self.edge_origins.push(EdgeOrigin {
+                u,
+                v,
+                kind,
+                frame: self.frame_index.saturating_sub(1),
+            });
+        }
+        added
+    }
+}

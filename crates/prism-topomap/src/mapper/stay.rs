@@ -1,0 +1,85 @@
+//! Stage 1 of Sec. IV-A: stay in the current location while the robot is inside it, and
+//! the stay test that moves and switches share.
+
+use super::*;
+
+impl Mapper {
+    /// Stage 1: true when the robot is still inside the current location (its origin's cell is
+    /// observed, the IoU of the current grid with it is at least `iou_threshold`, and it is
+    /// within `max_edge_length`). Periodically corrects the pose by matching against it.
+    pub(super) fn stay_in_current(&mut self, snapshot: &Snapshot, tracking: Tracking) -> bool {
+        let Some(location_grid) = self.cache.grid(&self.map, tracking.current) else {
+            return false;
+        };
+        if snapshot.stamp - self.last_correction_stamp >= self.config.topomap.pose_correction_period
+        {
+            self.last_correction_stamp = snapshot.stamp;
+            if let Some(alignment) = self.match_along(
+                &snapshot.grid,
+                tracking.current,
+                tracking.location_from_base,
+            ) {
+                self.stats.pose_corrections += 1;
+                self.last_match = (
+                    self.frame_index,
+                    self.previous_stamp.unwrap_or(f64::NEG_INFINITY),
+                );
+                self.set_pose(alignment.candidate_from_reference);
+            }
+        }
+        let location_from_base = self
+            .tracking
+            .map_or(tracking.location_from_base, |t| t.location_from_base);
+        let stay = self.fits_location(&location_grid, &snapshot.grid, location_from_base);
+        if !stay {
+            tracing::debug!(
+                "frame {}: leaving {} at {location_from_base:?}",
+                self.frame_index - 1,
+                tracking.current
+            );
+        }
+        stay
+    }
+
+    /// The stay test of stage 1 for the robot at `location_from_base` in a location's grid:
+    /// the robot's cell is observed in it, it is within `max_edge_length` of its origin and the
+    /// IoU of the current grid with it reaches `iou_threshold`. Moves and switches use it too,
+    /// so that the robot never enters a location it would leave at once.
+    pub(super) fn fits_location(
+        &self,
+        location_grid: &LocalGrid,
+        grid: &LocalGrid,
+        location_from_base: Pose2,
+    ) -> bool {
+        self.overlaps(
+            location_grid,
+            grid,
+            location_from_base,
+            self.config.topomap.iou_threshold,
+        )
+    }
+
+    /// The stay test with an IoU margin: entering a location asks for more overlap than
+    /// staying in it, so that the robot does not flip between locations at the threshold.
+    pub(super) fn can_enter(
+        &self,
+        location_grid: &LocalGrid,
+        grid: &LocalGrid,
+        location_from_base: Pose2,
+    ) -> bool {
+        let threshold = self.config.topomap.iou_threshold + ENTER_IOU_MARGIN;
+        self.overlaps(location_grid, grid, location_from_base, threshold)
+    }
+
+    pub(super) fn overlaps(
+        &self,
+        location_grid: &LocalGrid,
+        grid: &LocalGrid,
+        location_from_base: Pose2,
+        iou_threshold: f64,
+    ) -> bool {
+        location_grid.contains_point([location_from_base.x, location_from_base.y])
+            && location_from_base.translation_norm() <= self.config.topomap.max_edge_length
+            && location_grid.iou(grid, location_from_base) >= iou_threshold
+    }
+}

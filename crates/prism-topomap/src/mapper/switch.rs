@@ -1,0 +1,274 @@
+//! Stage 3 of Sec. IV-A: switch to a localized location; loop closure with its confirmation,
+//! and the second opinion that every localized edge needs.
+
+use super::*;
+
+impl Mapper {
+    /// Stage 3: switches to a localized location that passes the gates. A consistent one (close
+    /// along the graph) is taken when the current location was left or the robot is nearer to
+    /// its origin; a loop candidate is taken once a second localization confirms it, and the
+    /// switch adds the closing edge.
+    pub(super) fn switch_to_localized(
+        &mut self,
+        snapshot: &Snapshot,
+        need_change: bool,
+        events: &mut Vec<Event>,
+    ) -> bool {
+        let Some(tracking) = self.tracking else {
+            return false;
+        };
+        if let Some((location, location_from_base)) = self.confirm_pending_loop(snapshot) {
+            self.close_loop(tracking, location, location_from_base, events);
+            return true;
+        }
+        let Some(localization) = self.fresh_localization(snapshot.stamp) else {
+            return false;
+        };
+        let localization_stamp = localization.stamp;
+        let candidates: Vec<_> = localization
+            .matched
+            .iter()
+            .map(|c| {
+                (
+                    *c,
+                    localization.location_from_base(c, snapshot.odom_from_base),
+                )
+            })
+            .collect();
+        let robot = self.robot_state(snapshot, tracking);
+        for (candidate, candidate_from_base) in candidates {
+            if candidate.location == tracking.current {
+                continue;
+            }
+            let verdict = gates::judge(
+                &self.map,
+                &robot,
+                candidate.location,
+                candidate_from_base,
+                &self.config.topomap,
+            );
+            tracing::debug!(
+                "frame {}: candidate {} (score {:.2}, strict {:.2}, {} inliers) from {}: {verdict:?}",
+                self.frame_index - 1,
+                candidate.location,
+                candidate.score,
+                candidate.strict_agreement,
+                candidate.inliers,
+                tracking.current
+            );
+            // Of two copies of a place, the older one is the map's: prefer it unless it is
+            // much farther (see OLDER_NEIGHBOUR_MARGIN for the same rule along edges).
+            let preference = if candidate.location < tracking.current {
+                -OLDER_PREFERENCE
+            } else {
+                0.0
+            };
+            let nearer = candidate_from_base.translation_norm() + preference
+                < tracking.location_from_base.translation_norm();
+            let fits = self
+                .cache
+                .grid(&self.map, candidate.location)
+                .is_some_and(|grid| self.can_enter(&grid, &snapshot.grid, candidate_from_base));
+            let take = fits
+                && match verdict {
+                    Verdict::Rejected => false,
+                    Verdict::Consistent => need_change || nearer,
+                    Verdict::Loop => {
+                        candidate.score >= self.config.topomap.loop_score_threshold
+                            && candidate.strict_agreement
+                                >= self.config.topomap.loop_strict_agreement
+                            && self.loop_confirmed(
+                                candidate.location,
+                                candidate_from_base,
+                                localization_stamp,
+                                snapshot,
+                            )
+                    }
+                };
+            if !take {
+                continue;
+            }
+            if verdict == Verdict::Loop {
+                self.close_loop(tracking, candidate.location, candidate_from_base, events);
+                return true;
+            }
+            let Some(candidate_from_base) = self.second_opinion(
+                snapshot,
+                candidate.location,
+                candidate_from_base,
+                candidate.along_prediction,
+            ) else {
+                continue;
+            };
+            let current_from_candidate =
+                tracking.location_from_base * candidate_from_base.inverse();
+            let linked = self.mode == Mode::Mapping
+                && self.link(
+                    tracking.current,
+                    candidate.location,
+                    current_from_candidate,
+                    EdgeKind::Shortcut,
+                );
+            tracing::debug!(
+                "switched {} → {} by localization (edge added: {linked})",
+                tracking.current,
+                candidate.location
+            );
+            events.push(Event::Relocalized {
+                from: tracking.current,
+                to: candidate.location,
+            });
+            self.switch_to(candidate.location, candidate_from_base);
+            return true;
+        }
+        false
+    }
+
+    /// Matches a grid against a location starting from a predicted pose, with the along-edge
+    /// matcher (corner features, spatial gating, jump thresholds).
+    pub(super) fn match_along(
+        &mut self,
+        grid: &LocalGrid,
+        location: LocationId,
+        guess: Pose2,
+    ) -> Option<Alignment> {
+        let location_grid = self.cache.grid(&self.map, location)?;
+        let features = self.cache.corners(&self.map, location, &self.edge_matcher);
+        self.edge_matcher
+            .align_with_guess(grid, &location_grid, &features, guess)
+            .ok()
+    }
+
+    /// A second, independent match of a localized pose before it becomes an edge, by the
+    /// other matcher: the corner matcher started from an ORB pose, or global ORB matching for
+    /// a pose found along a graph prediction (which a wrong prediction could have misled). It
+    /// must land within [`SECOND_OPINION_DISTANCE`] and [`SECOND_OPINION_ANGLE`]. Returns the
+    /// pose of the along-edge match, the more precise of the two.
+    pub(super) fn second_opinion(
+        &mut self,
+        snapshot: &Snapshot,
+        location: LocationId,
+        location_from_base: Pose2,
+        along_prediction: bool,
+    ) -> Option<Pose2> {
+        let other = if along_prediction {
+            let grid = self.cache.grid(&self.map, location)?;
+            let features = self.cache.orb(&self.map, location, &self.global_matcher);
+            let snapshot_features = self.global_matcher.features(&snapshot.grid);
+            self.global_matcher
+                .align_features(&snapshot.grid, &snapshot_features, &grid, &features)
+                .ok()?
+                .candidate_from_reference
+        } else {
+            self.match_along(&snapshot.grid, location, location_from_base)?
+                .candidate_from_reference
+        };
+        let turn = crate::pose::wrap_angle(other.theta - location_from_base.theta).abs();
+        let agree = other.distance_to(&location_from_base) <= SECOND_OPINION_DISTANCE
+            && turn <= SECOND_OPINION_ANGLE;
+        agree.then_some(if along_prediction {
+            location_from_base
+        } else {
+            other
+        })
+    }
+
+    /// Links the current location with a confirmed loop candidate and moves there.
+    pub(super) fn close_loop(
+        &mut self,
+        tracking: Tracking,
+        location: LocationId,
+        location_from_base: Pose2,
+        events: &mut Vec<Event>,
+    ) {
+        let current_from_location = tracking.location_from_base * location_from_base.inverse();
+        if self.mode == Mode::Mapping {
+            self.link(
+                tracking.current,
+                location,
+                current_from_location,
+                EdgeKind::LoopClosure,
+            );
+        }
+        tracing::info!("loop closed between {} and {location}", tracking.current);
+        self.stats.loop_closures += 1;
+        events.push(Event::LoopClosure {
+            from: tracking.current,
+            to: location,
+        });
+        self.switch_to(location, location_from_base);
+    }
+
+    pub(super) fn switch_to(&mut self, location: LocationId, location_from_base: Pose2) {
+        self.last_match = (
+            self.frame_index,
+            self.previous_stamp.unwrap_or(f64::NEG_INFINITY),
+        );
+        self.tracking = Some(Tracking {
+            current: location,
+            location_from_base,
+        });
+        self.pending_closures.clear();
+        self.last_localization = None;
+    }
+
+    /// Confirms the newest loop candidate proposed at an earlier frame by matching the current
+    /// frame against it along its predicted pose (an independent scan and matcher).
+    pub(super) fn confirm_pending_loop(
+        &mut self,
+        snapshot: &Snapshot,
+    ) -> Option<(LocationId, Pose2)> {
+        let frame = self.frame_index.saturating_sub(1);
+        let pending = self
+            .pending_closures
+            .iter_mut()
+            .filter(|p| p.frame < frame && p.attempts < LOOP_CONFIRMATION_ATTEMPTS)
+            .max_by_key(|p| p.frame)?;
+        pending.attempts += 1;
+        let (location, guess) = (
+            pending.location,
+            pending.location_from_base_at(snapshot.odom_from_base),
+        );
+        let alignment = self.match_along(&snapshot.grid, location, guess)?;
+        (alignment.strict_agreement >= self.config.topomap.loop_strict_agreement)
+            .then_some((location, alignment.candidate_from_reference))
+    }
+
+    /// True when an independent match confirms the loop candidate: a match from another
+    /// localization, or of another location (the same one or one close along the graph to it)
+    /// in the same localization. Otherwise the candidate is remembered for later.
+    pub(super) fn loop_confirmed(
+        &mut self,
+        location: LocationId,
+        location_from_base: Pose2,
+        localization_stamp: f64,
+        snapshot: &Snapshot,
+    ) -> bool {
+        let max_age = self.config.topomap.localization_max_age;
+        self.pending_closures
+            .retain(|p| snapshot.stamp - p.stamp <= max_age);
+        let independent =
+            |p: &PendingClosure| p.stamp != localization_stamp || p.location != location;
+        let confirmed = self.pending_closures.iter().any(|p| {
+            independent(p)
+                && p.confirmed_by(
+                    &self.map,
+                    location,
+                    location_from_base,
+                    snapshot.odom_from_base,
+                    self.config.topomap.max_path_estimate_length,
+                )
+        });
+        if !confirmed && !self.pending_closures.iter().any(|p| !independent(p)) {
+            self.pending_closures.push(PendingClosure {
+                location,
+                location_from_base,
+                odom_from_base: snapshot.odom_from_base,
+                stamp: localization_stamp,
+                frame: self.frame_index.saturating_sub(1),
+                attempts: 0,
+            });
+        }
+        confirmed
+    }
+}
