@@ -1,6 +1,8 @@
 //! Bad input gives a clear error or a logged skip, never a panic: truncated and garbage logs,
 //! NaN and infinite ranges, empty scans, time going backwards, odometry jumps, corrupt maps.
 
+mod common;
+
 use prism_io::{CarmenLog, LogKind};
 use prism_topomap::odometry_noise::{NoiseLevel, OdometryNoiser};
 use prism_topomap::{Config, Frame, LaserScan, Mapper, Pose2, RangeData, map_file};
@@ -76,12 +78,7 @@ fn mapper_survives_nan_empty_backwards_and_jumps() {
 
 #[test]
 fn truncated_and_garbage_logs_are_read_up_to_the_damage() {
-    let Some(log_path) = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/carmen/intel-corrected.log.gz")
-        .canonicalize()
-        .ok()
-    else {
-        eprintln!("skipping: shared data not found");
+    let Some(log_path) = common::carmen_log("intel-corrected.log.gz") else {
         return;
     };
     let bytes = std::fs::read(&log_path).unwrap();
