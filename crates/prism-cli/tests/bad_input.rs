@@ -55,6 +55,7 @@ fn mapper_survives_nan_empty_backwards_and_jumps() {
             stamp,
             odom_from_base: odometry,
             range: scan(ranges),
+            images: Vec::new(),
             truth: None,
         });
     }
@@ -62,6 +63,7 @@ fn mapper_survives_nan_empty_backwards_and_jumps() {
         stamp: f64::NAN,
         odom_from_base: Pose2::new(f64::NAN, 0.0, 0.0),
         range: scan(room_ranges(0.0)),
+        images: Vec::new(),
         truth: None,
     });
     let mut errors = 0;
@@ -139,6 +141,7 @@ fn corrupt_map_file_is_a_clear_error_and_does_not_touch_the_saved_map() {
             stamp: k as f64,
             odom_from_base: Pose2::new(k as f64 * 0.2, 0.0, 0.0),
             range: scan(room_ranges(k as f64 * 0.2)),
+            images: Vec::new(),
             truth: None,
         };
         mapper.update(&frame).unwrap();

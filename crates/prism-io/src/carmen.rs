@@ -241,6 +241,7 @@ impl CarmenLog {
                         range_max: self.laser_max,
                         base_from_laser: Pose2::IDENTITY,
                     }),
+                    images: Vec::new(),
                     truth,
                 }
             })

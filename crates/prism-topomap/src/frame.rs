@@ -50,6 +50,19 @@ pub enum RangeData {
     Cloud(PointCloud),
 }
 
+/// An 8-bit RGB camera image, row-major, 3 bytes a pixel.
+#[derive(Clone, Debug, Default)]
+pub struct CameraImage {
+    /// Camera name, e.g. `front` or `back`.
+    pub name: String,
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// `width · height · 3` bytes, RGB, top row first.
+    pub rgb: Vec<u8>,
+}
+
 /// Everything the mapper receives at one time step.
 #[derive(Clone, Debug)]
 pub struct Frame {
@@ -59,6 +72,9 @@ pub struct Frame {
     pub odom_from_base: Pose2,
     /// The range measurement.
     pub range: RangeData,
+    /// Camera images taken with the range data (may be empty); place recognizers that use
+    /// appearance read them.
+    pub images: Vec<CameraImage>,
     /// Reference pose (`world_from_base`) kept for evaluation and pictures only.
     /// **No decision of the mapper reads it.**
     pub truth: Option<Pose2>,

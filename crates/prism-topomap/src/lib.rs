@@ -18,7 +18,7 @@ pub mod place;
 pub mod pose;
 
 pub use config::Config;
-pub use frame::{Frame, LaserScan, PointCloud, RangeData};
+pub use frame::{CameraImage, Frame, LaserScan, PointCloud, RangeData};
 pub use grid::{Cell, LocalGrid, PackedGrid};
 pub use mapper::{Mapper, Mode};
 pub use pose::Pose2;
