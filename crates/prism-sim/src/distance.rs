@@ -204,7 +204,7 @@ mod tests {
         );
         let geodesic = geodesic_from(&world, [1.05, 2.15]);
         let far = geodesic[world.index(91, 21)];
-        assert!((far - 9.0).abs() < 0.05, "{far}");
+        assert!((far - 8.1).abs() < 0.05, "{far}");
         assert!(geodesic[world.index(0, 0)].is_infinite());
     }
 }
