@@ -1,9 +1,12 @@
 //! The pieces of the `prism-topomap` command-line tool, as a library so that tests and other
-//! tools can run a log end to end: loading and running ([`run_log`]), the figures of a run
-//! ([`metrics`]), open exports ([`export`]) and pictures ([`picture`]).
+//! tools can run a log end to end: loading and running ([`run_log`]), simulated runs
+//! ([`sim_run`]), the figures of a run ([`metrics`]), open exports ([`export`]) and pictures
+//! ([`picture`], [`plan_picture`]).
 #![deny(missing_docs)]
 
 pub mod export;
 pub mod metrics;
 pub mod picture;
+pub mod plan_picture;
 pub mod run_log;
+pub mod sim_run;

@@ -1,6 +1,6 @@
 //! `prism-topomap`: online topological mapping from laser logs and simulated robots.
 
-use prism_cli::{export, metrics, picture, run_log};
+use prism_cli::{export, metrics, picture, plan_picture, run_log, sim_run};
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
@@ -56,7 +56,8 @@ enum Kind {
 
 #[derive(clap::Args, Clone)]
 struct LogArgs {
-    /// CARMEN log (`.clf`, `.log` or gzipped).
+    /// CARMEN log (`.clf`, `.log` or gzipped), or a run folder written by `sim` (which
+    /// carries its own odometry: --kind, --noise and --seed do not apply to it).
     log: PathBuf,
     /// What the log's FLASER poses are.
     #[arg(long, value_enum, default_value = "auto")]
@@ -129,13 +130,107 @@ enum Command {
     },
     /// Print the configuration in use (defaults, or --config merged over them) as TOML.
     DumpConfig,
-    /// Run the main job on built-in defaults: map the Intel lab log from ../shared/data with
-    /// large odometry noise and write demo/.
+    /// Simulate a robot touring a building and write the run folder (KITTI-style: times.txt,
+    /// odometry.txt, poses.txt, velodyne/*.bin, plus world.png and sim.toml) that `map` and
+    /// `localize` read.
+    Sim {
+        #[command(flatten)]
+        world: WorldArgs,
+        /// Output run folder (created if missing).
+        #[arg(long, default_value = "run")]
+        out: PathBuf,
+        /// Drive through these waypoints (one `x y` per line, metres) instead of exploring.
+        #[arg(long)]
+        waypoints: Option<PathBuf>,
+        /// Hide the progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Measure speed: `bench sim` times the simulator per frame (median over frames).
+    Bench {
+        /// What to time.
+        #[arg(value_enum)]
+        target: BenchTarget,
+        #[command(flatten)]
+        world: WorldArgs,
+        /// Frames to time.
+        #[arg(long, default_value_t = 600)]
+        frames: usize,
+    },
+    /// Run the main job on built-in defaults: generate a procedural building (seed 7), drive
+    /// an exploration tour with large odometry noise, map it and write demo/ (map.png shows
+    /// the graph over the true floor plan). Needs no file outside the repository.
     Demo {
         /// Output folder.
         #[arg(long, default_value = "demo")]
         out: PathBuf,
+        /// Seed of the procedural building.
+        #[arg(long, default_value_t = DEMO_SEED)]
+        seed: u64,
     },
+}
+
+/// The demo's building.
+const DEMO_SEED: u64 = 7;
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum BenchTarget {
+    /// The simulator: frames per second for the configured range sensor.
+    Sim,
+}
+
+#[derive(clap::Args, Clone)]
+struct WorldArgs {
+    /// The building: `procedural[:SEED]`, a PNG floor plan (dark = wall) or a HouseExpo .json.
+    #[arg(default_value = "procedural:0")]
+    world: String,
+    /// Metric size of a PNG plan, WIDTHxHEIGHT in metres (known for the plans in
+    /// data/floorplans).
+    #[arg(long, value_parser = sim_run::parse_size)]
+    size: Option<[f64; 2]>,
+    /// Simulation parameters (TOML; see the defaults with `sim --dump-config`).
+    #[arg(long)]
+    sim_config: Option<PathBuf>,
+    /// Print the simulation parameters in use as TOML and exit.
+    #[arg(long)]
+    dump_config: bool,
+    /// Range sensor: depth_cameras (four 90° depth cameras, the paper's), lidar or laser.
+    #[arg(long)]
+    sensor: Option<prism_sim::sensors::RangeSensor>,
+    /// Odometry noise (the paper's levels).
+    #[arg(long, value_enum)]
+    noise: Option<Noise>,
+    /// Seed of the odometry and range noise (and of the clutter of loaded plans).
+    #[arg(long)]
+    seed: Option<u64>,
+}
+
+impl WorldArgs {
+    fn sim_config(&self) -> Result<prism_sim::SimConfig> {
+        let mut config = match &self.sim_config {
+            Some(path) => {
+                let text = std::fs::read_to_string(path)
+                    .with_context(|| format!("reading {}", path.display()))?;
+                prism_sim::SimConfig::from_toml(&text)
+                    .with_context(|| format!("parsing {}", path.display()))?
+            }
+            None => prism_sim::SimConfig::default(),
+        };
+        if let Some(sensor) = self.sensor {
+            config.sensors.range_sensor = sensor;
+        }
+        if let Some(noise) = self.noise {
+            config.noise = match noise {
+                Noise::Zero => prism_sim::config::Noise::Zero,
+                Noise::Medium => prism_sim::config::Noise::Medium,
+                Noise::Large => prism_sim::config::Noise::Large,
+            };
+        }
+        if let Some(seed) = self.seed {
+            config.seed = seed;
+        }
+        Ok(config)
+    }
 }
 
 fn main() {
@@ -187,7 +282,18 @@ fn run(cli: Cli) -> Result<()> {
             quiet,
         } => localize(config, &map, &log, out.as_deref(), quiet),
         Command::Info { map } => info(&map),
-        Command::Demo { out } => demo(config, &out),
+        Command::Sim {
+            world,
+            out,
+            waypoints,
+            quiet,
+        } => simulate(&world, &out, waypoints.as_deref(), quiet),
+        Command::Bench {
+            target: BenchTarget::Sim,
+            world,
+            frames,
+        } => bench_sim(&world, frames),
+        Command::Demo { out, seed } => demo(config, &out, seed),
     }
 }
 
@@ -213,20 +319,29 @@ fn map_log(
     let map_path = out.join(MAP_FILE);
     let autosave_period = mapper.config().topomap.autosave_period;
     let mut last_save = f64::NEG_INFINITY;
-    let record = run_log::run(&mut mapper, &loaded.frames, !quiet, |mapper, frame| {
-        if autosave_period > 0.0
-            && frame.stamp - last_save >= autosave_period
-            && !mapper.map().is_empty()
-        {
-            last_save = frame.stamp;
-            prism_topomap::map_file::save(&map_path, &mapper.map_contents())?;
-        }
-        Ok(())
-    })?;
+    let record = run_log::run(
+        &mut mapper,
+        loaded.frames(),
+        loaded.len(),
+        !quiet,
+        |mapper, frame| {
+            if autosave_period > 0.0
+                && frame.stamp - last_save >= autosave_period
+                && !mapper.map().is_empty()
+            {
+                last_save = frame.stamp;
+                prism_topomap::map_file::save(&map_path, &mapper.map_contents())?;
+            }
+            Ok(())
+        },
+    )?;
     prism_topomap::map_file::save(&map_path, &mapper.map_contents())?;
     export::write_graph_json(mapper.map(), &out.join("graph.json"))?;
     export::write_frames_csv(&record.frames, &out.join("frames.csv"))?;
-    picture::draw_map(mapper.map(), &loaded.frames, &out.join("map.png"))?;
+    match sim_run::read_world(&args.log) {
+        Some(world) => plan_picture::draw_over_plan(mapper.map(), &world, &out.join("map.png"))?,
+        None => picture::draw_map(mapper.map(), loaded.in_memory(), &out.join("map.png"))?,
+    }
     let size = std::fs::metadata(&map_path).map(|m| m.len()).unwrap_or(0);
     println!(
         "{} locations, {} edges, {} component(s), {} loop closures; map {} ({:.1} kB, {:.1} kB per location)",
@@ -239,8 +354,8 @@ fn map_log(
         size as f64 / 1e3 / mapper.map().len().max(1) as f64
     );
     println!("wrote {}/graph.json, frames.csv, map.png", out.display());
-    if let Some(reference) = &loaded.reference {
-        let figures = metrics::log_metrics(mapper.map(), &record.frames, reference);
+    if let Some(reference) = record.reference() {
+        let figures = metrics::log_metrics(mapper.map(), &record.frames, &reference);
         println!("{}", serde_json::to_string(&figures)?);
     }
     Ok(())
@@ -257,7 +372,13 @@ fn localize(
     let mut mapper =
         Mapper::from_contents(config, contents, Mode::Localization).map_err(anyhow::Error::msg)?;
     let loaded = run_log::load(&args.log, args.source())?;
-    let record = run_log::run(&mut mapper, &loaded.frames, !quiet, |_, _| Ok(()))?;
+    let record = run_log::run(
+        &mut mapper,
+        loaded.frames(),
+        loaded.len(),
+        !quiet,
+        |_, _| Ok(()),
+    )?;
     let localized = record
         .frames
         .iter()
@@ -311,39 +432,142 @@ fn info(path: &Path) -> Result<()> {
     Ok(())
 }
 
-fn demo(config: Config, out: &Path) -> Result<()> {
-    let log = PathBuf::from("../shared/data/carmen/intel-corrected.log.gz");
-    if !log.exists() {
-        bail!(
-            "the demo maps {} and it is not there; run `prism-topomap map <your CARMEN log>` instead",
-            log.display()
+fn simulate(args: &WorldArgs, out: &Path, waypoints: Option<&Path>, quiet: bool) -> Result<()> {
+    let config = args.sim_config()?;
+    if args.dump_config {
+        print!("{}", config.to_toml());
+        return Ok(());
+    }
+    let world = sim_run::load_world(&args.world, args.size, &config)?;
+    let tour = match waypoints {
+        Some(path) => prism_sim::Tour::through(&world, &sim_run::read_waypoints(path)?)?,
+        None => prism_sim::Tour::explore(&world)?,
+    };
+    println!(
+        "{}: {:.0} m² free, {} rooms, {} clutter boxes; tour {:.0} m, {} frames ({:?}, {:?} odometry noise, seed {})",
+        world.name(),
+        world.free_area(),
+        world.rooms().len(),
+        world.clutter().len(),
+        tour.length(),
+        tour.poses.len(),
+        config.sensors.range_sensor,
+        config.noise,
+        config.seed
+    );
+    let started = std::time::Instant::now();
+    let frames = sim_run::write_run(&world, &tour, &config, out, !quiet)?;
+    println!(
+        "wrote {frames} frames to {} in {:.1} s; map it with `prism-topomap map {}`",
+        out.display(),
+        started.elapsed().as_secs_f64(),
+        out.display()
+    );
+    Ok(())
+}
+
+fn bench_sim(args: &WorldArgs, frames: usize) -> Result<()> {
+    let config = args.sim_config()?;
+    let world = sim_run::load_world(&args.world, args.size, &config)?;
+    let tour = prism_sim::Tour::explore(&world)?;
+    let mut seconds = Vec::with_capacity(frames);
+    let mut simulation = prism_sim::Simulation::new(&world, &tour, config.clone()).take(frames);
+    let mut points = 0usize;
+    loop {
+        let started = std::time::Instant::now();
+        let Some(frame) = simulation.next() else {
+            break;
+        };
+        seconds.push(started.elapsed().as_secs_f64());
+        if let prism_topomap::RangeData::Cloud(cloud) = &frame.range {
+            points += cloud.points.len();
+        }
+    }
+    let median_ms = median(&seconds) * 1e3;
+    println!(
+        "bench sim: {} ({:?}, RGB {}), {} frames, median {:.2} ms per frame = {:.0} frames/s on one core, {:.0} points per frame",
+        world.name(),
+        config.sensors.range_sensor,
+        if config.sensors.rgb.enabled {
+            "on"
+        } else {
+            "off"
+        },
+        seconds.len(),
+        median_ms,
+        1e3 / median_ms.max(1e-9),
+        points as f64 / seconds.len().max(1) as f64
+    );
+    Ok(())
+}
+
+fn demo(config: Config, out: &Path, seed: u64) -> Result<()> {
+    let started = std::time::Instant::now();
+    let sim_config = prism_sim::SimConfig::default();
+    let world = prism_sim::world::procedural::generate(
+        &prism_sim::world::procedural::ProceduralConfig::new(seed),
+    );
+    let tour = prism_sim::Tour::explore(&world)?;
+    println!(
+        "demo: procedural building {} ({:.0} m² free, {} rooms), exploration tour of {:.0} m ({} frames at 15 Hz), four depth cameras, large odometry noise",
+        world.name(),
+        world.free_area(),
+        world.rooms().len(),
+        tour.length(),
+        tour.poses.len()
+    );
+    let mut mapper = Mapper::new(config);
+    let frames = prism_sim::Simulation::new(&world, &tour, sim_config);
+    let record = run_log::run(&mut mapper, frames, tour.poses.len(), true, |_, _| Ok(()))?;
+    let wall = started.elapsed().as_secs_f64();
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let map_path = out.join(MAP_FILE);
+    prism_topomap::map_file::save(&map_path, &mapper.map_contents())?;
+    export::write_graph_json(mapper.map(), &out.join("graph.json"))?;
+    export::write_frames_csv(&record.frames, &out.join("frames.csv"))?;
+    plan_picture::draw_over_plan(mapper.map(), &world, &out.join("map.png"))?;
+    println!(
+        "{} locations, {} edges, {} component(s), {} loop closures",
+        mapper.map().len(),
+        mapper.map().edge_count(),
+        mapper.map().components(),
+        mapper.stats().loop_closures
+    );
+    println!(
+        "{:.0} frames/s (simulation and mapping, {:.1} s in all); median map update {:.2} ms, median localization {:.1} ms",
+        record.frames.len() as f64 / wall.max(1e-9),
+        wall,
+        median(&record.update_seconds) * 1e3,
+        median(&record.localization_seconds) * 1e3
+    );
+    if let Some(reference) = record.reference() {
+        let figures = metrics::log_metrics(mapper.map(), &record.frames, &reference);
+        println!(
+            "false edges {}, localized fraction {:.3}, revisit reuse {:.3}",
+            figures.false_edges, figures.localized_fraction, figures.revisit_reuse
         );
     }
     println!(
-        "demo: mapping {} with large odometry noise (seed 0)",
-        log.display()
+        "wrote {}/map.png (the graph over the true floor plan), map.prism, graph.json, frames.csv",
+        out.display()
     );
-    let args = LogArgs {
-        log,
-        kind: Kind::Auto,
-        noise: Noise::Large,
-        seed: 0,
-    };
-    map_log(config, &args, out, None, false)
+    Ok(())
 }
 
 fn eval_log(config: Config, args: &LogArgs, json: bool) -> Result<()> {
     let source = args.source();
     let loaded = run_log::load(&args.log, source)?;
-    let Some(reference) = loaded.reference.clone() else {
+    let mut mapper = Mapper::new(config);
+    let started = std::time::Instant::now();
+    let record = run_log::run(&mut mapper, loaded.frames(), loaded.len(), !json, |_, _| {
+        Ok(())
+    })?;
+    let Some(reference) = record.reference() else {
         bail!(
-            "{} has no reference poses (a raw log): eval-log needs a corrected log",
+            "{} has no reference poses (a raw log): eval-log needs a corrected log or a run folder",
             args.log.display()
         );
     };
-    let mut mapper = Mapper::new(config);
-    let started = std::time::Instant::now();
-    let record = run_log::run(&mut mapper, &loaded.frames, !json, |_, _| Ok(()))?;
     let wall = started.elapsed().as_secs_f64();
     let figures = metrics::log_metrics(mapper.map(), &record.frames, &reference);
     for origin in mapper.edge_origins() {

@@ -19,22 +19,67 @@ pub struct OdometrySource {
     pub seed: u64,
 }
 
-/// A log turned into frames.
-pub struct LoadedLog {
-    /// Frames in log order.
-    pub frames: Vec<Frame>,
-    /// Reference poses (corrected logs only), index-aligned with `frames`.
-    pub reference: Option<Vec<Pose2>>,
+/// Where the frames of a run come from.
+pub enum FrameSource {
+    /// A log read into memory (2D scans are small).
+    Log(Vec<Frame>),
+    /// A run folder whose clouds are read one frame at a time.
+    Folder(prism_io::KittiRun),
 }
 
-/// Reads a log and builds its frames.
+/// A log or run folder ready to be fed to the mapper.
+pub struct LoadedLog {
+    /// The frames.
+    pub source: FrameSource,
+}
+
+impl LoadedLog {
+    /// Number of frames (listed frames, for a folder).
+    pub fn len(&self) -> usize {
+        match &self.source {
+            FrameSource::Log(frames) => frames.len(),
+            FrameSource::Folder(run) => run.len(),
+        }
+    }
+
+    /// Whether there is no frame.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The frames in order.
+    pub fn frames(&self) -> Box<dyn Iterator<Item = Frame> + '_> {
+        match &self.source {
+            FrameSource::Log(frames) => Box::new(frames.iter().cloned()),
+            FrameSource::Folder(run) => Box::new(run.frames()),
+        }
+    }
+
+    /// The frames held in memory (none for a folder): what [`crate::picture`] draws.
+    pub fn in_memory(&self) -> &[Frame] {
+        match &self.source {
+            FrameSource::Log(frames) => frames,
+            FrameSource::Folder(_) => &[],
+        }
+    }
+}
+
+/// Reads a log, or opens a run folder written by `sim`. A run folder carries its own
+/// odometry, so `source` is not used for it.
 pub fn load(path: &Path, source: OdometrySource) -> Result<LoadedLog> {
+    if prism_io::kitti::is_run_folder(path) {
+        let run = prism_io::KittiRun::open(path)
+            .with_context(|| format!("reading run folder {}", path.display()))?;
+        return Ok(LoadedLog {
+            source: FrameSource::Folder(run),
+        });
+    }
     let log = CarmenLog::read(path).with_context(|| format!("reading log {}", path.display()))?;
     let mut noiser = OdometryNoiser::new(source.noise, source.seed);
     let frames = log.frames(source.kind, &mut noiser);
-    let reference =
-        (source.kind == LogKind::Corrected).then(|| log.scans.iter().map(|s| s.pose).collect());
-    Ok(LoadedLog { frames, reference })
+    Ok(LoadedLog {
+        source: FrameSource::Log(frames),
+    })
 }
 
 /// Per-frame results and timings of a run.
@@ -46,29 +91,31 @@ pub struct RunRecord {
     pub update_seconds: Vec<f64>,
     /// Localization times, seconds.
     pub localization_seconds: Vec<f64>,
+    /// The reference pose of every frame, when the input has one.
+    pub truth: Vec<Option<Pose2>>,
+}
+
+impl RunRecord {
+    /// Reference poses index-aligned with `frames`, when every frame has one.
+    pub fn reference(&self) -> Option<Vec<Pose2>> {
+        self.truth.iter().copied().collect()
+    }
 }
 
 /// Feeds every frame to the mapper; `on_frame` runs after each update (autosave, …).
+/// `len` sizes the progress bar.
 pub fn run(
     mapper: &mut Mapper,
-    frames: &[Frame],
+    frames: impl Iterator<Item = Frame>,
+    len: usize,
     progress: bool,
     mut on_frame: impl FnMut(&Mapper, &Frame) -> Result<()>,
 ) -> Result<RunRecord> {
-    let bar = if progress {
-        ProgressBar::new(frames.len() as u64)
-    } else {
-        ProgressBar::hidden()
-    };
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} frames {msg}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    let bar = frame_bar(len, progress);
     let mut record = RunRecord::default();
     for frame in frames {
-        match mapper.update(frame) {
+        record.truth.push(frame.truth);
+        match mapper.update(&frame) {
             Ok(report) => {
                 record.update_seconds.push(report.update_seconds);
                 if let Some(seconds) = report.localization_seconds {
@@ -92,7 +139,7 @@ pub fn run(
                 });
             }
         }
-        on_frame(mapper, frame)?;
+        on_frame(mapper, &frame)?;
         bar.inc(1);
         if record.frames.len().is_multiple_of(50) {
             bar.set_message(format!(
@@ -104,6 +151,22 @@ pub fn run(
     }
     bar.finish_and_clear();
     Ok(record)
+}
+
+/// A progress bar over `len` frames (hidden when `show` is false).
+pub fn frame_bar(len: usize, show: bool) -> ProgressBar {
+    let bar = if show {
+        ProgressBar::new(len as u64)
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} frames {msg}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar
 }
 
 /// Median of a sample (0 when empty).

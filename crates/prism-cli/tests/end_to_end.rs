@@ -21,9 +21,12 @@ fn intel_lab_large_noise_maps_saves_and_relocalizes() {
         seed: 1,
     };
     let loaded = run_log::load(&log, source).unwrap();
-    let reference = loaded.reference.clone().unwrap();
     let mut mapper = Mapper::new(Config::default());
-    let record = run_log::run(&mut mapper, &loaded.frames, false, |_, _| Ok(())).unwrap();
+    let record = run_log::run(&mut mapper, loaded.frames(), loaded.len(), false, |_, _| {
+        Ok(())
+    })
+    .unwrap();
+    let reference = record.reference().unwrap();
     let figures = log_metrics(mapper.map(), &record.frames, &reference);
     eprintln!("{figures:?}");
     assert_eq!(figures.components, 1);

@@ -1,6 +1,8 @@
-//! Dataset readers for prism-topomap. One file per format.
+//! Dataset readers and writers for prism-topomap. One file per format.
 #![deny(missing_docs)]
 
 pub mod carmen;
+pub mod kitti;
 
 pub use carmen::{CarmenError, CarmenLog, CarmenScan, LogKind};
+pub use kitti::{KittiError, KittiRun, KittiWriter};

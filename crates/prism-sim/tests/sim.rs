@@ -31,7 +31,10 @@ fn quiet_config(sensor: RangeSensor) -> SimConfig {
 }
 
 fn frames_at(world: &World, poses: Vec<Pose2>, config: SimConfig) -> Vec<Frame> {
-    let tour = Tour { poses, waypoints: Vec::new() };
+    let tour = Tour {
+        poses,
+        waypoints: Vec::new(),
+    };
     Simulation::new(world, &tour, config).collect()
 }
 
@@ -40,7 +43,9 @@ fn depth_of_a_wall_facing_the_camera_is_the_analytic_distance() {
     let world = box_room();
     let pose = Pose2::new(3.0, 2.5, 0.0);
     let frame = frames_at(&world, vec![pose], quiet_config(RangeSensor::DepthCameras)).remove(0);
-    let RangeData::Cloud(cloud) = frame.range else { panic!("a cloud") };
+    let RangeData::Cloud(cloud) = frame.range else {
+        panic!("a cloud")
+    };
     // The front camera sees the wall x = 9.95 head on: every pixel on it has depth 6.95.
     let on_far_wall: Vec<_> = cloud
         .points
@@ -58,11 +63,21 @@ fn depth_of_a_wall_facing_the_camera_is_the_analytic_distance() {
     // The laser, rotated: beam k at −π + k° with heading 90° looks along world −x at k = 90.
     let turned = Pose2::new(3.0, 2.5, std::f64::consts::FRAC_PI_2);
     let frame = frames_at(&world, vec![turned], quiet_config(RangeSensor::Laser)).remove(0);
-    let RangeData::Scan(scan) = frame.range else { panic!("a scan") };
+    let RangeData::Scan(scan) = frame.range else {
+        panic!("a scan")
+    };
     assert!((scan.beam_angle(270) - std::f64::consts::FRAC_PI_2).abs() < 1e-9);
     // At heading 90°, beam angle +90° looks along world −x: 2.95 m to the wall x = 0.05.
-    assert!((f64::from(scan.ranges[270]) - 2.95).abs() < 1e-4, "{}", scan.ranges[270]);
-    assert!((f64::from(scan.ranges[180]) - 3.45).abs() < 1e-4, "{}", scan.ranges[180]);
+    assert!(
+        (f64::from(scan.ranges[270]) - 2.95).abs() < 1e-4,
+        "{}",
+        scan.ranges[270]
+    );
+    assert!(
+        (f64::from(scan.ranges[180]) - 3.45).abs() < 1e-4,
+        "{}",
+        scan.ranges[180]
+    );
 }
 
 fn procedural(seed: u64) -> (World, Tour) {
@@ -74,8 +89,15 @@ fn procedural(seed: u64) -> (World, Tour) {
 #[test]
 fn clouds_stay_within_range_and_inside_the_walls() {
     let (world, tour) = procedural(1);
-    for sensor in [RangeSensor::DepthCameras, RangeSensor::Lidar, RangeSensor::Laser] {
-        let config = SimConfig { sensors: quiet_config(sensor).sensors, ..SimConfig::default() };
+    for sensor in [
+        RangeSensor::DepthCameras,
+        RangeSensor::Lidar,
+        RangeSensor::Laser,
+    ] {
+        let config = SimConfig {
+            sensors: quiet_config(sensor).sensors,
+            ..SimConfig::default()
+        };
         let cameras = config.sensors.depth_cameras.clone();
         let lidar_max = config.sensors.lidar.max_range;
         let poses: Vec<Pose2> = tour.poses.iter().step_by(97).copied().collect();
@@ -113,7 +135,10 @@ fn clouds_stay_within_range_and_inside_the_walls() {
                 let (col, row) = world.cell_of(world_point).expect("inside the raster");
                 let inside = world.is_free(col, row)
                     || matches!(world.material(col, row), Material::Clutter(_));
-                assert!(inside, "{sensor:?} point {p:?} at {world_point:?} is outside the walls");
+                assert!(
+                    inside,
+                    "{sensor:?} point {p:?} at {world_point:?} is outside the walls"
+                );
             }
         }
     }
@@ -128,9 +153,15 @@ fn a_tour_visits_every_room_and_never_enters_an_obstacle() {
             let middle = [0.5 * (pair[0].x + pair[1].x), 0.5 * (pair[0].y + pair[1].y)];
             for point in [[pair[0].x, pair[0].y], middle] {
                 let (col, row) = world.cell_of(point).expect("inside the raster");
-                assert!(world.is_free(col, row), "seed {seed}: {point:?} is not free");
+                assert!(
+                    world.is_free(col, row),
+                    "seed {seed}: {point:?} is not free"
+                );
                 let c = clearance[world.index(col, row)];
-                assert!(c >= ROBOT_CLEARANCE - 0.06, "seed {seed}: clearance {c} at {point:?}");
+                assert!(
+                    c >= ROBOT_CLEARANCE - 0.06,
+                    "seed {seed}: clearance {c} at {point:?}"
+                );
             }
         }
         for room in world.rooms() {
@@ -163,27 +194,47 @@ fn final_drift(world: &World, tour: &Tour, noise: Noise, seed: u64) -> f64 {
 fn odometry_drift_grows_with_the_noise_level_and_zero_noise_is_exact() {
     let (world, tour) = procedural(0);
     assert!(final_drift(&world, &tour, Noise::Zero, 0) < 1e-6);
-    let mean = |noise| (0..6).map(|s| final_drift(&world, &tour, noise, s)).sum::<f64>() / 6.0;
+    let mean = |noise| {
+        (0..6)
+            .map(|s| final_drift(&world, &tour, noise, s))
+            .sum::<f64>()
+            / 6.0
+    };
     let (medium, large) = (mean(Noise::Medium), mean(Noise::Large));
-    assert!(medium > 0.05 && large > 1.5 * medium, "medium {medium} m, large {large} m");
+    assert!(
+        medium > 0.05 && large > 1.5 * medium,
+        "medium {medium} m, large {large} m"
+    );
 }
 
 #[test]
 fn the_same_seed_gives_the_same_run() {
     let (world, tour) = procedural(2);
-    let short = Tour { poses: tour.poses[..40].to_vec(), waypoints: Vec::new() };
+    let short = Tour {
+        poses: tour.poses[..40].to_vec(),
+        waypoints: Vec::new(),
+    };
     let run = |seed: u64| -> Vec<Frame> {
-        let config = SimConfig { seed, ..SimConfig::default() };
+        let config = SimConfig {
+            seed,
+            ..SimConfig::default()
+        };
         Simulation::new(&world, &short, config).collect()
     };
     let (a, b, c) = (run(5), run(5), run(6));
     for (x, y) in a.iter().zip(&b) {
         assert_eq!(x.odom_from_base, y.odom_from_base);
-        let (RangeData::Cloud(cx), RangeData::Cloud(cy)) = (&x.range, &y.range) else { panic!() };
+        let (RangeData::Cloud(cx), RangeData::Cloud(cy)) = (&x.range, &y.range) else {
+            panic!()
+        };
         assert_eq!(cx.points, cy.points);
         assert_eq!(x.images[0].rgb, y.images[0].rgb);
     }
-    assert!(a.iter().zip(&c).any(|(x, z)| x.odom_from_base != z.odom_from_base));
+    assert!(
+        a.iter()
+            .zip(&c)
+            .any(|(x, z)| x.odom_from_base != z.odom_from_base)
+    );
     let again = generate(&ProceduralConfig::new(2));
     assert_eq!(again.free_raster(), world.free_raster());
     assert_eq!(Tour::explore(&again).unwrap().poses, tour.poses);
