@@ -142,6 +142,10 @@ enum Command {
         /// Drive through these waypoints (one `x y` per line, metres) instead of exploring.
         #[arg(long)]
         waypoints: Option<PathBuf>,
+        /// Keep one point per voxel of this size (metres) in the written clouds; 0 keeps all
+        /// (a depth-camera frame is about 0.6 MB unthinned).
+        #[arg(long, default_value_t = 0.1)]
+        voxel: f64,
         /// Hide the progress bar.
         #[arg(long)]
         quiet: bool,
@@ -286,8 +290,9 @@ fn run(cli: Cli) -> Result<()> {
             world,
             out,
             waypoints,
+            voxel,
             quiet,
-        } => simulate(&world, &out, waypoints.as_deref(), quiet),
+        } => simulate(&world, &out, waypoints.as_deref(), voxel, quiet),
         Command::Bench {
             target: BenchTarget::Sim,
             world,
@@ -432,7 +437,13 @@ fn info(path: &Path) -> Result<()> {
     Ok(())
 }
 
-fn simulate(args: &WorldArgs, out: &Path, waypoints: Option<&Path>, quiet: bool) -> Result<()> {
+fn simulate(
+    args: &WorldArgs,
+    out: &Path,
+    waypoints: Option<&Path>,
+    voxel: f64,
+    quiet: bool,
+) -> Result<()> {
     let config = args.sim_config()?;
     if args.dump_config {
         print!("{}", config.to_toml());
@@ -456,7 +467,7 @@ fn simulate(args: &WorldArgs, out: &Path, waypoints: Option<&Path>, quiet: bool)
         config.seed
     );
     let started = std::time::Instant::now();
-    let frames = sim_run::write_run(&world, &tour, &config, out, !quiet)?;
+    let frames = sim_run::write_run(&world, &tour, &config, out, voxel, !quiet)?;
     println!(
         "wrote {frames} frames to {} in {:.1} s; map it with `prism-topomap map {}`",
         out.display(),

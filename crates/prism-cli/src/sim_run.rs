@@ -7,6 +7,7 @@ use prism_io::KittiWriter;
 use prism_sim::world::procedural::{ProceduralConfig, generate};
 use prism_sim::world::{Material, World, floorplan, house_expo};
 use prism_sim::{SimConfig, Simulation, Tour};
+use prism_topomap::RangeData;
 use std::path::Path;
 
 /// Cell size of worlds loaded from plans, metres.
@@ -121,17 +122,22 @@ pub fn write_world(world: &World, out: &Path) -> Result<()> {
         .with_context(|| format!("writing {}", path.display()))
 }
 
-/// Simulates `tour` in `world` and writes the run folder; returns the number of frames.
+/// Simulates `tour` in `world` and writes the run folder, clouds thinned to one point per
+/// `voxel`-metre voxel (0 keeps every point); returns the number of frames.
 pub fn write_run(
     world: &World,
     tour: &Tour,
     config: &SimConfig,
     out: &Path,
+    voxel: f64,
     progress: bool,
 ) -> Result<usize> {
     let mut writer = KittiWriter::create(out)?;
     let bar = frame_bar(tour.poses.len(), progress);
-    for frame in Simulation::new(world, tour, config.clone()) {
+    for mut frame in Simulation::new(world, tour, config.clone()) {
+        if let RangeData::Cloud(cloud) = &frame.range {
+            frame.range = RangeData::Cloud(cloud.voxel_downsample(voxel));
+        }
         writer.write(&frame)?;
         bar.inc(1);
     }

@@ -41,6 +41,28 @@ pub struct PointCloud {
     pub points: Vec<[f32; 3]>,
 }
 
+impl PointCloud {
+    /// Keeps the first point of every cubic voxel of side `voxel` metres (all points when
+    /// `voxel` ≤ 0); points with a non-finite coordinate are dropped.
+    pub fn voxel_downsample(&self, voxel: f64) -> PointCloud {
+        let finite = |p: &&[f32; 3]| p.iter().all(|v| v.is_finite());
+        if !(voxel > 0.0) {
+            return PointCloud {
+                points: self.points.iter().filter(finite).copied().collect(),
+            };
+        }
+        let mut seen = std::collections::HashSet::with_capacity(self.points.len());
+        let points = self
+            .points
+            .iter()
+            .filter(finite)
+            .filter(|p| seen.insert(p.map(|v| (f64::from(v) / voxel).floor() as i64)))
+            .copied()
+            .collect();
+        PointCloud { points }
+    }
+}
+
 /// The range measurement of a frame.
 #[derive(Clone, Debug)]
 pub enum RangeData {

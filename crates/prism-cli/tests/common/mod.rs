@@ -4,10 +4,16 @@
 use std::path::PathBuf;
 
 /// The CARMEN log of that name, or `None` (after a notice) when the shared data is absent.
+#[allow(dead_code)]
 pub fn carmen_log(name: &str) -> Option<PathBuf> {
+    shared_data(&format!("carmen/{name}"))
+}
+
+/// `../shared/data/<relative>`, or `None` (after a notice) when the shared data is absent.
+pub fn shared_data(relative: &str) -> Option<PathBuf> {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/carmen")
-        .join(name);
+        .join("../../../shared/data")
+        .join(relative);
     if path.exists() {
         return Some(path);
     }

@@ -1,0 +1,125 @@
+//! The self-contained demo and simulated run folders, end to end through the binary.
+
+use prism_sim::world::procedural::{ProceduralConfig, generate};
+use std::process::Command;
+
+fn binary() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_prism-topomap"))
+}
+
+fn temp_dir(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("prism-{name}-{}", std::process::id()));
+    std::fs::remove_dir_all(&dir).ok();
+    dir
+}
+
+#[test]
+fn the_demo_needs_no_data_and_maps_one_component() {
+    let out = temp_dir("demo");
+    let output = binary()
+        .current_dir(std::env::temp_dir())
+        .args(["demo", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    eprintln!("{stdout}");
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert!(stdout.contains(" 1 component(s)"), "{stdout}");
+    assert!(stdout.contains("false edges 0,"), "{stdout}");
+    assert!(out.join("map.png").is_file() && out.join("map.prism").is_file());
+    std::fs::remove_dir_all(&out).ok();
+}
+
+#[test]
+fn a_simulated_run_folder_maps_and_localizes() {
+    let run = temp_dir("run");
+    let waypoints = run.with_extension("txt");
+    // From the first room of procedural building 4 to its last one and back, with a laser.
+    let world = generate(&ProceduralConfig::new(4));
+    let rooms = world.rooms();
+    let (a, b) = (rooms[0].area.centre(), rooms[rooms.len() - 1].area.centre());
+    let text = format!(
+        "# x y\n{} {}\n{} {}\n{} {}\n",
+        a[0], a[1], b[0], b[1], a[0], a[1]
+    );
+    std::fs::write(&waypoints, text).unwrap();
+    let output = binary()
+        .args([
+            "sim",
+            "procedural:4",
+            "--sensor",
+            "laser",
+            "--quiet",
+            "--waypoints",
+        ])
+        .arg(&waypoints)
+        .arg("--out")
+        .arg(&run)
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    for file in [
+        "times.txt",
+        "odometry.txt",
+        "poses.txt",
+        "world.png",
+        "sim.toml",
+    ] {
+        assert!(run.join(file).is_file(), "{file}");
+    }
+    let out = run.with_extension("map");
+    let output = binary()
+        .arg("map")
+        .arg(&run)
+        .args(["--quiet", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert!(stdout.contains("1 component(s)"), "{stdout}");
+    let output = binary()
+        .args(["localize", "--quiet", "--map"])
+        .arg(out.join("map.prism"))
+        .arg(&run)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert!(stdout.starts_with("localized "), "{stdout}");
+    // A bad waypoint (inside a wall) is a clear error, not a panic.
+    std::fs::write(&waypoints, "0.0 0.0\n5 5\n").unwrap();
+    let output = binary()
+        .args(["sim", "procedural:4", "--quiet", "--waypoints"])
+        .arg(&waypoints)
+        .arg("--out")
+        .arg(&run)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        !output.status.success() && stderr.contains("not reachable"),
+        "{stderr}"
+    );
+    for path in [&run, &out] {
+        std::fs::remove_dir_all(path).ok();
+    }
+    std::fs::remove_file(&waypoints).ok();
+}
