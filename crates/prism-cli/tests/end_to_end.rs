@@ -67,9 +67,13 @@ fn intel_lab_large_noise_maps_saves_and_relocalizes() {
         noise: NoiseLevel::Large,
         seed: 7,
     };
-    let frames = run_log::load(&log, second).unwrap().frames;
-    let half = frames.len() / 2;
-    let record = run_log::run(&mut localizer, &frames[half..], false, |_, _| Ok(())).unwrap();
+    let loaded = run_log::load(&log, second).unwrap();
+    let half = loaded.len() / 2;
+    let rest = loaded.frames().skip(half);
+    let record = run_log::run(&mut localizer, rest, loaded.len() - half, false, |_, _| {
+        Ok(())
+    })
+    .unwrap();
     assert_eq!(
         localizer.map().len(),
         mapper.map().len(),

@@ -166,9 +166,15 @@ pub fn geodesic_from(world: &World, from: [f64; 2]) -> Vec<f32> {
     dijkstra(world, row * width + col, cost).0
 }
 
-#[derive(Clone, Copy, PartialEq, PartialOrd)]
+/// An `f32` ordered by `total_cmp`, for the heap.
+#[derive(Clone, Copy, PartialEq)]
 struct OrderedF32(f32);
 impl Eq for OrderedF32 {}
+impl PartialOrd for OrderedF32 {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
 impl Ord for OrderedF32 {
     fn cmp(&self, other: &Self) -> std::cmp::Ordering {
         self.0.total_cmp(&other.0)

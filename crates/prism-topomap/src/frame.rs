@@ -46,7 +46,7 @@ impl PointCloud {
     /// `voxel` ≤ 0); points with a non-finite coordinate are dropped.
     pub fn voxel_downsample(&self, voxel: f64) -> PointCloud {
         let finite = |p: &&[f32; 3]| p.iter().all(|v| v.is_finite());
-        if !(voxel > 0.0) {
+        if voxel.is_nan() || voxel <= 0.0 {
             return PointCloud {
                 points: self.points.iter().filter(finite).copied().collect(),
             };

@@ -106,7 +106,7 @@ impl<'a> Planner<'a> {
             let mut run_clearance = self.clearance[cells[i]];
             for j in i + 1..cells.len() {
                 run_clearance = run_clearance.min(self.clearance[cells[j]]);
-                let needed = run_clearance.min(SMOOTHING_CLEARANCE).max(ROBOT_CLEARANCE);
+                let needed = run_clearance.clamp(ROBOT_CLEARANCE, SMOOTHING_CLEARANCE);
                 if self.segment_clear(self.point(cells[i]), self.point(cells[j]), needed) {
                     best = j;
                 } else if j > best + 8 {

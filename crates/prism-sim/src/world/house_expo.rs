@@ -33,7 +33,7 @@ pub fn load_json(path: &Path, resolution: f64) -> Result<World, WorldError> {
     if house.verts.len() < 3 || house.verts.iter().flatten().any(|v| !v.is_finite()) {
         return Err(invalid("`verts` needs at least 3 finite vertices".into()));
     }
-    if !(resolution > 0.0) {
+    if resolution.is_nan() || resolution <= 0.0 {
         return Err(invalid(format!("resolution {resolution} must be positive")));
     }
     let (mut min, mut max) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
