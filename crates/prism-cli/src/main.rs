@@ -224,11 +224,7 @@ impl WorldArgs {
             config.sensors.range_sensor = sensor;
         }
         if let Some(noise) = self.noise {
-            config.noise = match noise {
-                Noise::Zero => prism_sim::config::Noise::Zero,
-                Noise::Medium => prism_sim::config::Noise::Medium,
-                Noise::Large => prism_sim::config::Noise::Large,
-            };
+            config.noise = noise.into();
         }
         if let Some(seed) = self.seed {
             config.seed = seed;

@@ -35,6 +35,17 @@ fn the_demo_needs_no_data_and_maps_one_component() {
     std::fs::remove_dir_all(&out).ok();
 }
 
+/// Runs the binary with `args`; asserts success and returns its standard output.
+fn run_ok(args: &[&std::ffi::OsStr]) -> String {
+    let output = binary().args(args).output().unwrap();
+    assert!(
+        output.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    String::from_utf8_lossy(&output.stdout).into_owned()
+}
+
 #[test]
 fn a_simulated_run_folder_maps_and_localizes() {
     let run = temp_dir("run");
@@ -48,25 +59,27 @@ fn a_simulated_run_folder_maps_and_localizes() {
         a[0], a[1], b[0], b[1], a[0], a[1]
     );
     std::fs::write(&waypoints, text).unwrap();
-    let output = binary()
-        .args([
-            "sim",
-            "procedural:4",
-            "--sensor",
-            "laser",
-            "--quiet",
-            "--waypoints",
+    let os = |s: &'static str| std::ffi::OsStr::new(s);
+    let sim = |waypoints: &std::path::Path| {
+        [
+            os("sim"),
+            os("procedural:4"),
+            os("--sensor"),
+            os("laser"),
+            os("--quiet"),
+        ]
+        .into_iter()
+        .chain([
+            os("--waypoints"),
+            waypoints.as_os_str(),
+            os("--out"),
+            run.as_os_str(),
         ])
-        .arg(&waypoints)
-        .arg("--out")
-        .arg(&run)
-        .output()
-        .unwrap();
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
+        .map(std::ffi::OsStr::to_os_string)
+        .collect::<Vec<_>>()
+    };
+    let args = sim(&waypoints);
+    run_ok(&args.iter().map(|a| a.as_os_str()).collect::<Vec<_>>());
     for file in [
         "times.txt",
         "odometry.txt",
@@ -77,42 +90,26 @@ fn a_simulated_run_folder_maps_and_localizes() {
         assert!(run.join(file).is_file(), "{file}");
     }
     let out = run.with_extension("map");
-    let output = binary()
-        .arg("map")
-        .arg(&run)
-        .args(["--quiet", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
+    let stdout = run_ok(&[
+        os("map"),
+        run.as_os_str(),
+        os("--quiet"),
+        os("--out"),
+        out.as_os_str(),
+    ]);
     assert!(stdout.contains("1 component(s)"), "{stdout}");
-    let output = binary()
-        .args(["localize", "--quiet", "--map"])
-        .arg(out.join("map.prism"))
-        .arg(&run)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
+    let map = out.join("map.prism");
+    let stdout = run_ok(&[
+        os("localize"),
+        os("--quiet"),
+        os("--map"),
+        map.as_os_str(),
+        run.as_os_str(),
+    ]);
     assert!(stdout.starts_with("localized "), "{stdout}");
     // A bad waypoint (inside a wall) is a clear error, not a panic.
     std::fs::write(&waypoints, "0.0 0.0\n5 5\n").unwrap();
-    let output = binary()
-        .args(["sim", "procedural:4", "--quiet", "--waypoints"])
-        .arg(&waypoints)
-        .arg("--out")
-        .arg(&run)
-        .output()
-        .unwrap();
+    let output = binary().args(sim(&waypoints)).output().unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(
         !output.status.success() && stderr.contains("not reachable"),

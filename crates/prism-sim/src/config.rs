@@ -4,37 +4,14 @@ use crate::sensors::SensorConfig;
 use prism_topomap::odometry_noise::NoiseLevel;
 use serde::{Deserialize, Serialize};
 
-/// Odometry noise level (Sec. V-C).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum Noise {
-    /// Exact odometry.
-    Zero,
-    /// Linear std 0.003, angular std 0.0075.
-    Medium,
-    /// Linear std 0.0075, angular std 0.025.
-    #[default]
-    Large,
-}
-
-impl From<Noise> for NoiseLevel {
-    fn from(noise: Noise) -> Self {
-        match noise {
-            Noise::Zero => NoiseLevel::Zero,
-            Noise::Medium => NoiseLevel::Medium,
-            Noise::Large => NoiseLevel::Large,
-        }
-    }
-}
-
 /// Everything that shapes a simulated run besides the world and the tour.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(default)]
 pub struct SimConfig {
     /// The sensors.
     pub sensors: SensorConfig,
-    /// Odometry noise level.
-    pub noise: Noise,
+    /// Odometry noise level (Sec. V-C): `zero`, `medium` or `large`.
+    pub noise: NoiseLevel,
     /// Seed of the odometry noise and of the range noise.
     pub seed: u64,
     /// Clutter boxes per room at most, for worlds loaded without clutter (0: none).
@@ -45,7 +22,7 @@ impl Default for SimConfig {
     fn default() -> Self {
         Self {
             sensors: SensorConfig::default(),
-            noise: Noise::Large,
+            noise: NoiseLevel::Large,
             seed: 0,
             max_clutter_per_room: 2,
         }

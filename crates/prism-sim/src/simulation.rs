@@ -57,7 +57,7 @@ impl<'w> Simulation<'w> {
         Self {
             world,
             poses: tour.poses.clone(),
-            noiser: OdometryNoiser::new(config.noise.into(), config.seed),
+            noiser: OdometryNoiser::new(config.noise, config.seed),
             rng: StdRng::seed_from_u64(config.seed.wrapping_add(0x5eed)),
             config,
             step: 0,

@@ -1,11 +1,11 @@
 //! Simulator checks: ray-cast geometry, range limits, tours, odometry noise, determinism.
 
-use prism_sim::config::Noise;
 use prism_sim::sensors::RangeSensor;
 use prism_sim::tour::ROBOT_CLEARANCE;
 use prism_sim::world::procedural::{ProceduralConfig, generate};
 use prism_sim::world::{Material, World};
 use prism_sim::{SimConfig, Simulation, Tour, distance};
+use prism_topomap::odometry_noise::NoiseLevel as Noise;
 use prism_topomap::{Frame, Pose2, RangeData};
 
 /// A 10 m × 6 m room at 0.05 m cells with one-cell walls: inner faces at x = 0.05, 9.95 and

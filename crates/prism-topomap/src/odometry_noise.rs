@@ -19,7 +19,8 @@ use rand_distr::{Distribution, Normal};
 const NOISE_UPDATE_INTERVAL: f64 = 1.0;
 
 /// The paper's noise levels.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum NoiseLevel {
     /// Exact odometry.
     Zero,
