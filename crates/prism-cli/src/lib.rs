@@ -4,6 +4,7 @@
 //! ([`picture`], [`plan_picture`]).
 #![deny(missing_docs)]
 
+pub mod eval_matrix;
 pub mod export;
 pub mod metrics;
 pub mod picture;

@@ -1,6 +1,6 @@
 //! `prism-topomap`: online topological mapping from laser logs and simulated robots.
 
-use prism_cli::{export, metrics, picture, plan_picture, run_log, sim_run};
+use prism_cli::{eval_matrix, export, metrics, picture, plan_picture, run_log, sim_run};
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
@@ -150,6 +150,36 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Evaluate mapping quality on simulated worlds (the paper's Table V: N_comp, coverage,
+    /// SPL, inconsistent edges) and its cost (Table VI), over worlds × noise levels × seeds in
+    /// parallel. Prints Markdown tables; writes OUT/results.json, OUT/table_v.md,
+    /// OUT/table_vi.md and one picture per run.
+    Eval {
+        /// Worlds, comma-separated (procedural[:SEED], PNG plans, HouseExpo .json). Default:
+        /// procedural:0,1,2 plus hospital_section and autolab from ../shared/data/floorplans.
+        #[arg(long, value_delimiter = ',')]
+        worlds: Vec<String>,
+        /// Noise levels, comma-separated.
+        #[arg(
+            long,
+            value_enum,
+            value_delimiter = ',',
+            default_value = "zero,medium,large"
+        )]
+        noise: Vec<Noise>,
+        /// Seeds, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "0")]
+        seeds: Vec<u64>,
+        /// Pairs of trajectory points for SPL per run.
+        #[arg(long, default_value_t = 1000)]
+        pairs: usize,
+        /// Runs at once (default: the number of cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Output folder.
+        #[arg(long, default_value = "eval")]
+        out: PathBuf,
+    },
     /// Measure speed: `bench sim` times the simulator per frame (median over frames).
     Bench {
         /// What to time.
@@ -295,6 +325,14 @@ fn run(cli: Cli) -> Result<()> {
             frames,
         } => bench_sim(&world, frames),
         Command::Demo { out, seed } => demo(config, &out, seed),
+        Command::Eval {
+            worlds,
+            noise,
+            seeds,
+            pairs,
+            jobs,
+            out,
+        } => evaluate(config, worlds, &noise, &seeds, pairs, jobs, &out),
     }
 }
 
@@ -467,6 +505,40 @@ fn simulate(
     println!(
         "wrote {frames} frames to {} in {:.1} s; map it with `prism-topomap map {}`",
         out.display(),
+        started.elapsed().as_secs_f64(),
+        out.display()
+    );
+    Ok(())
+}
+
+fn evaluate(
+    config: Config,
+    worlds: Vec<String>,
+    noise: &[Noise],
+    seeds: &[u64],
+    pairs: usize,
+    jobs: Option<usize>,
+    out: &Path,
+) -> Result<()> {
+    let worlds = if worlds.is_empty() {
+        eval_matrix::default_worlds(Path::new("../shared/data/floorplans"))
+    } else {
+        worlds
+    };
+    let noises: Vec<NoiseLevel> = noise.iter().map(|&n| n.into()).collect();
+    let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let started = std::time::Instant::now();
+    let results = eval_matrix::run_matrix(&config, &worlds, &noises, seeds, pairs, jobs, out)?;
+    let table_v = eval_matrix::quality_table(&results);
+    let table_vi = eval_matrix::performance_table(&results, peak_rss_mb());
+    println!("## Mapping quality (Table V)\n\n{table_v}\n## Performance (Table VI)\n\n{table_vi}");
+    for (name, text) in [("table_v.md", &table_v), ("table_vi.md", &table_vi)] {
+        let path = out.join(name);
+        std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
+    }
+    println!(
+        "{} runs in {:.0} s; wrote {}/results.json, table_v.md, table_vi.md and one picture per run",
+        results.len(),
         started.elapsed().as_secs_f64(),
         out.display()
     );

@@ -4,48 +4,20 @@
 use crate::run_log::frame_bar;
 use anyhow::{Context, Result, bail};
 use prism_io::KittiWriter;
-use prism_sim::world::procedural::{ProceduralConfig, generate};
-use prism_sim::world::{Material, World, floorplan, house_expo};
+use prism_sim::world::{Material, World, floorplan};
 use prism_sim::{SimConfig, Simulation, Tour};
 use prism_topomap::RangeData;
 use std::path::Path;
 
-/// Cell size of worlds loaded from plans, metres.
-pub const PLAN_RESOLUTION: f64 = 0.05;
-
-/// A world from its spec: `procedural[:SEED]`, a PNG plan (metric size from `size`, or known
-/// for the plans in `data/floorplans`), or a HouseExpo `.json`. Loaded plans get seeded
-/// clutter (`max_clutter_per_room` per room).
+/// A world from its spec (see [`prism_sim::world::spec::load`]); loaded plans get the
+/// configuration's clutter.
 pub fn load_world(spec: &str, size: Option<[f64; 2]>, config: &SimConfig) -> Result<World> {
-    if let Some(rest) = spec.strip_prefix("procedural") {
-        let seed = match rest.strip_prefix(':') {
-            Some(seed) => seed
-                .parse()
-                .with_context(|| format!("{seed:?} is not a seed (procedural:SEED)"))?,
-            None if rest.is_empty() => 0,
-            None => bail!("unknown world {spec:?}: expected procedural[:SEED], a .png or a .json"),
-        };
-        return Ok(generate(&ProceduralConfig::new(seed)));
-    }
-    let path = Path::new(spec);
-    let extension = path.extension().and_then(|e| e.to_str()).unwrap_or("");
-    let mut world = match extension.to_ascii_lowercase().as_str() {
-        "png" => {
-            let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("");
-            let Some(size) = size.or_else(|| floorplan::known_size(stem)) else {
-                bail!("{spec}: give the plan's metric size with --size WIDTHxHEIGHT (metres)");
-            };
-            floorplan::load_png(path, size, PLAN_RESOLUTION)?
-        }
-        "json" => house_expo::load_json(path, PLAN_RESOLUTION)?,
-        _ => bail!(
-            "unknown world {spec:?}: expected procedural[:SEED], a .png plan or a HouseExpo .json"
-        ),
-    };
-    if config.max_clutter_per_room > 0 {
-        world.add_clutter(config.max_clutter_per_room, config.seed);
-    }
-    Ok(world)
+    Ok(prism_sim::world::spec::load(
+        spec,
+        size,
+        config.max_clutter_per_room,
+        config.seed,
+    )?)
 }
 
 /// Parses `WIDTHxHEIGHT` in metres.

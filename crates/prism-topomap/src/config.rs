@@ -169,6 +169,10 @@ pub struct TopoMapConfig {
     pub iou_threshold: f64,
     /// Leave the current location when farther than this from its origin, metres.
     pub max_edge_length: f64,
+    /// The robot is inside a location while an observed cell of its grid lies within this
+    /// distance of the robot, metres (0: the robot's own cell must be observed, as in the
+    /// reference). A robot a few centimetres behind the origin of a 180° scan is still there.
+    pub inside_margin: f64,
     /// Seconds between two localizations.
     #[serde(alias = "localization_frequency")]
     pub localization_period: f64,
@@ -184,8 +188,12 @@ pub struct TopoMapConfig {
     pub path_agreement: f64,
     /// Growth of `path_agreement` with the path length.
     pub path_agreement_per_metre: f64,
-    /// Angular tolerance of the path agreement gate, radians.
+    /// Angular tolerance of the path agreement gate, radians, plus
+    /// `path_agreement_angle_per_metre` per metre of the path.
     pub path_agreement_angle: f64,
+    /// Growth of `path_agreement_angle` with the path length, radians per metre: edge heading
+    /// errors add up along a path like the position errors do.
+    pub path_agreement_angle_per_metre: f64,
     /// Paths longer than this give no usable estimate (a loop), metres.
     pub max_path_estimate_length: f64,
     /// A loop closure needs a localization score of at least this (stricter than
@@ -212,6 +220,7 @@ impl Default for TopoMapConfig {
         Self {
             iou_threshold: 0.3,
             max_edge_length: 5.0,
+            inside_margin: 0.5,
             localization_period: 0.5,
             localization_max_age: 5.0,
             drift_coef: 0.3,
@@ -219,6 +228,7 @@ impl Default for TopoMapConfig {
             path_agreement: 1.0,
             path_agreement_per_metre: 0.05,
             path_agreement_angle: 0.2,
+            path_agreement_angle_per_metre: 0.01,
             max_path_estimate_length: 20.0,
             loop_score_threshold: 0.8,
             loop_strict_agreement: 0.93,

@@ -115,25 +115,35 @@ impl MapContents {
     }
 }
 
-/// Encodes and writes `contents` to `path` atomically.
-pub fn save(path: &Path, contents: &MapContents) -> Result<(), MapFileError> {
-    let io_error = |error| MapFileError::Io {
-        path: path.to_path_buf(),
-        error,
-    };
-    let encoded = postcard::to_allocvec(contents).map_err(|e| MapFileError::Corrupt {
-        path: path.to_path_buf(),
-        reason: format!("encoding failed: {e}"),
-    })?;
+/// The bytes of a map file for `contents` (header, CRC-32 and deflated payload).
+pub fn encode(contents: &MapContents) -> Result<Vec<u8>, String> {
+    let encoded = postcard::to_allocvec(contents).map_err(|e| format!("encoding failed: {e}"))?;
     let mut encoder = DeflateEncoder::new(Vec::new(), Compression::default());
-    encoder.write_all(&encoded).map_err(io_error)?;
-    let payload = encoder.finish().map_err(io_error)?;
+    encoder
+        .write_all(&encoded)
+        .map_err(|e| format!("compression failed: {e}"))?;
+    let payload = encoder
+        .finish()
+        .map_err(|e| format!("compression failed: {e}"))?;
     let mut bytes = Vec::with_capacity(HEADER_LEN + payload.len());
     bytes.extend_from_slice(&MAGIC);
     bytes.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
     bytes.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
     bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
     bytes.extend_from_slice(&payload);
+    Ok(bytes)
+}
+
+/// Encodes and writes `contents` to `path` atomically.
+pub fn save(path: &Path, contents: &MapContents) -> Result<(), MapFileError> {
+    let io_error = |error| MapFileError::Io {
+        path: path.to_path_buf(),
+        error,
+    };
+    let bytes = encode(contents).map_err(|reason| MapFileError::Corrupt {
+        path: path.to_path_buf(),
+        reason,
+    })?;
 
     let file_name = path
         .file_name()

@@ -12,6 +12,7 @@ mod clutter;
 pub mod floorplan;
 pub mod house_expo;
 pub mod procedural;
+pub mod spec;
 mod workspace;
 
 pub use appearance::Rgb;

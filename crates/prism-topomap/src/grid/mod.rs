@@ -148,6 +148,34 @@ impl LocalGrid {
         self.at_point(point).is_known()
     }
 
+    /// True when some observed cell lies within `radius` metres of the point (grid frame):
+    /// the inside test for a robot of that footprint. `radius` 0 is [`Self::contains_point`].
+    pub fn observed_near(&self, point: [f64; 2], radius: f64) -> bool {
+        if self.contains_point(point) {
+            return true;
+        }
+        let resolution = self.geometry.resolution;
+        let reach = (radius / resolution).ceil() as isize;
+        let Some((row, col)) = self.geometry.cell_of(point) else {
+            return false;
+        };
+        let size = self.geometry.size as isize;
+        for dr in -reach..=reach {
+            for dc in -reach..=reach {
+                let (r, c) = (row as isize + dr, col as isize + dc);
+                if r < 0 || c < 0 || r >= size || c >= size {
+                    continue;
+                }
+                let centre = self.geometry.centre_of(r as usize, c as usize);
+                let near = (centre[0] - point[0]).hypot(centre[1] - point[1]) <= radius;
+                if near && self.get(r as usize, c as usize).is_known() {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+
     /// Number of cells with the given label.
     pub fn count(&self, cell: Cell) -> usize {
         self.cells.iter().filter(|c| **c == cell).count()
@@ -193,5 +221,27 @@ impl Window {
             rows: self.rows.start.min(other.rows.start)..self.rows.end.max(other.rows.end),
             cols: self.cols.start.min(other.cols.start)..self.cols.end.max(other.cols.end),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn observed_near_looks_around_the_point_within_the_radius() {
+        let mut grid = LocalGrid::unknown(GridGeometry::new(0.1, 2.0));
+        // Observed: the half plane x ≥ 0 (rows 20 and up), as a forward 180° scan sees it.
+        for row in 20..40 {
+            for col in 0..40 {
+                grid.set(row, col, Cell::Free);
+            }
+        }
+        let behind = [-0.2, 0.0];
+        assert!(!grid.contains_point(behind));
+        assert!(grid.observed_near(behind, 0.5));
+        assert!(!grid.observed_near(behind, 0.1));
+        assert!(!grid.observed_near([-1.5, 0.0], 0.5));
+        assert!(grid.observed_near([0.5, 0.5], 0.0));
     }
 }

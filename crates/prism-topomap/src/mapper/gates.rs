@@ -76,13 +76,21 @@ pub fn judge(
                 predicted.distance_to(&candidate_from_base),
                 wrap_angle(predicted.theta - candidate_from_base.theta)
             );
-            return if agrees(predicted, tolerance, config.path_agreement_angle) {
+            let angle =
+                config.path_agreement_angle + config.path_agreement_angle_per_metre * path.length;
+            return if agrees(predicted, tolerance, angle) {
                 Verdict::Consistent
             } else {
                 Verdict::Rejected
             };
         }
         let tolerance = config.path_agreement + LOOP_PATH_AGREEMENT_PER_METRE * path.length;
+        tracing::trace!(
+            "GATE loop path {:.1} m: off by {:.2} m (tolerance {tolerance:.2}), {:.3} rad",
+            path.length,
+            predicted.distance_to(&candidate_from_base),
+            wrap_angle(predicted.theta - candidate_from_base.theta)
+        );
         if !agrees(
             predicted,
             tolerance,
@@ -97,6 +105,10 @@ pub fn judge(
     let predicted = location.odom_from_location.between(&robot.odom_from_base);
     let travelled = (robot.odometer - location.odometer_at_creation).max(0.0);
     let tolerance = config.drift_offset + config.drift_coef * travelled;
+    tracing::trace!(
+        "GATE drift: off by {:.2} m (tolerance {tolerance:.2})",
+        predicted.distance_to(&candidate_from_base)
+    );
     if predicted.distance_to(&candidate_from_base) <= tolerance {
         Verdict::Loop
     } else {

@@ -34,6 +34,16 @@ impl Mapper {
         localization
             .matched
             .sort_by(|a, b| b.score.total_cmp(&a.score));
+        tracing::debug!(
+            "frame {}: retrieved {:?}, matched {:?}",
+            self.frame_index.saturating_sub(1),
+            localization.retrieved,
+            localization
+                .matched
+                .iter()
+                .map(|c| c.location)
+                .collect::<Vec<_>>()
+        );
         self.stats.localizations += 1;
         if !localization.matched.is_empty() {
             self.stats.successful_localizations += 1;

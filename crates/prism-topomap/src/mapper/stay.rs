@@ -33,9 +33,15 @@ impl Mapper {
         let stay = self.fits_location(&location_grid, &snapshot.grid, location_from_base);
         if !stay {
             tracing::debug!(
-                "frame {}: leaving {} at {location_from_base:?}",
+                "frame {}: leaving {} at {location_from_base:?} (inside {}, distance {:.2}, iou {:.2})",
                 self.frame_index - 1,
-                tracking.current
+                tracking.current,
+                location_grid.observed_near(
+                    [location_from_base.x, location_from_base.y],
+                    self.config.topomap.inside_margin
+                ),
+                location_from_base.translation_norm(),
+                location_grid.iou(&snapshot.grid, location_from_base)
             );
         }
         stay
@@ -78,7 +84,8 @@ impl Mapper {
         location_from_base: Pose2,
         iou_threshold: f64,
     ) -> bool {
-        location_grid.contains_point([location_from_base.x, location_from_base.y])
+        let margin = self.config.topomap.inside_margin;
+        location_grid.observed_near([location_from_base.x, location_from_base.y], margin)
             && location_from_base.translation_norm() <= self.config.topomap.max_edge_length
             && location_grid.iou(grid, location_from_base) >= iou_threshold
     }

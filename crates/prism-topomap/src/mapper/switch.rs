@@ -47,15 +47,6 @@ impl Mapper {
                 candidate_from_base,
                 &self.config.topomap,
             );
-            tracing::debug!(
-                "frame {}: candidate {} (score {:.2}, strict {:.2}, {} inliers) from {}: {verdict:?}",
-                self.frame_index - 1,
-                candidate.location,
-                candidate.score,
-                candidate.strict_agreement,
-                candidate.inliers,
-                tracking.current
-            );
             // Of two copies of a place, the older one is the map's: prefer it unless it is
             // much farther (see OLDER_NEIGHBOUR_MARGIN for the same rule along edges).
             let preference = if candidate.location < tracking.current {
@@ -85,6 +76,15 @@ impl Mapper {
                             )
                     }
                 };
+            tracing::debug!(
+                "frame {}: candidate {} (score {:.2}, strict {:.2}, {} inliers) from {}: {verdict:?}, fits {fits}, take {take}",
+                self.frame_index - 1,
+                candidate.location,
+                candidate.score,
+                candidate.strict_agreement,
+                candidate.inliers,
+                tracking.current
+            );
             if !take {
                 continue;
             }

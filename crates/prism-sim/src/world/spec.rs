@@ -1,0 +1,56 @@
+//! Worlds named by a spec string: `procedural[:SEED]`, a PNG plan or a HouseExpo `.json`.
+
+use super::procedural::{ProceduralConfig, generate};
+use super::{World, WorldError, floorplan, house_expo};
+use std::path::Path;
+
+/// Cell size of worlds loaded from plans, metres.
+pub const PLAN_RESOLUTION: f64 = 0.05;
+
+/// The world of `spec`: `procedural[:SEED]`, a PNG plan (metric `size` in metres, or known for
+/// the plans of `data/floorplans`), or a HouseExpo `.json`. Loaded plans get seeded clutter,
+/// up to `max_clutter_per_room` boxes per room (0: none).
+pub fn load(
+    spec: &str,
+    size: Option<[f64; 2]>,
+    max_clutter_per_room: usize,
+    clutter_seed: u64,
+) -> Result<World, WorldError> {
+    let invalid = |reason: String| WorldError::Invalid {
+        path: spec.to_string(),
+        reason,
+    };
+    if let Some(rest) = spec.strip_prefix("procedural") {
+        let seed = match rest.strip_prefix(':') {
+            Some(seed) => seed
+                .parse()
+                .map_err(|_| invalid(format!("{seed:?} is not a seed (procedural:SEED)")))?,
+            None if rest.is_empty() => 0,
+            None => return Err(invalid(unknown())),
+        };
+        return Ok(generate(&ProceduralConfig::new(seed)));
+    }
+    let path = Path::new(spec);
+    let extension = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+    let mut world = match extension.to_ascii_lowercase().as_str() {
+        "png" => {
+            let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("");
+            let Some(size) = size.or_else(|| floorplan::known_size(stem)) else {
+                return Err(invalid(
+                    "give the plan's metric size (--size WIDTHxHEIGHT, metres)".into(),
+                ));
+            };
+            floorplan::load_png(path, size, PLAN_RESOLUTION)?
+        }
+        "json" => house_expo::load_json(path, PLAN_RESOLUTION)?,
+        _ => return Err(invalid(unknown())),
+    };
+    if max_clutter_per_room > 0 {
+        world.add_clutter(max_clutter_per_room, clutter_seed);
+    }
+    Ok(world)
+}
+
+fn unknown() -> String {
+    "unknown world: expected procedural[:SEED], a .png plan or a HouseExpo .json".into()
+}
