@@ -4,10 +4,12 @@
 //! ([`picture`], [`plan_picture`]).
 #![deny(missing_docs)]
 
+pub mod benchmarks;
 pub mod eval_matrix;
 pub mod export;
 pub mod metrics;
 pub mod picture;
+pub mod plot;
 pub mod plan_picture;
 pub mod run_log;
 pub mod sim_run;

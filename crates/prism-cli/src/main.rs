@@ -1,6 +1,6 @@
 //! `prism-topomap`: online topological mapping from laser logs and simulated robots.
 
-use prism_cli::{eval_matrix, export, metrics, picture, plan_picture, run_log, sim_run};
+use prism_cli::{benchmarks, eval_matrix, export, metrics, picture, plan_picture, run_log, sim_run};
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
@@ -182,14 +182,23 @@ enum Command {
     },
     /// Measure speed: `bench sim` times the simulator per frame (median over frames).
     Bench {
-        /// What to time.
+        /// What to measure.
         #[arg(value_enum)]
         target: BenchTarget,
         #[command(flatten)]
         world: WorldArgs,
-        /// Frames to time.
+        /// Frames to time (`sim`).
         #[arg(long, default_value_t = 600)]
         frames: usize,
+        /// Worlds for `place` and `matching`, comma-separated (default: as for `eval`).
+        #[arg(long, value_delimiter = ',')]
+        worlds: Vec<String>,
+        /// `matching`: also write the pairs (grids as PNG and pairs.csv) into this folder.
+        #[arg(long)]
+        export: Option<PathBuf>,
+        /// `scaling`: where to draw the plot.
+        #[arg(long, default_value = "scaling.png")]
+        plot: PathBuf,
     },
     /// Run the main job on built-in defaults: generate a procedural building (seed 7), drive
     /// an exploration tour with large odometry noise, map it and write demo/ (map.png shows
@@ -211,6 +220,13 @@ const DEMO_SEED: u64 = 7;
 enum BenchTarget {
     /// The simulator: frames per second for the configured range sensor.
     Sim,
+    /// Place recognition (Table III): AR@1 / AR@5 on a 1 m grid of poses, 4 yaws.
+    Place,
+    /// Scan matching (Table IV): ORB, the along-edge matcher and two ICP baselines on pairs
+    /// sampled as during mapping.
+    Matching,
+    /// Update time and memory at 100, 300 and 1000 m on a large procedural building.
+    Scaling,
 }
 
 #[derive(clap::Args, Clone)]
@@ -320,10 +336,35 @@ fn run(cli: Cli) -> Result<()> {
             quiet,
         } => simulate(&world, &out, waypoints.as_deref(), voxel, quiet),
         Command::Bench {
-            target: BenchTarget::Sim,
+            target,
             world,
             frames,
-        } => bench_sim(&world, frames),
+            worlds,
+            export,
+            plot,
+        } => {
+            let worlds = if worlds.is_empty() {
+                eval_matrix::default_worlds(Path::new("../shared/data/floorplans"))
+            } else {
+                worlds
+            };
+            match target {
+                BenchTarget::Sim => bench_sim(&world, frames),
+                BenchTarget::Place => {
+                    println!("{}", benchmarks::place_table(&config, &worlds)?.0);
+                    Ok(())
+                }
+                BenchTarget::Matching => {
+                    println!("{}", benchmarks::matching_table(&config, &worlds, export.as_deref())?.0);
+                    Ok(())
+                }
+                BenchTarget::Scaling => {
+                    println!("{}", benchmarks::scaling_table(&config, &plot)?);
+                    println!("plot: {}", plot.display());
+                    Ok(())
+                }
+            }
+        }
         Command::Demo { out, seed } => demo(config, &out, seed),
         Command::Eval {
             worlds,

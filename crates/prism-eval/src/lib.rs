@@ -7,6 +7,8 @@
 
 pub mod location_regions;
 pub mod mapping_quality;
+pub mod matching;
+pub mod place_recognition;
 pub mod run;
 
 pub use mapping_quality::{MappingQuality, evaluate_map};

@@ -367,7 +367,7 @@ impl Mapper {
             let snapshot = Snapshot {
                 stamp,
                 odom_from_base: frame.odom_from_base,
-                descriptor: self.recognizer.describe(&frame.range, &[]),
+                descriptor: self.recognizer.describe(&frame.range, &frame.images),
                 grid,
             };
             if self.localization_due(stamp) {

@@ -11,18 +11,7 @@ mod scan_context;
 pub use index::{FlatIndex, Neighbour};
 pub use scan_context::ScanContext;
 
-use crate::frame::RangeData;
-
-/// An RGB image from a robot camera, row-major `[r, g, b]` pixels.
-#[derive(Clone, Debug, Default)]
-pub struct CameraImage {
-    /// Width in pixels.
-    pub width: usize,
-    /// Height in pixels.
-    pub height: usize,
-    /// Pixels, row-major.
-    pub pixels: Vec<[u8; 3]>,
-}
+use crate::frame::{CameraImage, RangeData};
 
 /// Turns a frame's range data (and camera images, when there are any) into a fixed-length
 /// descriptor; places that look alike get descriptors close in L2.

@@ -10,7 +10,8 @@
 //! (`|Σ_s b_s e^{-2πi·h·s/S}| / S`). The descriptor is these `num_rings · (1 + HARMONICS)`
 //! values, the ring key of Scan Context extended with the harmonics, L2-normalised.
 
-use super::{CameraImage, PlaceRecognizer};
+use super::PlaceRecognizer;
+use crate::frame::CameraImage;
 use crate::config::PlaceRecognitionConfig;
 use crate::frame::RangeData;
 use std::f64::consts::PI;

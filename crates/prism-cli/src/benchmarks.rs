@@ -1,0 +1,156 @@
+//! `prism-topomap bench place|matching|scaling`: the paper's Table III (place recognition),
+//! Table IV (scan matching against two ICP baselines) and the growth of update time and
+//! memory with trajectory length (Table VI), as Markdown.
+
+use anyhow::{Context, Result};
+use prism_eval::matching::{self, MethodResult};
+use prism_eval::place_recognition::{self, PlaceRecognitionResult};
+use prism_sim::world::procedural::{ProceduralConfig, generate};
+use prism_sim::{SimConfig, Simulation, Tour};
+use prism_topomap::place::ScanContext;
+use prism_topomap::{Config, Mapper, Pose2};
+use std::path::Path;
+
+/// Table III for every world, then the mean.
+pub fn place_table(config: &Config, worlds: &[String]) -> Result<(String, Vec<PlaceRecognitionResult>)> {
+    let recognizer = ScanContext::new(&config.place_recognition);
+    let sensors = SimConfig::default().sensors;
+    let mut results = Vec::new();
+    for spec in worlds {
+        let world = prism_sim::world::spec::load(spec, None, 2, 0)?;
+        eprintln!("place recognition: {}", world.name());
+        results.push(place_recognition::evaluate(&world, &recognizer, &sensors, 0));
+    }
+    let mut text = String::from("| world | recognizer | queries | AR@1 | AR@5 | ms per descriptor |\n|---|---|---|---|---|---|\n");
+    for r in &results {
+        text += &format!(
+            "| {} | {} | {} | {:.3} | {:.3} | {:.2} |\n",
+            r.world, r.recognizer, r.queries, r.ar1, r.ar5, r.describe_ms_median
+        );
+    }
+    if !results.is_empty() {
+        let n = results.len() as f64;
+        let mean = |f: fn(&PlaceRecognitionResult) -> f64| results.iter().map(f).sum::<f64>() / n;
+        text += &format!(
+            "| **mean** | {} | {} | **{:.3}** | **{:.3}** | {:.2} |\n",
+            results[0].recognizer,
+            results.iter().map(|r| r.queries).sum::<usize>(),
+            mean(|r| r.ar1),
+            mean(|r| r.ar5),
+            mean(|r| r.describe_ms_median)
+        );
+    }
+    Ok((text, results))
+}
+
+/// Table IV over the pairs of every world (large odometry noise, seed 0); exports the pairs
+/// when `export` is given.
+pub fn matching_table(
+    config: &Config,
+    worlds: &[String],
+    export: Option<&Path>,
+) -> Result<(String, Vec<MethodResult>)> {
+    let sim = SimConfig::default();
+    let mut pairs = Vec::new();
+    for spec in worlds {
+        let world = prism_sim::world::spec::load(spec, None, 2, 0)?;
+        let tour = Tour::explore(&world)?;
+        let sampled = matching::sample_pairs(&world, &tour, &sim, config);
+        eprintln!("scan matching: {} pairs from {}", sampled.len(), world.name());
+        pairs.extend(sampled);
+    }
+    if let Some(folder) = export {
+        matching::export_pairs(&pairs, folder)
+            .with_context(|| format!("exporting pairs to {}", folder.display()))?;
+        eprintln!("wrote {} pairs to {}", pairs.len(), folder.display());
+    }
+    let mean_iou = pairs.iter().map(|p| p.iou).sum::<f64>() / pairs.len().max(1) as f64;
+    let results = matching::evaluate(&pairs, config);
+    let mut text = format!(
+        "{} pairs (mean IoU {mean_iou:.2}; {} with IoU > 0.5, {} with IoU > 0.25).\n\n| method | precision | recall@IoU>0.5 | recall@IoU>0.25 | returned | ms per pair (median) |\n|---|---|---|---|---|---|\n",
+        pairs.len(),
+        pairs.iter().filter(|p| p.iou > 0.5).count(),
+        pairs.iter().filter(|p| p.iou > 0.25).count()
+    );
+    for r in &results {
+        text += &format!(
+            "| {} | {:.3} | {:.3} | {:.3} | {} | {:.1} |\n",
+            r.method, r.precision, r.recall_iou_05, r.recall_iou_025, r.returned, r.ms_median
+        );
+    }
+    Ok((text, results))
+}
+
+/// Update time and map memory at 100, 300 and 1000 m of a repeated exploration tour of a
+/// large procedural building (two corridors, 28 m long); draws `plot` (PNG).
+pub fn scaling_table(config: &Config, plot: &Path) -> Result<String> {
+    let mut building = ProceduralConfig::new(11);
+    building.corridors = Some(2);
+    building.corridor_length = [28.0, 28.0];
+    let world = generate(&building);
+    let tour = Tour::explore(&world)?;
+    // Drive the tour there and back until 1000 m.
+    let mut poses: Vec<Pose2> = Vec::new();
+    let mut forward = true;
+    let mut length = 0.0;
+    while length < 1000.0 && !tour.poses.is_empty() {
+        let lap: Vec<Pose2> = if forward {
+            tour.poses.clone()
+        } else {
+            tour.poses.iter().rev().map(|p| Pose2::new(p.x, p.y, p.theta + std::f64::consts::PI)).collect()
+        };
+        for pose in lap {
+            if let Some(last) = poses.last() {
+                length += last.distance_to(&pose);
+            }
+            poses.push(pose);
+            if length >= 1000.0 {
+                break;
+            }
+        }
+        forward = !forward;
+    }
+    let long = Tour { poses, waypoints: tour.waypoints.clone() };
+    let mut mapper = Mapper::new(config.clone());
+    let checkpoints = [100.0, 300.0, 1000.0];
+    let mut rows = Vec::new();
+    let (mut travelled, mut previous, mut window) = (0.0, None::<Pose2>, Vec::new());
+    for frame in Simulation::new(&world, &long, SimConfig::default()) {
+        let truth = frame.truth.unwrap_or(Pose2::IDENTITY);
+        travelled += previous.map_or(0.0, |p| p.distance_to(&truth));
+        previous = Some(truth);
+        if let Ok(report) = mapper.update(&frame) {
+            window.push(report.update_seconds * 1e3);
+        }
+        if rows.len() < checkpoints.len() && travelled >= checkpoints[rows.len()] - 0.05 {
+            let bytes: usize = mapper
+                .map()
+                .locations()
+                .iter()
+                .map(|l| l.grid.byte_len() + 4 * l.descriptor.len())
+                .sum();
+            rows.push((
+                checkpoints[rows.len()],
+                mapper.map().len(),
+                prism_eval::run::percentile(&window, 0.5),
+                prism_eval::run::percentile(&window, 0.95),
+                bytes as f64 / 1e6,
+                crate::run_log::peak_rss_mb(),
+            ));
+            window.clear();
+        }
+    }
+    let mut text = String::from("| trajectory m | locations | update ms (median, since previous row) | update ms (p95) | map grids MB in memory | peak RSS MB |\n|---|---|---|---|---|---|\n");
+    for (length, locations, median, p95, grids, rss) in &rows {
+        text += &format!("| {length:.0} | {locations} | {median:.2} | {p95:.2} | {grids:.2} | {rss:.0} |\n");
+    }
+    crate::plot::line_plot(
+        plot,
+        "trajectory length (m)",
+        &[
+            ("update ms (median)", rows.iter().map(|r| (r.0, r.2)).collect()),
+            ("map grids MB", rows.iter().map(|r| (r.0, r.4)).collect()),
+        ],
+    )?;
+    Ok(text)
+}

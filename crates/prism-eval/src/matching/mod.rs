@@ -1,0 +1,213 @@
+//! Scan matching, the paper's Table IV (Sec. V-B), on pairs sampled as during mapping.
+//!
+//! Along a tour, a frame becomes a "location" when it is 2.5 m or more from the last one (the
+//! mapper's spacing); every [`QUERY_STRIDE`]-th frame queries the earlier locations by place
+//! recognition and each of its `top_k` candidates gives a pair (current grid, location grid),
+//! with its true transform `location_from_current`, the IoU of the two grids under it, and the
+//! odometry guess. Candidates are often several metres away, and some are false. A method is
+//! correct on a pair when it returns a transform within 0.5 m of the truth; precision is the
+//! share of correct among returned transforms; recall at IoU > τ is the share of pairs with
+//! IoU > τ that it gets right.
+
+mod icp;
+mod nearest;
+mod ransac;
+
+use nearest::{NearestPoints, occupied_points};
+use prism_sim::world::World;
+use prism_sim::{SimConfig, Simulation, Tour};
+use prism_topomap::config::Config;
+use prism_topomap::matching::ScanMatcher;
+use prism_topomap::place::{FlatIndex, PlaceRecognizer, ScanContext};
+use prism_topomap::{Cell, LocalGrid, PackedGrid, Pose2};
+use serde::Serialize;
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Frames between two queries.
+const QUERY_STRIDE: usize = 15;
+/// Spacing of the locations, metres.
+const LOCATION_SPACING: f64 = 2.5;
+/// A returned transform within this of the truth is correct, metres.
+const CORRECT_DISTANCE: f64 = 0.5;
+
+/// One pair: a current frame's grid and a candidate location's grid.
+#[derive(Clone)]
+pub struct MatchPair {
+    /// The location's grid.
+    pub location: Arc<PackedGrid>,
+    /// The current frame's grid.
+    pub current: Arc<PackedGrid>,
+    /// True `location_from_current`.
+    pub truth: Pose2,
+    /// `location_from_current` by odometry.
+    pub odometry_guess: Pose2,
+    /// IoU of the two grids under the true transform.
+    pub iou: f64,
+}
+
+/// Samples pairs along `tour` in `world`.
+pub fn sample_pairs(world: &World, tour: &Tour, sim: &SimConfig, config: &Config) -> Vec<MatchPair> {
+    let recognizer = ScanContext::new(&config.place_recognition);
+    let mut index = FlatIndex::new(recognizer.dimension());
+    let mut locations: Vec<(Arc<PackedGrid>, Pose2, Pose2)> = Vec::new();
+    let mut pairs = Vec::new();
+    for (k, frame) in Simulation::new(world, tour, sim.clone()).enumerate() {
+        let truth = frame.truth.unwrap_or(Pose2::IDENTITY);
+        let is_location = locations
+            .last()
+            .is_none_or(|(_, t, _)| t.distance_to(&truth) >= LOCATION_SPACING);
+        let query = k % QUERY_STRIDE == 0 && !locations.is_empty();
+        if !is_location && !query {
+            continue;
+        }
+        let grid = LocalGrid::from_range(&frame.range, &config.grid);
+        let descriptor = recognizer.describe(&frame.range, &frame.images);
+        let packed = Arc::new(PackedGrid::pack(&grid));
+        if query {
+            for neighbour in index.search(&descriptor, config.place_recognition.top_k) {
+                let (location, location_truth, location_odometry) = &locations[neighbour.row];
+                let location_from_current = location_truth.between(&truth);
+                let location_grid = location.unpack();
+                pairs.push(MatchPair {
+                    location: location.clone(),
+                    current: packed.clone(),
+                    truth: location_from_current,
+                    odometry_guess: location_odometry.between(&frame.odom_from_base),
+                    iou: location_grid.iou(&grid, location_from_current),
+                });
+            }
+        }
+        if is_location {
+            index.add(&descriptor);
+            locations.push((packed, truth, frame.odom_from_base));
+        }
+    }
+    pairs
+}
+
+/// Table IV figures of one method.
+#[derive(Clone, Debug, Serialize)]
+pub struct MethodResult {
+    /// The method's name.
+    pub method: String,
+    /// Pairs tried.
+    pub pairs: usize,
+    /// Transforms returned.
+    pub returned: usize,
+    /// Correct transforms returned.
+    pub correct: usize,
+    /// correct / returned.
+    pub precision: f64,
+    /// Correct share of the pairs with IoU > 0.5.
+    pub recall_iou_05: f64,
+    /// Correct share of the pairs with IoU > 0.25.
+    pub recall_iou_025: f64,
+    /// Median time per pair, milliseconds.
+    pub ms_median: f64,
+}
+
+/// The methods of Table IV.
+pub const METHODS: [&str; 4] = ["Feature2D-ORB", "Harris along edge (odometry guess)", "ICP (odometry guess)", "RANSAC + ICP"];
+
+/// Runs every method on `pairs`.
+pub fn evaluate(pairs: &[MatchPair], config: &Config) -> Vec<MethodResult> {
+    let orb = ScanMatcher::new(config.scan_matching.clone());
+    let along = ScanMatcher::new(config.scan_matching_along_edge.clone());
+    let mut outcomes: Vec<Vec<(Option<Pose2>, f64)>> = vec![Vec::new(); METHODS.len()];
+    for (k, pair) in pairs.iter().enumerate() {
+        let (location, current) = (pair.location.unpack(), pair.current.unpack());
+        let time = |f: &mut dyn FnMut() -> Option<Pose2>| {
+            let started = Instant::now();
+            let result = f();
+            (result, started.elapsed().as_secs_f64() * 1e3)
+        };
+        outcomes[0].push(time(&mut || {
+            orb.align(&current, &location).ok().map(|a| a.candidate_from_reference)
+        }));
+        outcomes[1].push(time(&mut || {
+            let features = along.features(&location);
+            along
+                .align_with_guess(&current, &location, &features, pair.odometry_guess)
+                .ok()
+                .map(|a| a.candidate_from_reference)
+        }));
+        outcomes[2].push(time(&mut || {
+            let location_points = NearestPoints::new(&occupied_points(&location));
+            icp::icp(&occupied_points(&current), &location_points, pair.odometry_guess)
+        }));
+        outcomes[3].push(time(&mut || {
+            let points = occupied_points(&location);
+            let index = NearestPoints::new(&points);
+            ransac::ransac_icp(&occupied_points(&current), &points, &index, k as u64)
+        }));
+    }
+    METHODS
+        .iter()
+        .zip(outcomes)
+        .map(|(name, results)| summarise(name, pairs, &results))
+        .collect()
+}
+
+fn summarise(name: &str, pairs: &[MatchPair], results: &[(Option<Pose2>, f64)]) -> MethodResult {
+    let correct_on = |pair: &MatchPair, estimate: &Option<Pose2>| {
+        estimate.is_some_and(|e| e.distance_to(&pair.truth) < CORRECT_DISTANCE)
+    };
+    let returned = results.iter().filter(|(e, _)| e.is_some()).count();
+    let correct = pairs.iter().zip(results).filter(|(p, (e, _))| correct_on(p, e)).count();
+    let recall = |threshold: f64| {
+        let (mut total, mut hit) = (0usize, 0usize);
+        for (pair, (estimate, _)) in pairs.iter().zip(results) {
+            if pair.iou > threshold {
+                total += 1;
+                hit += usize::from(correct_on(pair, estimate));
+            }
+        }
+        if total == 0 { 0.0 } else { hit as f64 / total as f64 }
+    };
+    let times: Vec<f64> = results.iter().map(|(_, t)| *t).collect();
+    MethodResult {
+        method: name.to_string(),
+        pairs: pairs.len(),
+        returned,
+        correct,
+        precision: if returned == 0 { 0.0 } else { correct as f64 / returned as f64 },
+        recall_iou_05: recall(0.5),
+        recall_iou_025: recall(0.25),
+        ms_median: crate::run::percentile(&times, 0.5),
+    }
+}
+
+/// Writes the pairs for other implementations: `NNNNN_location.png`, `NNNNN_current.png`
+/// (grids as grey images: unknown 128, free 255, occupied 0; row = x, column = y, 0.1 m cells)
+/// and `pairs.csv` with the true transform, the IoU and the odometry guess.
+pub fn export_pairs(pairs: &[MatchPair], folder: &Path) -> std::io::Result<()> {
+    std::fs::create_dir_all(folder)?;
+    let mut csv = String::from("pair,location_png,current_png,x,y,theta,iou,guess_x,guess_y,guess_theta\n");
+    for (k, pair) in pairs.iter().enumerate() {
+        let names = [format!("{k:05}_location.png"), format!("{k:05}_current.png")];
+        for (grid, name) in [(&pair.location, &names[0]), (&pair.current, &names[1])] {
+            grid_image(&grid.unpack())
+                .save(folder.join(name))
+                .map_err(std::io::Error::other)?;
+        }
+        let (t, g) = (pair.truth, pair.odometry_guess);
+        csv += &format!(
+            "{k},{},{},{:.4},{:.4},{:.5},{:.4},{:.4},{:.4},{:.5}\n",
+            names[0], names[1], t.x, t.y, t.theta, pair.iou, g.x, g.y, g.theta
+        );
+    }
+    std::fs::write(folder.join("pairs.csv"), csv)
+}
+
+fn grid_image(grid: &LocalGrid) -> image::GrayImage {
+    let size = grid.geometry().size as u32;
+    image::GrayImage::from_fn(size, size, |col, row| {
+        image::Luma([match grid.get(row as usize, col as usize) {
+            Cell::Unknown => 128,
+            Cell::Free => 255,
+            Cell::Occupied => 0,
+        }])
+    })
+}
