@@ -12,16 +12,26 @@ use prism_topomap::{Config, Mapper, Pose2};
 use std::path::Path;
 
 /// Table III for every world, then the mean.
-pub fn place_table(config: &Config, worlds: &[String]) -> Result<(String, Vec<PlaceRecognitionResult>)> {
+pub fn place_table(
+    config: &Config,
+    worlds: &[String],
+) -> Result<(String, Vec<PlaceRecognitionResult>)> {
     let recognizer = ScanContext::new(&config.place_recognition);
     let sensors = SimConfig::default().sensors;
     let mut results = Vec::new();
     for spec in worlds {
         let world = prism_sim::world::spec::load(spec, None, 2, 0)?;
         eprintln!("place recognition: {}", world.name());
-        results.push(place_recognition::evaluate(&world, &recognizer, &sensors, 0));
+        results.push(place_recognition::evaluate(
+            &world,
+            &recognizer,
+            &sensors,
+            0,
+        ));
     }
-    let mut text = String::from("| world | recognizer | queries | AR@1 | AR@5 | ms per descriptor |\n|---|---|---|---|---|---|\n");
+    let mut text = String::from(
+        "| world | recognizer | queries | AR@1 | AR@5 | ms per descriptor |\n|---|---|---|---|---|---|\n",
+    );
     for r in &results {
         text += &format!(
             "| {} | {} | {} | {:.3} | {:.3} | {:.2} |\n",
@@ -56,7 +66,11 @@ pub fn matching_table(
         let world = prism_sim::world::spec::load(spec, None, 2, 0)?;
         let tour = Tour::explore(&world)?;
         let sampled = matching::sample_pairs(&world, &tour, &sim, config);
-        eprintln!("scan matching: {} pairs from {}", sampled.len(), world.name());
+        eprintln!(
+            "scan matching: {} pairs from {}",
+            sampled.len(),
+            world.name()
+        );
         pairs.extend(sampled);
     }
     if let Some(folder) = export {
@@ -97,7 +111,11 @@ pub fn scaling_table(config: &Config, plot: &Path) -> Result<String> {
         let lap: Vec<Pose2> = if forward {
             tour.poses.clone()
         } else {
-            tour.poses.iter().rev().map(|p| Pose2::new(p.x, p.y, p.theta + std::f64::consts::PI)).collect()
+            tour.poses
+                .iter()
+                .rev()
+                .map(|p| Pose2::new(p.x, p.y, p.theta + std::f64::consts::PI))
+                .collect()
         };
         for pose in lap {
             if let Some(last) = poses.last() {
@@ -110,7 +128,10 @@ pub fn scaling_table(config: &Config, plot: &Path) -> Result<String> {
         }
         forward = !forward;
     }
-    let long = Tour { poses, waypoints: tour.waypoints.clone() };
+    let long = Tour {
+        poses,
+        waypoints: tour.waypoints.clone(),
+    };
     let mut mapper = Mapper::new(config.clone());
     let checkpoints = [100.0, 300.0, 1000.0];
     let mut rows = Vec::new();
@@ -140,15 +161,22 @@ pub fn scaling_table(config: &Config, plot: &Path) -> Result<String> {
             window.clear();
         }
     }
-    let mut text = String::from("| trajectory m | locations | update ms (median, since previous row) | update ms (p95) | map grids MB in memory | peak RSS MB |\n|---|---|---|---|---|---|\n");
+    let mut text = String::from(
+        "| trajectory m | locations | update ms (median, since previous row) | update ms (p95) | map grids MB in memory | peak RSS MB |\n|---|---|---|---|---|---|\n",
+    );
     for (length, locations, median, p95, grids, rss) in &rows {
-        text += &format!("| {length:.0} | {locations} | {median:.2} | {p95:.2} | {grids:.2} | {rss:.0} |\n");
+        text += &format!(
+            "| {length:.0} | {locations} | {median:.2} | {p95:.2} | {grids:.2} | {rss:.0} |\n"
+        );
     }
     crate::plot::line_plot(
         plot,
         "trajectory length (m)",
         &[
-            ("update ms (median)", rows.iter().map(|r| (r.0, r.2)).collect()),
+            (
+                "update ms (median)",
+                rows.iter().map(|r| (r.0, r.2)).collect(),
+            ),
             ("map grids MB", rows.iter().map(|r| (r.0, r.4)).collect()),
         ],
     )?;

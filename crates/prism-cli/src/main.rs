@@ -1,6 +1,8 @@
 //! `prism-topomap`: online topological mapping from laser logs and simulated robots.
 
-use prism_cli::{benchmarks, eval_matrix, export, metrics, picture, plan_picture, run_log, sim_run};
+use prism_cli::{
+    benchmarks, eval_matrix, export, metrics, picture, plan_picture, run_log, sim_run,
+};
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
@@ -179,6 +181,10 @@ enum Command {
         /// Output folder.
         #[arg(long, default_value = "eval")]
         out: PathBuf,
+        /// Also run the place-recognition, scan-matching and scaling benchmarks and write
+        /// OUT/REPORT.md with the four tables beside the paper's published rows.
+        #[arg(long)]
+        report: bool,
     },
     /// Measure speed: `bench sim` times the simulator per frame (median over frames).
     Bench {
@@ -355,7 +361,10 @@ fn run(cli: Cli) -> Result<()> {
                     Ok(())
                 }
                 BenchTarget::Matching => {
-                    println!("{}", benchmarks::matching_table(&config, &worlds, export.as_deref())?.0);
+                    println!(
+                        "{}",
+                        benchmarks::matching_table(&config, &worlds, export.as_deref())?.0
+                    );
                     Ok(())
                 }
                 BenchTarget::Scaling => {
@@ -373,7 +382,8 @@ fn run(cli: Cli) -> Result<()> {
             pairs,
             jobs,
             out,
-        } => evaluate(config, worlds, &noise, &seeds, pairs, jobs, &out),
+            report,
+        } => evaluate(config, worlds, &noise, &seeds, pairs, jobs, &out, report),
     }
 }
 
@@ -552,6 +562,7 @@ fn simulate(
     Ok(())
 }
 
+#[allow(clippy::too_many_arguments)]
 fn evaluate(
     config: Config,
     worlds: Vec<String>,
@@ -560,6 +571,7 @@ fn evaluate(
     pairs: usize,
     jobs: Option<usize>,
     out: &Path,
+    with_report: bool,
 ) -> Result<()> {
     let worlds = if worlds.is_empty() {
         eval_matrix::default_worlds(Path::new("../shared/data/floorplans"))
@@ -583,6 +595,36 @@ fn evaluate(
         started.elapsed().as_secs_f64(),
         out.display()
     );
+    if !with_report {
+        return Ok(());
+    }
+    let (place, _) = benchmarks::place_table(&config, &worlds)?;
+    let (matching, _) = benchmarks::matching_table(&config, &worlds, Some(&out.join("pairs")))?;
+    let scaling = benchmarks::scaling_table(&config, &out.join("scaling.png"))?;
+    let provenance = format!(
+        "Made by `prism-topomap eval --report` (release build) on {} cores, {} runs (worlds: {}; noise: {}; seeds: {:?}), in {:.0} s.",
+        std::thread::available_parallelism().map_or(1, |n| n.get()),
+        results.len(),
+        worlds.join(", "),
+        noises
+            .iter()
+            .map(|&n| eval_matrix::noise_name(n))
+            .collect::<Vec<_>>()
+            .join(", "),
+        seeds,
+        started.elapsed().as_secs_f64()
+    );
+    let text = prism_cli::report::report(&prism_cli::report::OurTables {
+        mapping: &table_v,
+        matching: &matching,
+        place: &place,
+        performance: &table_vi,
+        scaling: &scaling,
+        provenance: &provenance,
+    });
+    let path = out.join("REPORT.md");
+    std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
+    println!("wrote {}", path.display());
     Ok(())
 }
 

@@ -46,12 +46,16 @@ pub fn dataset_poses(world: &World) -> Vec<Pose2> {
     while y < extent[1] {
         let mut x = 0.5 * GRID_SPACING;
         while x < extent[0] {
-            let open = world
-                .cell_of([x, y])
-                .is_some_and(|(c, r)| world.is_free(c, r) && clearance[world.index(c, r)] >= ROBOT_CLEARANCE);
+            let open = world.cell_of([x, y]).is_some_and(|(c, r)| {
+                world.is_free(c, r) && clearance[world.index(c, r)] >= ROBOT_CLEARANCE
+            });
             if open {
                 for quarter in 0..4 {
-                    poses.push(Pose2::new(x, y, f64::from(quarter) * std::f64::consts::FRAC_PI_2));
+                    poses.push(Pose2::new(
+                        x,
+                        y,
+                        f64::from(quarter) * std::f64::consts::FRAC_PI_2,
+                    ));
                 }
             }
             x += GRID_SPACING;

@@ -22,11 +22,7 @@ pub const MIN_INLIER_SHARE: f64 = 0.5;
 pub const INLIER_DISTANCE: f64 = 0.2;
 
 /// Refines `location_from_current` by ICP; `None` when the fit is not accepted.
-pub fn icp(
-    current: &[[f64; 2]],
-    location: &NearestPoints,
-    guess: Pose2,
-) -> Option<Pose2> {
+pub fn icp(current: &[[f64; 2]], location: &NearestPoints, guess: Pose2) -> Option<Pose2> {
     if current.len() < 3 {
         return None;
     }
@@ -38,16 +34,18 @@ pub fn icp(
             .iter()
             .filter_map(|p| {
                 let moved = estimate.transform_point(*p);
-                location
-                    .nearest(moved, gate)
-                    .map(|q| (*p, q))
+                location.nearest(moved, gate).map(|q| (*p, q))
             })
             .collect();
         estimate = rigid_fit(&pairs)?;
     }
     let inliers = current
         .iter()
-        .filter(|p| location.nearest(estimate.transform_point(**p), INLIER_DISTANCE).is_some())
+        .filter(|p| {
+            location
+                .nearest(estimate.transform_point(**p), INLIER_DISTANCE)
+                .is_some()
+        })
         .count();
     (inliers as f64 >= MIN_INLIER_SHARE * current.len() as f64).then_some(estimate)
 }
@@ -78,4 +76,46 @@ pub fn rigid_fit(pairs: &[([f64; 2], [f64; 2])]) -> Option<Pose2> {
     let y = q_mean[1] - (sin * p_mean[0] + cos * p_mean[1]);
     let pose = Pose2::new(x, y, theta);
     pose.is_finite().then_some(pose)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An L-shaped room corner with a pillar, every 0.1 m.
+    fn corner() -> Vec<[f64; 2]> {
+        let mut points = Vec::new();
+        for k in 0..60 {
+            points.push([k as f64 * 0.1, 0.0]);
+            points.push([0.0, k as f64 * 0.1]);
+        }
+        for k in 0..10 {
+            points.push([3.0 + k as f64 * 0.1, 2.0]);
+            points.push([3.0, 2.0 + k as f64 * 0.1]);
+        }
+        points
+    }
+
+    #[test]
+    fn rigid_fit_is_exact_and_icp_recovers_a_small_offset_to_a_cell() {
+        let location = corner();
+        let truth = Pose2::new(0.4, -0.3, 0.12);
+        // current points = truth⁻¹ · location points, so that truth maps current onto location.
+        let current: Vec<[f64; 2]> = location
+            .iter()
+            .map(|p| truth.inverse().transform_point(*p))
+            .collect();
+        let pairs: Vec<_> = current
+            .iter()
+            .copied()
+            .zip(location.iter().copied())
+            .collect();
+        let fit = rigid_fit(&pairs).unwrap();
+        assert!(fit.distance_to(&truth) < 1e-9 && (fit.theta - truth.theta).abs() < 1e-9);
+        let index = NearestPoints::new(&location);
+        let guess = Pose2::new(0.35, -0.22, 0.1);
+        let estimate = icp(&current, &index, guess).expect("accepted");
+        assert!(estimate.distance_to(&truth) < 0.1, "{estimate:?}");
+        assert!((estimate.theta - truth.theta).abs() < 0.03, "{estimate:?}");
+    }
 }

@@ -48,7 +48,12 @@ pub struct MatchPair {
 }
 
 /// Samples pairs along `tour` in `world`.
-pub fn sample_pairs(world: &World, tour: &Tour, sim: &SimConfig, config: &Config) -> Vec<MatchPair> {
+pub fn sample_pairs(
+    world: &World,
+    tour: &Tour,
+    sim: &SimConfig,
+    config: &Config,
+) -> Vec<MatchPair> {
     let recognizer = ScanContext::new(&config.place_recognition);
     let mut index = FlatIndex::new(recognizer.dimension());
     let mut locations: Vec<(Arc<PackedGrid>, Pose2, Pose2)> = Vec::new();
@@ -108,40 +113,42 @@ pub struct MethodResult {
     pub ms_median: f64,
 }
 
-/// The methods of Table IV.
-pub const METHODS: [&str; 4] = ["Feature2D-ORB", "Harris along edge (odometry guess)", "ICP (odometry guess)", "RANSAC + ICP"];
+/// The methods of Table IV. The ORB matcher is timed as the mapper runs it, with the
+/// location's features computed once per location beforehand; its second row keeps only the
+/// matches that the mapper accepts for a loop closure (`loop_score_threshold`,
+/// `loop_strict_agreement`).
+pub const METHODS: [&str; 5] = [
+    "Feature2D-ORB",
+    "Feature2D-ORB, loop-closure acceptance",
+    "Harris along edge (odometry guess)",
+    "ICP (odometry guess)",
+    "RANSAC + ICP",
+];
 
-/// Runs every method on `pairs`.
+/// Each pair's estimate (if the method returned one) and time in milliseconds, per method.
+type Outcomes = Vec<(Option<Pose2>, f64)>;
+
+/// Runs every method on `pairs`, spread over the machine's cores (each pair's timings are
+/// taken on one core).
 pub fn evaluate(pairs: &[MatchPair], config: &Config) -> Vec<MethodResult> {
-    let orb = ScanMatcher::new(config.scan_matching.clone());
-    let along = ScanMatcher::new(config.scan_matching_along_edge.clone());
-    let mut outcomes: Vec<Vec<(Option<Pose2>, f64)>> = vec![Vec::new(); METHODS.len()];
-    for (k, pair) in pairs.iter().enumerate() {
-        let (location, current) = (pair.location.unpack(), pair.current.unpack());
-        let time = |f: &mut dyn FnMut() -> Option<Pose2>| {
-            let started = Instant::now();
-            let result = f();
-            (result, started.elapsed().as_secs_f64() * 1e3)
-        };
-        outcomes[0].push(time(&mut || {
-            orb.align(&current, &location).ok().map(|a| a.candidate_from_reference)
-        }));
-        outcomes[1].push(time(&mut || {
-            let features = along.features(&location);
-            along
-                .align_with_guess(&current, &location, &features, pair.odometry_guess)
-                .ok()
-                .map(|a| a.candidate_from_reference)
-        }));
-        outcomes[2].push(time(&mut || {
-            let location_points = NearestPoints::new(&occupied_points(&location));
-            icp::icp(&occupied_points(&current), &location_points, pair.odometry_guess)
-        }));
-        outcomes[3].push(time(&mut || {
-            let points = occupied_points(&location);
-            let index = NearestPoints::new(&points);
-            ransac::ransac_icp(&occupied_points(&current), &points, &index, k as u64)
-        }));
+    let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let chunk = pairs.len().div_ceil(jobs.max(1)).max(1);
+    let mut outcomes: Vec<Outcomes> = vec![Vec::new(); METHODS.len()];
+    let parts: Vec<Vec<Outcomes>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = pairs
+            .chunks(chunk)
+            .enumerate()
+            .map(|(k, part)| scope.spawn(move || run_methods(part, k * chunk, config)))
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or_else(|_| vec![Vec::new(); METHODS.len()]))
+            .collect()
+    });
+    for part in parts {
+        for (all, mut some) in outcomes.iter_mut().zip(part) {
+            all.append(&mut some);
+        }
     }
     METHODS
         .iter()
@@ -150,12 +157,71 @@ pub fn evaluate(pairs: &[MatchPair], config: &Config) -> Vec<MethodResult> {
         .collect()
 }
 
+/// Every method on each pair of `pairs` (the first has index `first`, which seeds RANSAC).
+fn run_methods(pairs: &[MatchPair], first: usize, config: &Config) -> Vec<Outcomes> {
+    let orb = ScanMatcher::new(config.scan_matching.clone());
+    let along = ScanMatcher::new(config.scan_matching_along_edge.clone());
+    let mut outcomes: Vec<Outcomes> = vec![Vec::new(); METHODS.len()];
+    for (k, pair) in pairs.iter().enumerate() {
+        let k = first + k;
+        let (location, current) = (pair.location.unpack(), pair.current.unpack());
+        let time = |f: &mut dyn FnMut() -> Option<Pose2>| {
+            let started = Instant::now();
+            let result = f();
+            (result, started.elapsed().as_secs_f64() * 1e3)
+        };
+        let location_features = orb.features(&location);
+        let (alignment, orb_ms) = {
+            let started = Instant::now();
+            let current_features = orb.features(&current);
+            let alignment = orb
+                .align_features(&current, &current_features, &location, &location_features)
+                .ok();
+            (alignment, started.elapsed().as_secs_f64() * 1e3)
+        };
+        outcomes[0].push((
+            alignment.as_ref().map(|a| a.candidate_from_reference),
+            orb_ms,
+        ));
+        let strict = alignment.filter(|a| {
+            a.score >= config.topomap.loop_score_threshold
+                && a.strict_agreement >= config.topomap.loop_strict_agreement
+        });
+        outcomes[1].push((strict.map(|a| a.candidate_from_reference), orb_ms));
+        outcomes[2].push(time(&mut || {
+            let features = along.features(&location);
+            along
+                .align_with_guess(&current, &location, &features, pair.odometry_guess)
+                .ok()
+                .map(|a| a.candidate_from_reference)
+        }));
+        outcomes[3].push(time(&mut || {
+            let location_points = NearestPoints::new(&occupied_points(&location));
+            icp::icp(
+                &occupied_points(&current),
+                &location_points,
+                pair.odometry_guess,
+            )
+        }));
+        outcomes[4].push(time(&mut || {
+            let points = occupied_points(&location);
+            let index = NearestPoints::new(&points);
+            ransac::ransac_icp(&occupied_points(&current), &points, &index, k as u64)
+        }));
+    }
+    outcomes
+}
+
 fn summarise(name: &str, pairs: &[MatchPair], results: &[(Option<Pose2>, f64)]) -> MethodResult {
     let correct_on = |pair: &MatchPair, estimate: &Option<Pose2>| {
         estimate.is_some_and(|e| e.distance_to(&pair.truth) < CORRECT_DISTANCE)
     };
     let returned = results.iter().filter(|(e, _)| e.is_some()).count();
-    let correct = pairs.iter().zip(results).filter(|(p, (e, _))| correct_on(p, e)).count();
+    let correct = pairs
+        .iter()
+        .zip(results)
+        .filter(|(p, (e, _))| correct_on(p, e))
+        .count();
     let recall = |threshold: f64| {
         let (mut total, mut hit) = (0usize, 0usize);
         for (pair, (estimate, _)) in pairs.iter().zip(results) {
@@ -164,7 +230,11 @@ fn summarise(name: &str, pairs: &[MatchPair], results: &[(Option<Pose2>, f64)]) 
                 hit += usize::from(correct_on(pair, estimate));
             }
         }
-        if total == 0 { 0.0 } else { hit as f64 / total as f64 }
+        if total == 0 {
+            0.0
+        } else {
+            hit as f64 / total as f64
+        }
     };
     let times: Vec<f64> = results.iter().map(|(_, t)| *t).collect();
     MethodResult {
@@ -172,7 +242,11 @@ fn summarise(name: &str, pairs: &[MatchPair], results: &[(Option<Pose2>, f64)]) 
         pairs: pairs.len(),
         returned,
         correct,
-        precision: if returned == 0 { 0.0 } else { correct as f64 / returned as f64 },
+        precision: if returned == 0 {
+            0.0
+        } else {
+            correct as f64 / returned as f64
+        },
         recall_iou_05: recall(0.5),
         recall_iou_025: recall(0.25),
         ms_median: crate::run::percentile(&times, 0.5),
@@ -184,9 +258,13 @@ fn summarise(name: &str, pairs: &[MatchPair], results: &[(Option<Pose2>, f64)]) 
 /// and `pairs.csv` with the true transform, the IoU and the odometry guess.
 pub fn export_pairs(pairs: &[MatchPair], folder: &Path) -> std::io::Result<()> {
     std::fs::create_dir_all(folder)?;
-    let mut csv = String::from("pair,location_png,current_png,x,y,theta,iou,guess_x,guess_y,guess_theta\n");
+    let mut csv =
+        String::from("pair,location_png,current_png,x,y,theta,iou,guess_x,guess_y,guess_theta\n");
     for (k, pair) in pairs.iter().enumerate() {
-        let names = [format!("{k:05}_location.png"), format!("{k:05}_current.png")];
+        let names = [
+            format!("{k:05}_location.png"),
+            format!("{k:05}_current.png"),
+        ];
         for (grid, name) in [(&pair.location, &names[0]), (&pair.current, &names[1])] {
             grid_image(&grid.unpack())
                 .save(folder.join(name))

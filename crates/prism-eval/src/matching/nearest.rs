@@ -80,5 +80,8 @@ impl NearestPoints {
 }
 
 fn key(p: [f64; 2]) -> (i64, i64) {
-    ((p[0] / BUCKET).floor() as i64, (p[1] / BUCKET).floor() as i64)
+    (
+        (p[0] / BUCKET).floor() as i64,
+        (p[1] / BUCKET).floor() as i64,
+    )
 }

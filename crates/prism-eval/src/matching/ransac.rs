@@ -55,7 +55,10 @@ pub fn ransac_icp(
     let mut rng = StdRng::seed_from_u64(seed);
     let mut best: Option<(Pose2, usize)> = None;
     for _ in 0..RANSAC_ITERATIONS {
-        let (a, b) = (rng.random_range(0..pairs.len()), rng.random_range(0..pairs.len()));
+        let (a, b) = (
+            rng.random_range(0..pairs.len()),
+            rng.random_range(0..pairs.len()),
+        );
         if a == b {
             continue;
         }

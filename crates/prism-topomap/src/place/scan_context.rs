@@ -11,8 +11,8 @@
 //! values, the ring key of Scan Context extended with the harmonics, L2-normalised.
 
 use super::PlaceRecognizer;
-use crate::frame::CameraImage;
 use crate::config::PlaceRecognitionConfig;
+use crate::frame::CameraImage;
 use crate::frame::RangeData;
 use std::f64::consts::PI;
 
