@@ -120,3 +120,30 @@ fn a_simulated_run_folder_maps_and_localizes() {
     }
     std::fs::remove_file(&waypoints).ok();
 }
+
+#[test]
+fn eval_measures_a_simulated_world_and_writes_its_tables() {
+    let out = temp_dir("eval");
+    let stdout = run_ok(&[
+        std::ffi::OsStr::new("eval"),
+        std::ffi::OsStr::new("--worlds"),
+        std::ffi::OsStr::new("procedural:1"),
+        std::ffi::OsStr::new("--noise"),
+        std::ffi::OsStr::new("large"),
+        std::ffi::OsStr::new("--pairs"),
+        std::ffi::OsStr::new("200"),
+        std::ffi::OsStr::new("--out"),
+        out.as_os_str(),
+    ]);
+    assert!(stdout.contains("## Mapping quality (Table V)"), "{stdout}");
+    let results: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    let quality = &results[0]["quality"];
+    assert_eq!(quality["n_comp"], 1, "{quality}");
+    assert_eq!(quality["inconsistent_edges"], 0, "{quality}");
+    assert!(quality["coverage"].as_f64().unwrap() >= 0.85, "{quality}");
+    assert!(quality["spl"].as_f64().unwrap() >= 0.8, "{quality}");
+    assert!(out.join("procedural-1-large-0.png").is_file());
+    assert!(out.join("table_v.md").is_file() && out.join("table_vi.md").is_file());
+    std::fs::remove_dir_all(&out).ok();
+}
