@@ -172,7 +172,8 @@ fn a_tour_visits_every_room_and_never_enters_an_obstacle() {
             );
         }
         let length = tour.length();
-        assert!((60.0..=400.0).contains(&length), "seed {seed}: {length} m");
+        // Paper-sized buildings (100–700 m²) get tours of 100–300 m.
+        assert!((100.0..=300.0).contains(&length), "seed {seed}: {length} m");
     }
 }
 

@@ -1,12 +1,19 @@
 //! Tour waypoints: the most open point of every known room, then a greedy set cover of the
 //! free space: candidate points on a 1 m lattice (each the most open reachable cell of its
 //! square) are added, best first, until 97 % of the free space (sampled every 0.5 m) is in
-//! line of sight within [`VIEW_RADIUS`] of some waypoint, or no candidate adds 1 m².
+//! line of sight within the view radius of some waypoint, or no candidate adds 1 m². The view
+//! radius grows with the building, `area / 140 m` clamped to 1.75–3.5 m, so that paper-sized
+//! buildings (100–700 m²) get tours of 100–300 m.
 
 use crate::world::{Material, World};
 
-/// How far a waypoint "sees" for coverage, metres.
-const VIEW_RADIUS: f64 = 2.0;
+/// Bounds of the view radius of a waypoint for coverage, metres.
+const VIEW_RADIUS: [f64; 2] = [1.75, 3.5];
+
+/// How far a waypoint "sees" for coverage in `world`, metres.
+fn view_radius(world: &World) -> f64 {
+    (world.free_area() / 140.0).clamp(VIEW_RADIUS[0], VIEW_RADIUS[1])
+}
 /// Spacing of the coverage samples, metres.
 const SAMPLE_SPACING: f64 = 0.5;
 /// Spacing of the candidate lattice, metres.
@@ -38,13 +45,14 @@ pub(super) fn waypoints(world: &World, clearance: &[f32], reachable: &[bool]) ->
         }
         y += CANDIDATE_SPACING;
     }
+    let radius = view_radius(world);
     let views: Vec<Vec<usize>> = candidates
         .iter()
-        .map(|&c| visible_samples(world, c, &samples))
+        .map(|&c| visible_samples(world, c, &samples, radius))
         .collect();
     let mut covered = vec![false; samples.len()];
     for &w in &waypoints {
-        for k in visible_samples(world, w, &samples) {
+        for k in visible_samples(world, w, &samples, radius) {
             covered[k] = true;
         }
     }
@@ -118,13 +126,13 @@ fn free_samples(world: &World) -> Vec<[f64; 2]> {
     samples
 }
 
-fn visible_samples(world: &World, from: [f64; 2], samples: &[[f64; 2]]) -> Vec<usize> {
+fn visible_samples(world: &World, from: [f64; 2], samples: &[[f64; 2]], radius: f64) -> Vec<usize> {
     samples
         .iter()
         .enumerate()
         .filter(|(_, s)| {
             let d = (s[0] - from[0]).hypot(s[1] - from[1]);
-            d <= VIEW_RADIUS && line_of_sight(world, from, **s)
+            d <= radius && line_of_sight(world, from, **s)
         })
         .map(|(k, _)| k)
         .collect()

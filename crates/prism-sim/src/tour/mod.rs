@@ -42,8 +42,9 @@ pub struct Tour {
 
 impl Tour {
     /// An automatic exploration tour from the most open point of the world: every known room's
-    /// most open point and enough coverage waypoints that every free cell is seen within 2 m,
-    /// visited greedily in order of geodesic distance.
+    /// most open point and enough coverage waypoints that every free cell is seen within the
+    /// view radius (1.75–3.5 m), visited greedily in order of geodesic distance, then back to the
+    /// start.
     pub fn explore(world: &World) -> Result<Self, TourError> {
         let clearance = distance::clearance(world);
         let start = distance::most_open_cell(&clearance);

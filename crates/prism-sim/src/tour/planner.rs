@@ -61,8 +61,9 @@ impl<'a> Planner<'a> {
             .then(|| self.smoothed(&backtrack(&parent, goal)))
     }
 
-    /// From `start`, repeatedly drives to the nearest remaining target (by path cost);
-    /// unreachable targets are dropped.
+    /// From `start`, repeatedly drives to the nearest remaining target (by path cost), then
+    /// back to `start` (a closed tour revisits its beginning); unreachable targets are
+    /// dropped.
     pub fn greedy_tour(&self, start: [f64; 2], targets: Vec<[f64; 2]>) -> TourPath {
         let mut remaining: Vec<(usize, [f64; 2])> = targets
             .into_iter()
@@ -90,6 +91,13 @@ impl<'a> Planner<'a> {
             points.extend(leg.into_iter().skip(1));
             visited.push(target);
             current = cell;
+        }
+        if let Some(home) = self.cell(start) {
+            let (_, parent) = distance::dijkstra(self.world, current, |i| self.cost(i));
+            if parent[home] != usize::MAX {
+                let leg = self.smoothed(&backtrack(&parent, home));
+                points.extend(leg.into_iter().skip(1));
+            }
         }
         TourPath { points, visited }
     }
