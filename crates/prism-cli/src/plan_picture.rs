@@ -1,12 +1,13 @@
 //! A PNG of a map over the true floor plan (the paper's Fig. 7): the plan in grey and white,
-//! each location's free cells tinted with its own colour where they fall on true free space
-//! (placed by the location's true pose), edges as blue lines and locations as red dots.
+//! each location's true free region ([`region_of`]) tinted with its own colour (a cell seen by
+//! several locations takes the nearest one's), edges as blue lines and locations as red dots.
 
 use anyhow::{Context, Result};
 use image::{Rgb, RgbImage};
+use prism_eval::location_regions::region_of;
 use prism_sim::world::{Material, World};
+use prism_topomap::Pose2;
 use prism_topomap::graph::TopoMap;
-use prism_topomap::{Cell, Pose2};
 use std::path::Path;
 
 /// Image pixels per world cell.
@@ -129,8 +130,8 @@ pub fn draw_over_plan(map: &TopoMap, world: &World, path: &Path) -> Result<()> {
         .with_context(|| format!("writing {}", path.display()))
 }
 
-/// Claims for location `id` every true-free world cell that its grid marks free and that is
-/// nearer to it than to any location claimed before.
+/// Claims for location `id` every cell of its true free region that is nearer to it than to
+/// any location claimed before.
 fn claim_cells(
     world: &World,
     world_from_location: Pose2,
@@ -139,31 +140,14 @@ fn claim_cells(
     nearest: &mut [f64],
     owner: &mut [usize],
 ) {
-    let grid = location.grid.unpack();
-    let location_from_world = world_from_location.inverse();
-    let (width, height) = world.dimensions();
-    let reach = grid.geometry().radius();
-    let res = world.resolution();
-    let span = |centre: f64, limit: usize| {
-        let first = ((centre - reach) / res).floor().max(0.0) as usize;
-        let last = (((centre + reach) / res).ceil().max(0.0) as usize).min(limit);
-        first..last
-    };
-    for row in span(world_from_location.y, height) {
-        for col in span(world_from_location.x, width) {
-            if !world.is_free(col, row) {
-                continue;
-            }
-            let point = world.centre_of(col, row);
-            let index = row * width + col;
-            let distance =
-                (point[0] - world_from_location.x).hypot(point[1] - world_from_location.y);
-            if distance < nearest[index]
-                && grid.at_point(location_from_world.transform_point(point)) == Cell::Free
-            {
-                nearest[index] = distance;
-                owner[index] = id;
-            }
+    let region = region_of(&location.grid.unpack(), world, world_from_location);
+    let (width, _) = world.dimensions();
+    for index in region.cells() {
+        let point = world.centre_of(index % width, index / width);
+        let distance = (point[0] - world_from_location.x).hypot(point[1] - world_from_location.y);
+        if distance < nearest[index] {
+            nearest[index] = distance;
+            owner[index] = id;
         }
     }
 }

@@ -294,14 +294,7 @@ mod tests {
 
     /// A 10 m × 6 m room (one-cell walls, 0.05 m cells).
     fn room() -> World {
-        let (width, height) = (200, 120);
-        let walls: Vec<bool> = (0..width * height)
-            .map(|i| {
-                let (c, r) = (i % width, i / width);
-                c == 0 || r == 0 || c == width - 1 || r == height - 1
-            })
-            .collect();
-        World::from_walls("room", 0.05, width, height, &walls, Vec::new(), 0).unwrap()
+        World::empty_room(200, 120, 0.05).unwrap()
     }
 
     /// A location at `world_from_location` whose grid is free where `free(x, y)` holds (world

@@ -187,14 +187,7 @@ mod tests {
 
     /// A 10 m × 4 m room at 0.1 m cells, walls one cell thick.
     fn corridor() -> World {
-        let (width, height) = (102, 42);
-        let walls: Vec<bool> = (0..width * height)
-            .map(|i| {
-                let (c, r) = (i % width, i / width);
-                c == 0 || r == 0 || c == width - 1 || r == height - 1
-            })
-            .collect();
-        World::from_walls("corridor", 0.1, width, height, &walls, Vec::new(), 0).unwrap()
+        World::empty_room(102, 42, 0.1).unwrap()
     }
 
     #[test]

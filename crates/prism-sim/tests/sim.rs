@@ -11,14 +11,7 @@ use prism_topomap::{Frame, Pose2, RangeData};
 /// A 10 m × 6 m room at 0.05 m cells with one-cell walls: inner faces at x = 0.05, 9.95 and
 /// y = 0.05, 5.95.
 fn box_room() -> World {
-    let (width, height) = (200, 120);
-    let walls: Vec<bool> = (0..width * height)
-        .map(|i| {
-            let (c, r) = (i % width, i / width);
-            c == 0 || r == 0 || c == width - 1 || r == height - 1
-        })
-        .collect();
-    World::from_walls("box", 0.05, width, height, &walls, Vec::new(), 0).unwrap()
+    World::empty_room(200, 120, 0.05).unwrap()
 }
 
 fn quiet_config(sensor: RangeSensor) -> SimConfig {

@@ -164,6 +164,19 @@ impl World {
         })
     }
 
+    /// An empty rectangular room of `width × height` cells of `resolution` metres whose outer
+    /// ring of cells is wall: inner wall faces at `resolution` and `(width − 1)·resolution`
+    /// (and likewise in y). For tests and quick experiments.
+    pub fn empty_room(width: usize, height: usize, resolution: f64) -> Result<Self, WorldError> {
+        let walls: Vec<bool> = (0..width * height)
+            .map(|i| {
+                let (c, r) = (i % width, i / width);
+                c == 0 || r == 0 || c + 1 == width || r + 1 == height
+            })
+            .collect();
+        Self::from_walls("room", resolution, width, height, &walls, Vec::new(), 0)
+    }
+
     /// The world's name (file stem or `procedural-<seed>`).
     pub fn name(&self) -> &str {
         &self.name
