@@ -285,7 +285,22 @@ impl WorldArgs {
     }
 }
 
+/// Lets a closed stdout (`prism-topomap … | head`) end the program quietly, as it does for
+/// other Unix tools, instead of a panic in `println!`.
+#[cfg(unix)]
+fn restore_default_sigpipe() {
+    // SAFETY: setting the default disposition of SIGPIPE at start-up, before any thread
+    // exists, has no memory-safety requirements.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
+#[cfg(not(unix))]
+fn restore_default_sigpipe() {}
+
 fn main() {
+    restore_default_sigpipe();
     let cli = Cli::parse();
     let level = match cli.verbose {
         0 => "warn",
