@@ -186,7 +186,8 @@ enum Command {
         #[arg(long)]
         report: bool,
     },
-    /// Measure speed: `bench sim` times the simulator per frame (median over frames).
+    /// Benchmarks: `sim` (simulator speed), `place` (Table III), `matching` (Table IV, with ICP
+    /// baselines and pair export) and `scaling` (update time and memory over 100–1000 m).
     Bench {
         /// What to measure.
         #[arg(value_enum)]
