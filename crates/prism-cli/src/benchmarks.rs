@@ -20,7 +20,7 @@ pub fn place_table(
     let sensors = SimConfig::default().sensors;
     let mut results = Vec::new();
     for spec in worlds {
-        let world = prism_sim::world::spec::load(spec, None, 2, 0)?;
+        let world = crate::sim_run::load_world(spec, None, &SimConfig::default())?;
         eprintln!("place recognition: {}", world.name());
         results.push(place_recognition::evaluate(
             &world,
@@ -63,7 +63,7 @@ pub fn matching_table(
     let sim = SimConfig::default();
     let mut pairs = Vec::new();
     for spec in worlds {
-        let world = prism_sim::world::spec::load(spec, None, 2, 0)?;
+        let world = crate::sim_run::load_world(spec, None, &SimConfig::default())?;
         let tour = Tour::explore(&world)?;
         let sampled = matching::sample_pairs(&world, &tour, &sim, config);
         eprintln!(

@@ -118,7 +118,11 @@ fn run_one(
     frames_done: &AtomicU64,
     bar: &ProgressBar,
 ) -> Result<RunResult> {
-    let world = prism_sim::world::spec::load(&spec.world, None, 2, spec.seed)?;
+    let sim = prism_sim::SimConfig {
+        seed: spec.seed,
+        ..prism_sim::SimConfig::default()
+    };
+    let world = crate::sim_run::load_world(&spec.world, None, &sim)?;
     let (result, map) = run_mapping(spec, &world, config, spl_pairs, |_, _| {
         let done = frames_done.fetch_add(1, Ordering::Relaxed) + 1;
         if done.is_multiple_of(200) {

@@ -6,6 +6,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use prism_io::{CarmenLog, LogKind};
 use prism_topomap::odometry_noise::{NoiseLevel, OdometryNoiser};
 use prism_topomap::{Frame, Mapper, Pose2};
+use std::borrow::{Borrow, Cow};
 use std::path::Path;
 
 /// Which odometry to feed the mapper.
@@ -47,11 +48,11 @@ impl LoadedLog {
         self.len() == 0
     }
 
-    /// The frames in order.
-    pub fn frames(&self) -> Box<dyn Iterator<Item = Frame> + '_> {
+    /// The frames in order: borrowed from memory for a log, read one at a time for a folder.
+    pub fn frames(&self) -> Box<dyn Iterator<Item = Cow<'_, Frame>> + '_> {
         match &self.source {
-            FrameSource::Log(frames) => Box::new(frames.iter().cloned()),
-            FrameSource::Folder(run) => Box::new(run.frames()),
+            FrameSource::Log(frames) => Box::new(frames.iter().map(Cow::Borrowed)),
+            FrameSource::Folder(run) => Box::new(run.frames().map(Cow::Owned)),
         }
     }
 
@@ -104,9 +105,9 @@ impl RunRecord {
 
 /// Feeds every frame to the mapper; `on_frame` runs after each update (autosave, …).
 /// `len` sizes the progress bar.
-pub fn run(
+pub fn run<F: Borrow<Frame>>(
     mapper: &mut Mapper,
-    frames: impl Iterator<Item = Frame>,
+    frames: impl Iterator<Item = F>,
     len: usize,
     progress: bool,
     mut on_frame: impl FnMut(&Mapper, &Frame) -> Result<()>,
@@ -114,8 +115,9 @@ pub fn run(
     let bar = frame_bar(len, progress);
     let mut record = RunRecord::default();
     for frame in frames {
+        let frame = frame.borrow();
         record.truth.push(frame.truth);
-        match mapper.update(&frame) {
+        match mapper.update(frame) {
             Ok(report) => {
                 record.update_seconds.push(report.update_seconds);
                 if let Some(seconds) = report.localization_seconds {
@@ -139,7 +141,7 @@ pub fn run(
                 });
             }
         }
-        on_frame(mapper, &frame)?;
+        on_frame(mapper, frame)?;
         bar.inc(1);
         if record.frames.len().is_multiple_of(50) {
             bar.set_message(format!(

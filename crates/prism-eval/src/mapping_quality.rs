@@ -226,7 +226,8 @@ fn graph_path_length(
     if containing_start.iter().any(|&v| holds(v, goal_cell)) {
         return Some(f64::from(start_field[goal_cell]));
     }
-    // Multi-source Dijkstra over locations, from the start's containing locations.
+    // Multi-source Dijkstra over locations, from the start's containing locations (lengths are
+    // non-negative, so their bit patterns order like their values).
     let mut distance = vec![f64::INFINITY; map.len()];
     let mut parent = vec![usize::MAX; map.len()];
     let mut heap = BinaryHeap::new();
@@ -234,10 +235,11 @@ fn graph_path_length(
         let leg = position_cell[v].map_or(f64::INFINITY, |c| f64::from(start_field[c]));
         if leg < distance[v] {
             distance[v] = leg;
-            heap.push(Reverse((Ordered(leg), v)));
+            heap.push(Reverse((leg.to_bits(), v)));
         }
     }
-    while let Some(Reverse((Ordered(d), u))) = heap.pop() {
+    while let Some(Reverse((key, u))) = heap.pop() {
+        let d = f64::from_bits(key);
         if d > distance[u] {
             continue;
         }
@@ -247,7 +249,7 @@ fn graph_path_length(
             if d + step < distance[*v] {
                 distance[*v] = d + step;
                 parent[*v] = u;
-                heap.push(Reverse((Ordered(d + step), *v)));
+                heap.push(Reverse(((d + step).to_bits(), *v)));
             }
         }
     }
@@ -269,20 +271,6 @@ fn graph_path_length(
         v = u;
     }
     Some(length)
-}
-
-#[derive(Clone, Copy, PartialEq)]
-struct Ordered(f64);
-impl Eq for Ordered {}
-impl PartialOrd for Ordered {
-    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
-        Some(self.cmp(other))
-    }
-}
-impl Ord for Ordered {
-    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
-        self.0.total_cmp(&other.0)
-    }
 }
 
 #[cfg(test)]

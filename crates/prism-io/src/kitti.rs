@@ -44,11 +44,9 @@ pub enum KittiError {
     Inconsistent(String),
 }
 
-fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> KittiError + '_ {
-    move |source| KittiError::Io {
-        path: path.to_path_buf(),
-        source,
-    }
+fn io_error(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> KittiError {
+    let path = path.into();
+    move |source| KittiError::Io { path, source }
 }
 
 /// Whether `path` looks like a run folder (a directory with `times.txt`).
@@ -99,7 +97,7 @@ impl KittiWriter {
             .join("velodyne")
             .join(format!("{:06}.bin", self.count));
         std::fs::write(&path, bytes).map_err(io_error(&path))?;
-        let text_error = |name: &str| io_error_owned(self.root.join(name));
+        let text_error = |name: &str| io_error(self.root.join(name));
         writeln!(self.times, "{:.6}", frame.stamp).map_err(text_error("times.txt"))?;
         writeln!(self.odometry, "{}", pose_line(frame.odom_from_base))
             .map_err(text_error("odometry.txt"))?;
@@ -120,16 +118,10 @@ impl KittiWriter {
             (&mut self.odometry, "odometry.txt"),
             (&mut self.poses, "poses.txt"),
         ] {
-            writer
-                .flush()
-                .map_err(io_error_owned(self.root.join(name)))?;
+            writer.flush().map_err(io_error(self.root.join(name)))?;
         }
         Ok(self.count)
     }
-}
-
-fn io_error_owned(path: PathBuf) -> impl FnOnce(std::io::Error) -> KittiError {
-    move |source| KittiError::Io { path, source }
 }
 
 /// The points of a frame: a cloud as is, a scan as its returns at z = 0.

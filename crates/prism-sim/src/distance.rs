@@ -111,7 +111,8 @@ pub fn most_open_cell(clearance: &[f32]) -> usize {
 
 /// Shortest-path tree over cells where `cost_of(cell)` is finite: returns the distance of
 /// every cell from `start` (in metres, a step's length times the mean cost of its two cells)
-/// and each cell's predecessor (`usize::MAX` for none).
+/// and each cell's predecessor (`usize::MAX` for none). Costs must be non-negative: the heap
+/// orders distances by their bit patterns, which for non-negative floats is their order.
 pub fn dijkstra(
     world: &World,
     start: usize,
@@ -126,8 +127,9 @@ pub fn dijkstra(
     }
     let mut heap = BinaryHeap::new();
     distance[start] = 0.0;
-    heap.push(Reverse((OrderedF32(0.0), start)));
-    while let Some(Reverse((OrderedF32(d), index))) = heap.pop() {
+    heap.push(Reverse((0f32.to_bits(), start)));
+    while let Some(Reverse((key, index))) = heap.pop() {
+        let d = f32::from_bits(key);
         if d > distance[index] {
             continue;
         }
@@ -147,7 +149,7 @@ pub fn dijkstra(
             if candidate < distance[next] {
                 distance[next] = candidate;
                 parent[next] = index;
-                heap.push(Reverse((OrderedF32(candidate), next)));
+                heap.push(Reverse((candidate.to_bits(), next)));
             }
         }
     }
@@ -164,21 +166,6 @@ pub fn geodesic_from(world: &World, from: [f64; 2]) -> Vec<f32> {
     };
     let cost = |index: usize| if free[index] { 1.0 } else { f32::INFINITY };
     dijkstra(world, row * width + col, cost).0
-}
-
-/// An `f32` ordered by `total_cmp`, for the heap.
-#[derive(Clone, Copy, PartialEq)]
-struct OrderedF32(f32);
-impl Eq for OrderedF32 {}
-impl PartialOrd for OrderedF32 {
-    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
-        Some(self.cmp(other))
-    }
-}
-impl Ord for OrderedF32 {
-    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
-        self.0.total_cmp(&other.0)
-    }
 }
 
 #[cfg(test)]

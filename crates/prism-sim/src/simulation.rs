@@ -2,7 +2,6 @@
 //! aside for evaluation.
 
 use crate::config::SimConfig;
-use crate::distance;
 use crate::tour::Tour;
 use crate::world::World;
 use prism_topomap::odometry_noise::OdometryNoiser;
@@ -10,7 +9,8 @@ use prism_topomap::{Frame, Pose2};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 
-/// Ground truth of a run: the free workspace and the true pose of every frame.
+/// Ground truth of a run: the free workspace and the true pose of every frame (geodesic
+/// distances over the workspace: [`crate::distance::geodesic_from`]).
 #[derive(Clone, Debug)]
 pub struct GroundTruth {
     /// The true `world_from_base` of every frame.
@@ -32,12 +32,6 @@ impl GroundTruth {
             dimensions: world.dimensions(),
             resolution: world.resolution(),
         }
-    }
-
-    /// Geodesic distances from `from` over the free space, metres (see
-    /// [`distance::geodesic_from`]).
-    pub fn geodesic_from(world: &World, from: [f64; 2]) -> Vec<f32> {
-        distance::geodesic_from(world, from)
     }
 }
 
