@@ -207,18 +207,28 @@ pub struct TopoMapConfig {
     pub nearby_candidates: usize,
     /// Refine each odometry increment by matching the frame against the previous one.
     pub scan_odometry: bool,
+    /// Heading noise of the wheel odometry, a random walk, radians per √second (how much
+    /// scan odometry may correct the heading of an increment).
+    pub odometry_heading_std: f64,
+    /// Speed noise of the wheel odometry, metres per second (how much scan odometry may
+    /// correct the position of an increment).
+    pub odometry_speed_std: f64,
     /// Seconds between two corrections of the pose in the current location by scan matching.
     pub pose_correction_period: f64,
     /// Skip a frame whose odometry moved farther than this since the previous one, metres.
     pub max_odometry_jump: f64,
     /// Seconds between two autosaves of the map (0 disables autosave).
     pub autosave_period: f64,
+    /// Scans of the last this many metres of travel complete a new location's grid where its
+    /// creation scan saw nothing (the area behind a 180° laser), metres (0: the creation scan
+    /// alone, as in the reference).
+    pub fusion_path: f64,
 }
 
 impl Default for TopoMapConfig {
     fn default() -> Self {
         Self {
-            iou_threshold: 0.3,
+            iou_threshold: 0.45,
             max_edge_length: 5.0,
             inside_margin: 0.5,
             localization_period: 0.5,
@@ -234,9 +244,12 @@ impl Default for TopoMapConfig {
             loop_strict_agreement: 0.93,
             nearby_candidates: 5,
             scan_odometry: true,
+            odometry_heading_std: 0.025,
+            odometry_speed_std: 0.0075,
             pose_correction_period: 1.0,
             max_odometry_jump: 5.0,
             autosave_period: 60.0,
+            fusion_path: 5.0,
         }
     }
 }

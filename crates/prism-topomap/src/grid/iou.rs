@@ -25,6 +25,27 @@ impl LocalGrid {
     }
 }
 
+impl LocalGrid {
+    /// `|known_a ∧ known_b| / |known_b|`: the share of `other`'s (= b) observed cells that
+    /// `self` (= a) observed too, with b pulled into a's frame through `self_from_other`.
+    /// Returns 0 when b is empty.
+    pub fn coverage_of(&self, other: &LocalGrid, self_from_other: Pose2) -> f64 {
+        let mut intersection = 0usize;
+        let mut observed = 0usize;
+        let cells = self.cells();
+        other.for_each_pulled_back(self_from_other.inverse(), |index, cell_b| {
+            let known_b = cell_b.is_known();
+            intersection += usize::from(known_b && cells[index].is_known());
+            observed += usize::from(known_b);
+        });
+        if observed == 0 {
+            0.0
+        } else {
+            intersection as f64 / observed as f64
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use crate::grid::{Cell, GridGeometry, LocalGrid};

@@ -7,6 +7,7 @@
 //! The same floor-based rounding is used for projection, the inside test and warping (the
 //! reference mixes round, floor and truncation).
 
+mod fuse;
 mod iou;
 mod packed;
 mod raycast;

@@ -45,7 +45,7 @@ impl Mapper {
             candidates.into_iter().take(EDGE_MOVES_PER_FRAME)
         {
             let guess = current_from_neighbour.inverse() * location_from_base;
-            let Some(alignment) = self.match_along(&snapshot.grid, neighbour, guess) else {
+            let Some(alignment) = self.match_tracked(&snapshot.grid, neighbour, guess) else {
                 continue;
             };
             let Some(grid) = self.cache.grid(&self.map, neighbour) else {
@@ -76,10 +76,7 @@ impl Mapper {
             });
             self.last_correction_stamp = snapshot.stamp;
             self.stats.edge_moves += 1;
-            self.last_match = (
-                self.frame_index,
-                self.previous_stamp.unwrap_or(f64::NEG_INFINITY),
-            );
+            self.mark_matched();
             events.push(Event::MovedAlongEdge {
                 from: tracking.current,
                 to: neighbour,

@@ -78,11 +78,9 @@ pub fn judge(
             );
             let angle =
                 config.path_agreement_angle + config.path_agreement_angle_per_metre * path.length;
-            return if agrees(predicted, tolerance, angle) {
-                Verdict::Consistent
-            } else {
-                Verdict::Rejected
-            };
+            if agrees(predicted, tolerance, angle) {
+                return Verdict::Consistent;
+            }
         }
         let tolerance = config.path_agreement + LOOP_PATH_AGREEMENT_PER_METRE * path.length;
         tracing::trace!(

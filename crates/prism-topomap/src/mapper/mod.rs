@@ -26,6 +26,7 @@ mod localizing;
 mod location_features;
 mod new_location;
 mod odometry;
+mod recent_scans;
 mod stay;
 mod switch;
 
@@ -34,12 +35,13 @@ use crate::frame::Frame;
 use crate::graph::{Location, LocationId, TopoMap};
 use crate::grid::{LocalGrid, PackedGrid};
 use crate::map_file::MapContents;
-use crate::matching::{Alignment, ScanMatcher};
+use crate::matching::{Alignment, Jump, ScanMatcher};
 use crate::place::{FlatIndex, PlaceRecognizer, ScanContext};
 use crate::pose::Pose2;
 use gates::{PendingClosure, RobotState, Verdict};
 use localization::{Localization, Snapshot};
 use location_features::FeatureCache;
+use recent_scans::RecentScans;
 use std::sync::Arc;
 use std::time::Instant;
 use thiserror::Error;
@@ -185,9 +187,28 @@ pub struct Mapper {
     edge_origins: Vec<EdgeOrigin>,
     left_location: Option<(LocationId, u64)>,
     previous_scan: Option<Arc<LocalGrid>>,
-    /// Frame index (as counted after its increment) and stamp of the last match against a
-    /// location.
-    last_match: (u64, f64),
+    recent_scans: RecentScans,
+    /// The last match that fixed the robot pose in a location.
+    last_match: LastMatch,
+}
+
+/// When the robot pose was last fixed by a match against a location (or by creating one).
+#[derive(Clone, Copy, Debug)]
+struct LastMatch {
+    /// Frame index, as counted after its increment.
+    frame: u64,
+    stamp: f64,
+    odometer: f64,
+}
+
+impl Default for LastMatch {
+    fn default() -> Self {
+        Self {
+            frame: u64::MAX,
+            stamp: f64::NEG_INFINITY,
+            odometer: f64::NEG_INFINITY,
+        }
+    }
 }
 
 /// Why an edge was added (for diagnostics and pictures).
@@ -254,7 +275,8 @@ impl Mapper {
             edge_origins: Vec::new(),
             left_location: None,
             previous_scan: None,
-            last_match: (u64::MAX, f64::NEG_INFINITY),
+            recent_scans: RecentScans::default(),
+            last_match: LastMatch::default(),
         }
     }
 
@@ -348,13 +370,15 @@ impl Mapper {
             self.stats.skipped_frames += 1;
             return Err(FrameError::NonFinite(frame_index));
         }
+        let previous_stamp = self.previous_stamp;
         let stamp = self.monotonic_stamp(frame.stamp, frame_index);
+        let elapsed = previous_stamp.map_or(0.0, |previous| stamp - previous);
         let before = self.tracking.map(|t| t.location_from_base);
         let increment = self.dead_reckon(frame.odom_from_base, frame_index);
 
         let grid = Arc::new(LocalGrid::from_range(&frame.range, &self.config.grid));
         if let (Some(before), Some(increment)) = (before, increment) {
-            self.refine_increment(&grid, before, increment, stamp);
+            self.refine_increment(&grid, before, increment, stamp, elapsed);
         }
         if self.config.topomap.scan_odometry && grid.known_cells() > 0 {
             self.previous_scan = Some(grid.clone());
@@ -376,6 +400,15 @@ impl Mapper {
                 localization_seconds = Some(localization_started.elapsed().as_secs_f64());
             }
             self.maintain_graph(&snapshot, frame, frame_index, &mut events);
+            if let Some(tracking) = self.tracking {
+                self.recent_scans.record(
+                    &snapshot.grid,
+                    (tracking.current, tracking.location_from_base),
+                    frame.odom_from_base,
+                    self.odometer,
+                    self.config.topomap.fusion_path,
+                );
+            }
         }
         let total = started.elapsed().as_secs_f64();
         Ok(UpdateReport {
@@ -471,6 +504,15 @@ impl Mapper {
             odom_from_base: snapshot.odom_from_base,
             odometer: self.odometer,
         }
+    }
+
+    /// Records that the robot pose was just fixed by a match (or a new location).
+    fn mark_matched(&mut self) {
+        self.last_match = LastMatch {
+            frame: self.frame_index,
+            stamp: self.previous_stamp.unwrap_or(f64::NEG_INFINITY),
+            odometer: self.odometer,
+        };
     }
 
     fn set_pose(&mut self, location_from_base: Pose2) {

@@ -13,15 +13,6 @@ impl Mapper {
         frame_index: u64,
         events: &mut Vec<Event>,
     ) {
-        let location = Location {
-            grid: PackedGrid::pack(&snapshot.grid),
-            descriptor: snapshot.descriptor.clone(),
-            odom_from_location: snapshot.odom_from_base,
-            odometer_at_creation: self.odometer,
-            created_at_frame: frame_index,
-            created_at_stamp: snapshot.stamp,
-            truth: frame.truth,
-        };
         let previous = self.tracking;
         let robot = previous.map(|tracking| self.robot_state(snapshot, tracking));
         let consistent: Vec<(LocationId, Pose2, bool)> =
@@ -59,7 +50,7 @@ impl Mapper {
         // against that location once more.
         let previous = previous.map(|tracking| {
             let corrected = self
-                .match_along(
+                .match_tracked(
                     &snapshot.grid,
                     tracking.current,
                     tracking.location_from_base,
@@ -72,6 +63,25 @@ impl Mapper {
                 ..tracking
             }
         });
+        let grid = match previous {
+            Some(tracking) => self.recent_scans.fuse_into(
+                &snapshot.grid,
+                &self.map,
+                tracking.current,
+                tracking.location_from_base,
+                self.config.topomap.max_edge_length,
+            ),
+            None => (*snapshot.grid).clone(),
+        };
+        let location = Location {
+            grid: PackedGrid::pack(&grid),
+            descriptor: snapshot.descriptor.clone(),
+            odom_from_location: snapshot.odom_from_base,
+            odometer_at_creation: self.odometer,
+            created_at_frame: frame_index,
+            created_at_stamp: snapshot.stamp,
+            truth: frame.truth,
+        };
         let id = self.map.add_location(location);
         self.index.add(&snapshot.descriptor);
         let mut linked = Vec::new();
@@ -108,6 +118,7 @@ impl Mapper {
         });
         self.last_correction_stamp = snapshot.stamp;
         self.last_localization = None;
+        self.mark_matched();
     }
 
     pub(super) fn link(
@@ -119,6 +130,10 @@ impl Mapper {
     ) -> bool {
         let added = self.map.add_edge(u, v, u_from_v);
         if added {
+            tracing::debug!(
+                "frame {}: edge {u}–{v} ({kind:?}), u_from_v {u_from_v:?}",
+                self.frame_index.saturating_sub(1)
+            );
             self.edge_origins.push(EdgeOrigin {
                 u,
                 v,

@@ -14,16 +14,23 @@ impl Mapper {
         if snapshot.stamp - self.last_correction_stamp >= self.config.topomap.pose_correction_period
         {
             self.last_correction_stamp = snapshot.stamp;
-            if let Some(alignment) = self.match_along(
+            if let Some(alignment) = self.match_tracked(
                 &snapshot.grid,
                 tracking.current,
                 tracking.location_from_base,
             ) {
                 self.stats.pose_corrections += 1;
-                self.last_match = (
-                    self.frame_index,
-                    self.previous_stamp.unwrap_or(f64::NEG_INFINITY),
+                tracing::debug!(
+                    "frame {}: pose corrected in {} by {:?} (score {:.2}, {} inliers)",
+                    self.frame_index - 1,
+                    tracking.current,
+                    tracking
+                        .location_from_base
+                        .between(&alignment.candidate_from_reference),
+                    alignment.score,
+                    alignment.inliers
                 );
+                self.mark_matched();
                 self.set_pose(alignment.candidate_from_reference);
             }
         }
@@ -87,6 +94,6 @@ impl Mapper {
         let margin = self.config.topomap.inside_margin;
         location_grid.observed_near([location_from_base.x, location_from_base.y], margin)
             && location_from_base.translation_norm() <= self.config.topomap.max_edge_length
-            && location_grid.iou(grid, location_from_base) >= iou_threshold
+            && location_grid.coverage_of(grid, location_from_base) >= iou_threshold
     }
 }

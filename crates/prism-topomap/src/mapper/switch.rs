@@ -77,7 +77,7 @@ impl Mapper {
                     }
                 };
             tracing::debug!(
-                "frame {}: candidate {} (score {:.2}, strict {:.2}, {} inliers) from {}: {verdict:?}, fits {fits}, take {take}",
+                "frame {}: candidate {} at {candidate_from_base:?} (score {:.2}, strict {:.2}, {} inliers) from {}: {verdict:?}, fits {fits}, take {take}",
                 self.frame_index - 1,
                 candidate.location,
                 candidate.score,
@@ -132,10 +132,38 @@ impl Mapper {
         location: LocationId,
         guess: Pose2,
     ) -> Option<Alignment> {
+        let config = self.edge_matcher.config();
+        let jump = Jump {
+            distance: config.jump_threshold,
+            angle: config.jump_angle_threshold,
+        };
+        self.match_within(grid, location, guess, jump)
+    }
+
+    /// [`Self::match_along`] for a guess from the tracked pose, which may be corrected as far
+    /// as the dead reckoning since the last match can have drifted
+    /// ([`Self::tracking_jump`]).
+    pub(super) fn match_tracked(
+        &mut self,
+        grid: &LocalGrid,
+        location: LocationId,
+        guess: Pose2,
+    ) -> Option<Alignment> {
+        let jump = self.tracking_jump();
+        self.match_within(grid, location, guess, jump)
+    }
+
+    fn match_within(
+        &mut self,
+        grid: &LocalGrid,
+        location: LocationId,
+        guess: Pose2,
+        jump: Jump,
+    ) -> Option<Alignment> {
         let location_grid = self.cache.grid(&self.map, location)?;
         let features = self.cache.corners(&self.map, location, &self.edge_matcher);
         self.edge_matcher
-            .align_with_guess(grid, &location_grid, &features, guess)
+            .align_with_guess_within(grid, &location_grid, &features, guess, jump)
             .ok()
     }
 
@@ -200,10 +228,7 @@ impl Mapper {
     }
 
     pub(super) fn switch_to(&mut self, location: LocationId, location_from_base: Pose2) {
-        self.last_match = (
-            self.frame_index,
-            self.previous_stamp.unwrap_or(f64::NEG_INFINITY),
-        );
+        self.mark_matched();
         self.tracking = Some(Tracking {
             current: location,
             location_from_base,

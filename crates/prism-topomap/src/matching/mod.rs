@@ -38,6 +38,15 @@ pub struct Alignment {
     pub strict_agreement: f64,
 }
 
+/// How far a match with a guess may move it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Jump {
+    /// Largest shift from the guess, metres.
+    pub distance: f64,
+    /// Largest turn from the guess, radians.
+    pub angle: f64,
+}
+
 /// Why a match failed.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum MatchFailure {
@@ -167,6 +176,23 @@ impl ScanMatcher {
         candidate_features: &Features,
         guess: Pose2,
     ) -> Result<Alignment, MatchFailure> {
+        let jump = Jump {
+            distance: self.config.jump_threshold,
+            angle: self.config.jump_angle_threshold,
+        };
+        self.align_with_guess_within(reference, candidate, candidate_features, guess, jump)
+    }
+
+    /// [`Self::align_with_guess`] with the jump thresholds given instead of configured: a
+    /// guess known less well (dead reckoning since the last match) may be corrected more.
+    pub fn align_with_guess_within(
+        &self,
+        reference: &LocalGrid,
+        candidate: &LocalGrid,
+        candidate_features: &Features,
+        guess: Pose2,
+        jump: Jump,
+    ) -> Result<Alignment, MatchFailure> {
         let prealigned = reference.warped(guess);
         let prealigned_features = self.features(&prealigned);
         let by_features = self
@@ -188,8 +214,8 @@ impl ScanMatcher {
         };
         let turn =
             crate::pose::wrap_angle(alignment.candidate_from_reference.theta - guess.theta).abs();
-        if alignment.candidate_from_reference.distance_to(&guess) > self.config.jump_threshold
-            || turn > self.config.jump_angle_threshold
+        if alignment.candidate_from_reference.distance_to(&guess) > jump.distance
+            || turn > jump.angle
         {
             return Err(MatchFailure::LowScore(0.0));
         }

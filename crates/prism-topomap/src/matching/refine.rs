@@ -22,6 +22,8 @@ const GATES: [f64; 12] = [
 const MIN_PAIRS: usize = 20;
 /// A refinement that moves the estimate farther than this is distrusted, metres.
 const MAX_SHIFT: f64 = 0.6;
+/// How far in front of a wall (towards the candidate's origin) its visibility is checked, m.
+const SEEN_STEP: f64 = 0.25;
 /// Half-size of the window whose occupied cells give a wall's direction, cells.
 const NORMAL_WINDOW: usize = 2;
 /// The smaller principal variance must be below this share of the larger one for a line.
@@ -49,6 +51,9 @@ pub fn refine(reference: &LocalGrid, candidate: &LocalGrid, guess: Pose2) -> Pos
         let (sin, cos) = estimate.theta.sin_cos();
         for point in &walls {
             let q = estimate.transform_point(*point);
+            if !seen_from_origin(candidate, q) {
+                continue;
+            }
             let Some((row, col)) = nearest_wall(candidate, q, gate) else {
                 continue;
             };
@@ -199,6 +204,23 @@ fn wall_normal(grid: &LocalGrid, row: usize, col: usize) -> Option<[f64; 2]> {
     };
     let length = normal[0].hypot(normal[1]);
     Some([normal[0] / length, normal[1] / length])
+}
+
+/// True when the candidate grid observed the space just in front of `point`, seen from its
+/// origin: otherwise a wall there lies outside the candidate's field of view and has no
+/// counterpart. Pairing such walls (those that enter a 180° scan as the robot turns) with
+/// other walls nearby biases the heading, every frame the same way.
+fn seen_from_origin(grid: &LocalGrid, point: [f64; 2]) -> bool {
+    if grid.at_point(point).is_known() {
+        return true;
+    }
+    let range = point[0].hypot(point[1]);
+    if range <= SEEN_STEP {
+        return false;
+    }
+    let shrink = (range - SEEN_STEP) / range;
+    grid.at_point([point[0] * shrink, point[1] * shrink])
+        .is_known()
 }
 
 /// The nearest occupied cell within `gate` metres of `point`, if any.

@@ -1,0 +1,101 @@
+//! The scans of the last metres of travel, kept to complete a new location's grid.
+//!
+//! A 180° laser sees only the half-plane ahead: a location built from its creation scan alone
+//! is blind behind its origin, and a robot that comes back the other way overlaps it little
+//! (`REFERENCE_IMPL.md` §1 builds a location from one 360° scan). The scans taken on the way
+//! to the new origin saw the area behind it, from a pose the mapper knows well (its pose in the
+//! current location). At creation they fill the cells the creation scan left unknown
+//! (`LocalGrid::fill_unknown_from`); the creation scan's own cells are never changed.
+//!
+//! A scan `b` recorded in location `c` at `c_from_b` lands in the new location `n`, created at
+//! `c_from_n`, at `n_from_b = c_from_n⁻¹ · c_from_b`; a scan recorded in a neighbour `e` of
+//! `c` goes through the edge: `n_from_b = c_from_n⁻¹ · c_from_e · e_from_b`.
+
+use super::*;
+use std::collections::VecDeque;
+
+/// A recent scan is kept when the robot moved at least this far since the last kept one, m.
+const SPACING: f64 = 0.5;
+/// ... or turned at least this much, radians.
+const TURN_SPACING: f64 = 0.35;
+
+/// One kept scan and where the mapper placed it.
+struct RecentScan {
+    grid: Arc<LocalGrid>,
+    location: LocationId,
+    location_from_base: Pose2,
+    odometer: f64,
+    heading: f64,
+}
+
+/// Scans of the last `fusion_path` metres, oldest first.
+#[derive(Default)]
+pub(super) struct RecentScans {
+    scans: VecDeque<RecentScan>,
+}
+
+impl RecentScans {
+    /// Keeps the frame's scan if the robot moved or turned enough since the last one kept,
+    /// and forgets the scans older than `fusion_path` metres of travel.
+    pub(super) fn record(
+        &mut self,
+        grid: &Arc<LocalGrid>,
+        tracking: (LocationId, Pose2),
+        odom_from_base: Pose2,
+        odometer: f64,
+        fusion_path: f64,
+    ) {
+        self.scans.retain(|s| odometer - s.odometer <= fusion_path);
+        if fusion_path <= 0.0 {
+            return;
+        }
+        let far_enough = self.scans.back().is_none_or(|last| {
+            odometer - last.odometer >= SPACING
+                || crate::pose::wrap_angle(odom_from_base.theta - last.heading).abs()
+                    >= TURN_SPACING
+        });
+        if far_enough {
+            self.scans.push_back(RecentScan {
+                grid: grid.clone(),
+                location: tracking.0,
+                location_from_base: tracking.1,
+                odometer,
+                heading: odom_from_base.theta,
+            });
+        }
+    }
+
+    /// The creation scan of a new location, created at `current_from_new` in `current`,
+    /// completed by the recent scans (newest first) that can be placed in it.
+    pub(super) fn fuse_into(
+        &self,
+        grid: &LocalGrid,
+        map: &TopoMap,
+        current: LocationId,
+        current_from_new: Pose2,
+        max_distance: f64,
+    ) -> LocalGrid {
+        let mut fused = grid.clone();
+        let new_from_current = current_from_new.inverse();
+        for scan in self.scans.iter().rev() {
+            let current_from_location = if scan.location == current {
+                Some(Pose2::IDENTITY)
+            } else {
+                map.edge(current, scan.location)
+            };
+            let Some(current_from_location) = current_from_location else {
+                continue;
+            };
+            let new_from_scan = new_from_current * current_from_location * scan.location_from_base;
+            if new_from_scan.translation_norm() <= max_distance {
+                fused.fill_unknown_from(&scan.grid, new_from_scan);
+            }
+        }
+        fused
+    }
+
+    /// Forgets every scan (after an odometry jump, when their poses are no longer known).
+    pub(super) fn clear(&mut self) {
+        self.scans.clear();
+    }
+}
