@@ -142,7 +142,9 @@ impl Mapper {
 
     /// [`Self::match_along`] for a guess from the tracked pose, which may be corrected as far
     /// as the dead reckoning since the last match can have drifted
-    /// ([`Self::tracking_jump`]).
+    /// ([`Self::tracking_jump`]). A correction must fit better than the guess itself:
+    /// otherwise the guess is kept (with its own fitness), so that weak matches do not walk
+    /// the pose away step by step.
     pub(super) fn match_tracked(
         &mut self,
         grid: &LocalGrid,
@@ -150,7 +152,19 @@ impl Mapper {
         guess: Pose2,
     ) -> Option<Alignment> {
         let jump = self.tracking_jump();
-        self.match_within(grid, location, guess, jump)
+        let alignment = self.match_within(grid, location, guess, jump)?;
+        let location_grid = self.cache.grid(&self.map, location)?;
+        let at_guess = crate::matching::fitness::fitness(grid, &location_grid, guess);
+        if at_guess.score < alignment.score {
+            return Some(alignment);
+        }
+        Some(Alignment {
+            candidate_from_reference: guess,
+            score: at_guess.score,
+            iou: at_guess.iou,
+            strict_agreement: at_guess.strict_agreement,
+            ..alignment
+        })
     }
 
     fn match_within(
