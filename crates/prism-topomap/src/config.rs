@@ -240,7 +240,7 @@ impl Default for TopoMapConfig {
             path_agreement_angle: 0.2,
             path_agreement_angle_per_metre: 0.01,
             max_path_estimate_length: 20.0,
-            loop_score_threshold: 0.8,
+            loop_score_threshold: 0.65,
             loop_strict_agreement: 0.93,
             nearby_candidates: 5,
             scan_odometry: true,
