@@ -92,17 +92,25 @@ impl Mapper {
                 self.close_loop(tracking, candidate.location, candidate_from_base, events);
                 return true;
             }
-            let Some(candidate_from_base) = self.second_opinion(
+            // Without a second opinion (the other matcher often fails on the little overlap
+            // of an opposite-direction revisit) a match that agrees with the graph and has
+            // strict wall agreement still moves the robot, but adds no edge.
+            let second = self.second_opinion(
                 snapshot,
                 candidate.location,
                 candidate_from_base,
                 candidate.along_prediction,
-            ) else {
-                continue;
+            );
+            let strict = candidate.strict_agreement >= self.config.topomap.loop_strict_agreement;
+            let (candidate_from_base, verified) = match second {
+                Some(pose) => (pose, true),
+                None if strict => (candidate_from_base, false),
+                None => continue,
             };
             let current_from_candidate =
                 tracking.location_from_base * candidate_from_base.inverse();
-            let linked = self.mode == Mode::Mapping
+            let linked = verified
+                && self.mode == Mode::Mapping
                 && self.link(
                     tracking.current,
                     candidate.location,
