@@ -73,12 +73,27 @@ impl Mapper {
             return;
         }
         let previous_features = self.edge_matcher.features(&previous_grid);
-        let Ok(alignment) =
-            self.edge_matcher
-                .align_with_guess(grid, &previous_grid, &previous_features, increment)
-        else {
-            return;
+        let alignment = match self.edge_matcher.align_with_guess(
+            grid,
+            &previous_grid,
+            &previous_features,
+            increment,
+        ) {
+            Ok(alignment) => alignment,
+            Err(failure) => {
+                tracing::trace!(
+                    "frame {}: scan odometry failed: {failure:?}",
+                    self.frame_index - 1
+                );
+                return;
+            }
         };
+        // A match whose walls agree no better than the odometry guess's is noise; the strict
+        // (one-cell) agreement resolves the small corrections that the fitness does not.
+        let at_guess = crate::matching::fitness::fitness(grid, &previous_grid, increment);
+        if at_guess.strict_agreement >= alignment.strict_agreement {
+            return;
+        }
         let topomap = &self.config.topomap;
         let dt = dt.max(0.0);
         let heading_weight = weight(topomap.odometry_heading_std.powi(2) * dt, SCAN_HEADING_STD);
