@@ -165,7 +165,10 @@ impl MatcherConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TopoMapConfig {
-    /// Leave the current location when the IoU of the current grid with it drops below this.
+    /// Leave the current location when the share of the current grid's observed cells that
+    /// the location observed too drops below this (the reference's name; it compares IoU, which
+    /// penalises a location grid larger than one scan, as the fused grids are: see
+    /// `fusion_path`). Entering a location asks for 0.02 more.
     pub iou_threshold: f64,
     /// Leave the current location when farther than this from its origin, metres.
     pub max_edge_length: f64,

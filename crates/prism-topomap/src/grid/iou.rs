@@ -77,4 +77,22 @@ mod tests {
         let empty = LocalGrid::unknown(a.geometry());
         assert_eq!(empty.iou(&empty, Pose2::IDENTITY), 0.0);
     }
+
+    #[test]
+    fn coverage_is_the_share_of_the_other_grid_observed() {
+        let small = square(10);
+        let mut large = square(0);
+        for row in 40..50 {
+            for col in 20..40 {
+                large.set(row, col, Cell::Free);
+            }
+        }
+        // `large` holds all of `small` (rows 30..50) and more: full coverage, IoU 2/3.
+        assert!((large.coverage_of(&small, Pose2::IDENTITY) - 1.0).abs() < 1e-12);
+        assert!((large.iou(&small, Pose2::IDENTITY) - 2.0 / 3.0).abs() < 1e-9);
+        // Two thirds of `large` lie in `small`.
+        assert!((small.coverage_of(&large, Pose2::IDENTITY) - 2.0 / 3.0).abs() < 1e-9);
+        let empty = LocalGrid::unknown(small.geometry());
+        assert_eq!(large.coverage_of(&empty, Pose2::IDENTITY), 0.0);
+    }
 }

@@ -158,8 +158,8 @@ const NO_RETURN_FRAMES: u64 = 10;
 /// A second opinion agrees with a localized pose within these, metres and radians.
 const SECOND_OPINION_DISTANCE: f64 = 0.3;
 const SECOND_OPINION_ANGLE: f64 = 0.05;
-/// Entering a location needs this much more IoU than staying in it.
-const ENTER_IOU_MARGIN: f64 = 0.02;
+/// Entering a location needs this much more coverage than staying in it.
+const ENTER_COVERAGE_MARGIN: f64 = 0.02;
 /// Neighbours tried per frame when moving along edges.
 const EDGE_MOVES_PER_FRAME: usize = 2;
 

@@ -4,9 +4,10 @@
 use super::*;
 
 impl Mapper {
-    /// Stage 1: true when the robot is still inside the current location (its origin's cell is
-    /// observed, the IoU of the current grid with it is at least `iou_threshold`, and it is
-    /// within `max_edge_length`). Periodically corrects the pose by matching against it.
+    /// Stage 1: true when the robot is still inside the current location (an observed cell
+    /// lies within `inside_margin` of it, the location observed at least `iou_threshold` of
+    /// the current grid's observed cells, and it is within `max_edge_length`). Periodically
+    /// corrects the pose by matching against it.
     pub(super) fn stay_in_current(&mut self, snapshot: &Snapshot, tracking: Tracking) -> bool {
         let Some(location_grid) = self.cache.grid(&self.map, tracking.current) else {
             return false;
@@ -40,7 +41,7 @@ impl Mapper {
         let stay = self.fits_location(&location_grid, &snapshot.grid, location_from_base);
         if !stay {
             tracing::debug!(
-                "frame {}: leaving {} at {location_from_base:?} (inside {}, distance {:.2}, iou {:.2})",
+                "frame {}: leaving {} at {location_from_base:?} (inside {}, distance {:.2}, coverage {:.2})",
                 self.frame_index - 1,
                 tracking.current,
                 location_grid.observed_near(
@@ -48,15 +49,16 @@ impl Mapper {
                     self.config.topomap.inside_margin
                 ),
                 location_from_base.translation_norm(),
-                location_grid.iou(&snapshot.grid, location_from_base)
+                location_grid.coverage_of(&snapshot.grid, location_from_base)
             );
         }
         stay
     }
 
     /// The stay test of stage 1 for the robot at `location_from_base` in a location's grid:
-    /// the robot's cell is observed in it, it is within `max_edge_length` of its origin and the
-    /// IoU of the current grid with it reaches `iou_threshold`. Moves and switches use it too,
+    /// an observed cell lies within `inside_margin` of the robot, it is within
+    /// `max_edge_length` of the origin, and the location covers at least `iou_threshold` of
+    /// the current grid ([`LocalGrid::coverage_of`]). Moves and switches use it too,
     /// so that the robot never enters a location it would leave at once.
     pub(super) fn fits_location(
         &self,
@@ -72,7 +74,7 @@ impl Mapper {
         )
     }
 
-    /// The stay test with an IoU margin: entering a location asks for more overlap than
+    /// The stay test with a coverage margin: entering a location asks for more overlap than
     /// staying in it, so that the robot does not flip between locations at the threshold.
     pub(super) fn can_enter(
         &self,
@@ -80,7 +82,7 @@ impl Mapper {
         grid: &LocalGrid,
         location_from_base: Pose2,
     ) -> bool {
-        let threshold = self.config.topomap.iou_threshold + ENTER_IOU_MARGIN;
+        let threshold = self.config.topomap.iou_threshold + ENTER_COVERAGE_MARGIN;
         self.overlaps(location_grid, grid, location_from_base, threshold)
     }
 
