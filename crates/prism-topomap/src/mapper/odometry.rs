@@ -129,10 +129,22 @@ impl Mapper {
         let travelled = (self.odometer - self.last_match.odometer).clamp(0.0, f64::MAX);
         let heading_std = topomap.odometry_heading_std * elapsed.sqrt();
         let position_std = heading_std * travelled + topomap.odometry_speed_std * elapsed;
-        let finite_or = |value: f64, cap: f64| if value.is_finite() { value.min(cap) } else { cap };
+        let finite_or = |value: f64, cap: f64| {
+            if value.is_finite() {
+                value.min(cap)
+            } else {
+                cap
+            }
+        };
         Jump {
-            distance: finite_or(config.jump_threshold + 3.0 * position_std, MAX_TRACKING_JUMP),
-            angle: finite_or(config.jump_angle_threshold + 3.0 * heading_std, MAX_TRACKING_TURN),
+            distance: finite_or(
+                config.jump_threshold + 3.0 * position_std,
+                MAX_TRACKING_JUMP,
+            ),
+            angle: finite_or(
+                config.jump_angle_threshold + 3.0 * heading_std,
+                MAX_TRACKING_TURN,
+            ),
         }
     }
 

@@ -43,7 +43,14 @@ const HARRIS_RELATIVE_THRESHOLD: f32 = 0.01;
 /// Non-maximum suppression half-window, pixels.
 const NMS_RADIUS: usize = 2;
 
-fn to_metric(geometry: &GridGeometry, origin: (usize, usize), col: f32, row: f32) -> [f64; 2] {
+/// The metric point (grid frame) of pixel `(col, row)` of a wall image whose pixel `(0, 0)`
+/// is grid cell `origin`.
+pub fn metric_point(
+    geometry: &GridGeometry,
+    origin: (usize, usize),
+    col: f32,
+    row: f32,
+) -> [f64; 2] {
     let radius = geometry.radius();
     [
         (f64::from(row) + origin.0 as f64 + 0.5) * geometry.resolution - radius,
@@ -69,7 +76,7 @@ pub fn orb_features(
         points: orb
             .keypoints_xy
             .iter()
-            .map(|[col, row]| to_metric(geometry, wall_image.origin, *col, *row))
+            .map(|[col, row]| metric_point(geometry, wall_image.origin, *col, *row))
             .collect(),
         descriptors: orb.descriptors,
     }
@@ -130,7 +137,7 @@ pub fn corner_features(
         let Some(descriptor) = next_descriptor.next() else {
             break;
         };
-        features.points.push(to_metric(
+        features.points.push(metric_point(
             geometry,
             wall_image.origin,
             *col as f32,
