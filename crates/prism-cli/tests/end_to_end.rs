@@ -31,6 +31,9 @@ fn intel_lab_large_noise_maps_saves_and_relocalizes() {
     eprintln!("{figures:?}");
     assert_eq!(figures.components, 1);
     assert!(figures.localized_fraction >= 0.95, "{figures:?}");
+    // The robot is back in its old locations when it revisits a place, also when it passes
+    // them the other way (a third of Intel's revisits, with a 180° laser).
+    assert!(figures.revisit_reuse >= 0.8, "{figures:?}");
     assert!(
         mapper.stats().loop_closures > 0,
         "no loop closed on a log full of loops"
