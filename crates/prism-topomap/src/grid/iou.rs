@@ -8,41 +8,45 @@ impl LocalGrid {
     /// `|known_a ∧ known_b| / |known_a ∨ known_b|` over the cells of `self` (= a), with `other`
     /// (= b) pulled into a's frame through `self_from_other`. Returns 0 when both are empty.
     pub fn iou(&self, other: &LocalGrid, self_from_other: Pose2) -> f64 {
-        let mut intersection = 0usize;
-        let mut union = 0usize;
-        let cells = self.cells();
-        other.for_each_pulled_back(self_from_other.inverse(), |index, cell_b| {
-            let known_a = cells[index].is_known();
-            let known_b = cell_b.is_known();
-            intersection += usize::from(known_a && known_b);
-            union += usize::from(known_a || known_b);
-        });
-        if union == 0 {
-            0.0
-        } else {
-            intersection as f64 / union as f64
-        }
+        let counts = self.overlap(other, self_from_other);
+        share(counts.both, counts.either)
     }
-}
 
-impl LocalGrid {
     /// `|known_a ∧ known_b| / |known_b|`: the share of `other`'s (= b) observed cells that
     /// `self` (= a) observed too, with b pulled into a's frame through `self_from_other`.
     /// Returns 0 when b is empty.
     pub fn coverage_of(&self, other: &LocalGrid, self_from_other: Pose2) -> f64 {
-        let mut intersection = 0usize;
-        let mut observed = 0usize;
+        let counts = self.overlap(other, self_from_other);
+        share(counts.both, counts.other)
+    }
+
+    fn overlap(&self, other: &LocalGrid, self_from_other: Pose2) -> OverlapCounts {
+        let mut counts = OverlapCounts::default();
         let cells = self.cells();
         other.for_each_pulled_back(self_from_other.inverse(), |index, cell_b| {
+            let known_a = cells[index].is_known();
             let known_b = cell_b.is_known();
-            intersection += usize::from(known_b && cells[index].is_known());
-            observed += usize::from(known_b);
+            counts.both += usize::from(known_a && known_b);
+            counts.either += usize::from(known_a || known_b);
+            counts.other += usize::from(known_b);
         });
-        if observed == 0 {
-            0.0
-        } else {
-            intersection as f64 / observed as f64
-        }
+        counts
+    }
+}
+
+/// Observed-cell counts of two grids in one frame.
+#[derive(Default)]
+struct OverlapCounts {
+    both: usize,
+    either: usize,
+    other: usize,
+}
+
+fn share(part: usize, whole: usize) -> f64 {
+    if whole == 0 {
+        0.0
+    } else {
+        part as f64 / whole as f64
     }
 }
 
