@@ -6,8 +6,12 @@
 //! - the graph's own estimate: along the shortest path from the current location `c`,
 //!   `v_from_base ≈ (c_from_v)⁻¹ · c_from_base`. Short paths (≤ `max_path_estimate_length`)
 //!   must agree within `path_agreement + path_agreement_per_metre · length` and
-//!   `path_agreement_angle`: the match is then a *consistent* link. Longer paths accumulate
-//!   edge errors, so they only bound the match loosely: the match is a *loop* candidate;
+//!   `path_agreement_angle` (plus `path_agreement_angle_per_metre · length`): the match is
+//!   then a *consistent* link. Longer paths accumulate edge errors, so they only bound the
+//!   match loosely: the match is a *loop* candidate. A match that disagrees with a short path
+//!   is judged as a loop candidate too, not rejected: the path may be what holds the error
+//!   (one edge with a few degrees of heading error), and a correct match would otherwise be
+//!   refused every time the robot comes back;
 //! - the odometry drift gate for loops: the odometry poses at which `v` was created and at
 //!   which the robot is now predict `v_from_base` up to the drift accumulated since, allowed to
 //!   grow as `drift_offset + drift_coef · distance travelled`.
