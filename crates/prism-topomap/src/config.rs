@@ -226,6 +226,9 @@ pub struct TopoMapConfig {
     /// creation scan saw nothing (the area behind a 180° laser), metres (0: the creation scan
     /// alone, as in the reference).
     pub fusion_path: f64,
+    /// Leave the current location when no match has fixed the pose in it for this long,
+    /// seconds: a new location, whose own scan the robot still sees, stops the drift.
+    pub max_unverified_time: f64,
 }
 
 impl Default for TopoMapConfig {
@@ -253,6 +256,7 @@ impl Default for TopoMapConfig {
             max_odometry_jump: 5.0,
             autosave_period: 60.0,
             fusion_path: 5.0,
+            max_unverified_time: 3.0,
         }
     }
 }

@@ -38,7 +38,17 @@ impl Mapper {
         let location_from_base = self
             .tracking
             .map_or(tracking.location_from_base, |t| t.location_from_base);
-        let stay = self.fits_location(&location_grid, &snapshot.grid, location_from_base);
+        let unverified = snapshot.stamp - self.last_match.stamp;
+        let verified = unverified <= self.config.topomap.max_unverified_time;
+        if !verified {
+            tracing::debug!(
+                "frame {}: leaving {}: pose unverified for {unverified:.1} s",
+                self.frame_index - 1,
+                tracking.current
+            );
+        }
+        let stay = verified
+            && self.fits_location(&location_grid, &snapshot.grid, location_from_base);
         if !stay {
             tracing::debug!(
                 "frame {}: leaving {} at {location_from_base:?} (inside {}, distance {:.2}, coverage {:.2})",
