@@ -47,8 +47,8 @@ impl Mapper {
                 tracking.current
             );
         }
-        let stay = verified
-            && self.fits_location(&location_grid, &snapshot.grid, location_from_base);
+        let stay =
+            verified && self.fits_location(&location_grid, &snapshot.grid, location_from_base);
         if !stay {
             tracing::debug!(
                 "frame {}: leaving {} at {location_from_base:?} (inside {}, distance {:.2}, coverage {:.2})",
