@@ -122,7 +122,7 @@ impl Mapper {
     /// `σ_p = σ_θ · d + odometry_speed_std · t` after `t` seconds and `d` metres. Capped at
     /// [`MAX_TRACKING_JUMP`] and [`MAX_TRACKING_TURN`].
     pub(super) fn tracking_jump(&self) -> Jump {
-        let config = &self.config.scan_matching_along_edge;
+        let base = Jump::of(&self.config.scan_matching_along_edge);
         let topomap = &self.config.topomap;
         let now = self.previous_stamp.unwrap_or(f64::NEG_INFINITY);
         let elapsed = (now - self.last_match.stamp).clamp(0.0, f64::MAX);
@@ -137,14 +137,8 @@ impl Mapper {
             }
         };
         Jump {
-            distance: finite_or(
-                config.jump_threshold + 3.0 * position_std,
-                MAX_TRACKING_JUMP,
-            ),
-            angle: finite_or(
-                config.jump_angle_threshold + 3.0 * heading_std,
-                MAX_TRACKING_TURN,
-            ),
+            distance: finite_or(base.distance + 3.0 * position_std, MAX_TRACKING_JUMP),
+            angle: finite_or(base.angle + 3.0 * heading_std, MAX_TRACKING_TURN),
         }
     }
 

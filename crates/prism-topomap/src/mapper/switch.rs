@@ -140,11 +140,7 @@ impl Mapper {
         location: LocationId,
         guess: Pose2,
     ) -> Option<Alignment> {
-        let config = self.edge_matcher.config();
-        let jump = Jump {
-            distance: config.jump_threshold,
-            angle: config.jump_angle_threshold,
-        };
+        let jump = Jump::of(self.edge_matcher.config());
         self.match_within(grid, location, guess, jump)
     }
 
@@ -213,14 +209,17 @@ impl Mapper {
             self.match_along(&snapshot.grid, location, location_from_base)?
                 .candidate_from_reference
         };
-        let turn = crate::pose::wrap_angle(other.theta - location_from_base.theta).abs();
-        let agree = other.distance_to(&location_from_base) <= SECOND_OPINION_DISTANCE
-            && turn <= SECOND_OPINION_ANGLE;
-        agree.then_some(if along_prediction {
-            location_from_base
-        } else {
-            other
-        })
+        let agreement = Jump {
+            distance: SECOND_OPINION_DISTANCE,
+            angle: SECOND_OPINION_ANGLE,
+        };
+        agreement
+            .admits(location_from_base, other)
+            .then_some(if along_prediction {
+                location_from_base
+            } else {
+                other
+            })
     }
 
     /// Links the current location with a confirmed loop candidate and moves there.

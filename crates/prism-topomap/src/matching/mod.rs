@@ -47,6 +47,22 @@ pub struct Jump {
     pub angle: f64,
 }
 
+impl Jump {
+    /// The configured thresholds (`jump_threshold`, `jump_angle_threshold`).
+    pub fn of(config: &MatcherConfig) -> Self {
+        Self {
+            distance: config.jump_threshold,
+            angle: config.jump_angle_threshold,
+        }
+    }
+
+    /// True when `pose` lies within the thresholds of `guess`.
+    pub fn admits(&self, guess: Pose2, pose: Pose2) -> bool {
+        let turn = crate::pose::wrap_angle(pose.theta - guess.theta).abs();
+        pose.distance_to(&guess) <= self.distance && turn <= self.angle
+    }
+}
+
 /// Why a match failed.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum MatchFailure {
@@ -176,10 +192,7 @@ impl ScanMatcher {
         candidate_features: &Features,
         guess: Pose2,
     ) -> Result<Alignment, MatchFailure> {
-        let jump = Jump {
-            distance: self.config.jump_threshold,
-            angle: self.config.jump_angle_threshold,
-        };
+        let jump = Jump::of(&self.config);
         self.align_with_guess_within(reference, candidate, candidate_features, guess, jump)
     }
 
@@ -212,11 +225,7 @@ impl ScanMatcher {
             // good enough for dense refinement alone, which the fitness then judges.
             Err(_) => self.refine_guess(reference, candidate, guess)?,
         };
-        let turn =
-            crate::pose::wrap_angle(alignment.candidate_from_reference.theta - guess.theta).abs();
-        if alignment.candidate_from_reference.distance_to(&guess) > jump.distance
-            || turn > jump.angle
-        {
+        if !jump.admits(guess, alignment.candidate_from_reference) {
             return Err(MatchFailure::LowScore(0.0));
         }
         Ok(alignment)
