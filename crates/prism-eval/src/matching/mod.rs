@@ -13,7 +13,7 @@ mod icp;
 mod nearest;
 mod ransac;
 
-use nearest::{NearestPoints, occupied_points};
+use nearest::NearestPoints;
 use prism_sim::world::World;
 use prism_sim::{SimConfig, Simulation, Tour};
 use prism_topomap::config::Config;
@@ -196,17 +196,17 @@ fn run_methods(pairs: &[MatchPair], first: usize, config: &Config) -> Vec<Outcom
                 .map(|a| a.candidate_from_reference)
         }));
         outcomes[3].push(time(&mut || {
-            let location_points = NearestPoints::new(&occupied_points(&location));
+            let location_points = NearestPoints::new(&location.wall_points());
             icp::icp(
-                &occupied_points(&current),
+                &current.wall_points(),
                 &location_points,
                 pair.odometry_guess,
             )
         }));
         outcomes[4].push(time(&mut || {
-            let points = occupied_points(&location);
+            let points = location.wall_points();
             let index = NearestPoints::new(&points);
-            ransac::ransac_icp(&occupied_points(&current), &points, &index, k as u64)
+            ransac::ransac_icp(&current.wall_points(), &points, &index, k as u64)
         }));
     }
     outcomes

@@ -1,25 +1,10 @@
 //! Nearest-point queries over a grid's occupied cells, by bucketing the points in square
 //! buckets of [`BUCKET`] metres and scanning the buckets that the search radius touches.
 
-use prism_topomap::{Cell, LocalGrid};
 use std::collections::HashMap;
 
 /// Bucket side, metres.
 const BUCKET: f64 = 0.5;
-
-/// The occupied-cell centres of a grid, metres in its frame.
-pub fn occupied_points(grid: &LocalGrid) -> Vec<[f64; 2]> {
-    let geometry = grid.geometry();
-    let mut points = Vec::new();
-    for row in 0..geometry.size {
-        for col in 0..geometry.size {
-            if grid.get(row, col) == Cell::Occupied {
-                points.push(geometry.centre_of(row, col));
-            }
-        }
-    }
-    points
-}
 
 /// Points bucketed for radius-limited nearest-neighbour search.
 pub struct NearestPoints {

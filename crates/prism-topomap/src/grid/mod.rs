@@ -124,6 +124,16 @@ impl LocalGrid {
         &self.cells
     }
 
+    /// Metric centres (grid frame) of the occupied cells, row-major.
+    pub fn wall_points(&self) -> Vec<[f64; 2]> {
+        let geometry = self.geometry;
+        (0..geometry.size)
+            .flat_map(|row| (0..geometry.size).map(move |col| (row, col)))
+            .filter(|&(row, col)| self.get(row, col) == Cell::Occupied)
+            .map(|(row, col)| geometry.centre_of(row, col))
+            .collect()
+    }
+
     /// The label at `(row, col)`.
     pub fn get(&self, row: usize, col: usize) -> Cell {
         self.cells[row * self.geometry.size + col]

@@ -1,7 +1,8 @@
 //! Descriptor matching (`REFERENCE_IMPL.md` §2.4): exact Hamming 2-NN from the reference
-//! features to the candidate features with Lowe's ratio test, and a spatially gated variant
-//! for pre-aligned grids, where only candidates within `search_radius` metres of a reference
-//! keypoint compete (replacing the reference's non-metric "distance bytes", §2.3).
+//! features to the candidate features with Lowe's ratio test (plus, for ORB, the plain
+//! nearest neighbours), and a spatially gated variant for pre-aligned grids, where only
+//! candidates within `search_radius` metres of a reference keypoint compete (replacing the
+//! reference's non-metric "distance bytes", §2.3).
 
 use super::features::{BinaryDescriptor, Features};
 
@@ -14,19 +15,53 @@ pub struct Correspondence {
     pub in_candidate: [f64; 2],
     /// Hamming distance of the two descriptors, bits.
     pub distance: u32,
+    /// Candidate keypoint orientation minus reference keypoint orientation, radians: the
+    /// turn of the motion if the match is right (0 for unsteered corners).
+    pub turn: f64,
 }
 
-fn hamming(a: &BinaryDescriptor, b: &BinaryDescriptor) -> u32 {
-    a.iter().zip(b).map(|(x, y)| (x ^ y).count_ones()).sum()
+/// The two kinds of ORB matches, from one pass over the descriptor distances.
+#[derive(Clone, Debug, Default)]
+pub struct OrbMatches {
+    /// Nearest neighbours that pass Lowe's ratio test against the second nearest.
+    pub ratio_tested: Vec<Correspondence>,
+    /// Nearest neighbours among candidate keypoints found at most `max_octave_gap` pyramid
+    /// levels from the reference keypoint (both grids share one scale), without the ratio
+    /// test, for [`super::consensus`].
+    pub nearest: Vec<Correspondence>,
 }
 
-/// Ratio-tested nearest neighbours over all candidate features.
-pub fn ratio_matches(
+/// Matches every reference feature against all candidate features.
+pub fn orb_matches(
     reference: &Features,
     candidate: &Features,
     ratio: f32,
-) -> Vec<Correspondence> {
-    gated(reference, candidate, ratio, |_, _| true)
+    max_octave_gap: u8,
+) -> OrbMatches {
+    let mut matches = OrbMatches::default();
+    let mut row = Vec::with_capacity(candidate.len());
+    let octave = |features: &Features, k: usize| features.octaves.get(k).copied().unwrap_or(0);
+    for (k, (point, descriptor)) in reference.points.iter().zip(&reference.descriptors).enumerate() {
+        distances(descriptor, &candidate.descriptors, &mut row);
+        if let Some((distance, index)) = ratio_tested(&row, ratio, |_| true) {
+            matches
+                .ratio_tested
+                .push(correspondence(reference, candidate, k, index, distance, *point));
+        }
+        let level = octave(reference, k);
+        let nearest = row
+            .iter()
+            .enumerate()
+            .filter(|(index, _)| octave(candidate, *index).abs_diff(level) <= max_octave_gap)
+            .map(|(index, distance)| (*distance, index))
+            .min();
+        if let Some((distance, index)) = nearest {
+            matches
+                .nearest
+                .push(correspondence(reference, candidate, k, index, distance, *point));
+        }
+    }
+    matches
 }
 
 /// Ratio-tested nearest neighbours among candidate features within `search_radius` metres
@@ -38,57 +73,106 @@ pub fn gated_matches(
     search_radius: f64,
 ) -> Vec<Correspondence> {
     let radius_squared = search_radius * search_radius;
-    gated(reference, candidate, ratio, |p, q| {
-        let (dx, dy) = (p[0] - q[0], p[1] - q[1]);
-        dx * dx + dy * dy <= radius_squared
-    })
-}
-
-fn gated(
-    reference: &Features,
-    candidate: &Features,
-    ratio: f32,
-    admissible: impl Fn(&[f64; 2], &[f64; 2]) -> bool,
-) -> Vec<Correspondence> {
     let mut out = Vec::new();
-    for (point, descriptor) in reference.points.iter().zip(&reference.descriptors) {
-        let mut best: Option<(u32, usize)> = None;
-        let mut second = u32::MAX;
-        for (index, (other_point, other)) in candidate
-            .points
-            .iter()
-            .zip(&candidate.descriptors)
-            .enumerate()
-        {
-            if !admissible(point, other_point) {
-                continue;
-            }
-            let distance = hamming(descriptor, other);
-            match best {
-                Some((best_distance, _)) if distance >= best_distance => {
-                    second = second.min(distance);
-                }
-                _ => {
-                    if let Some((best_distance, _)) = best {
-                        second = best_distance;
-                    }
-                    best = Some((distance, index));
-                }
-            }
-        }
-        let Some((distance, index)) = best else {
-            continue;
+    let mut row = Vec::with_capacity(candidate.len());
+    for (k, (point, descriptor)) in reference.points.iter().zip(&reference.descriptors).enumerate() {
+        distances(descriptor, &candidate.descriptors, &mut row);
+        let admissible = |index: usize| {
+            let other = candidate.points[index];
+            let (dx, dy) = (point[0] - other[0], point[1] - other[1]);
+            dx * dx + dy * dy <= radius_squared
         };
-        // A keypoint with a single admissible neighbour has no second best to compare with.
-        if second == u32::MAX || (distance as f32) < ratio * second as f32 {
-            out.push(Correspondence {
-                in_reference: *point,
-                in_candidate: candidate.points[index],
-                distance,
-            });
+        if let Some((distance, index)) = ratio_tested(&row, ratio, admissible) {
+            out.push(correspondence(reference, candidate, k, index, distance, *point));
         }
     }
     out
+}
+
+/// The nearest admissible candidate `(distance, index)` of a row of distances, if it passes
+/// the ratio test against the second nearest admissible one. A keypoint with a single
+/// admissible neighbour has no second best to compare with and passes.
+fn ratio_tested(
+    row: &[u32],
+    ratio: f32,
+    admissible: impl Fn(usize) -> bool,
+) -> Option<(u32, usize)> {
+    let mut best: Option<(u32, usize)> = None;
+    let mut second = u32::MAX;
+    for (index, &distance) in row.iter().enumerate() {
+        if !admissible(index) {
+            continue;
+        }
+        match best {
+            Some((best_distance, _)) if distance >= best_distance => {
+                second = second.min(distance);
+            }
+            _ => {
+                if let Some((best_distance, _)) = best {
+                    second = best_distance;
+                }
+                best = Some((distance, index));
+            }
+        }
+    }
+    let (distance, index) = best?;
+    (second == u32::MAX || (distance as f32) < ratio * second as f32).then_some((distance, index))
+}
+
+/// Hamming distances from `descriptor` to each of `others`, into `row`. Uses the CPU's
+/// `popcnt` instruction where it has one (checked at run time, so the binary stays portable).
+fn distances(descriptor: &BinaryDescriptor, others: &[BinaryDescriptor], row: &mut Vec<u32>) {
+    row.clear();
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("popcnt") {
+        // SAFETY: the CPU supports `popcnt`, as checked just above.
+        unsafe { distances_popcnt(descriptor, others, row) };
+        return;
+    }
+    distances_portable(descriptor, others, row);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "popcnt")]
+fn distances_popcnt(descriptor: &BinaryDescriptor, others: &[BinaryDescriptor], row: &mut Vec<u32>) {
+    distances_portable(descriptor, others, row);
+}
+
+#[inline(always)]
+fn distances_portable(
+    descriptor: &BinaryDescriptor,
+    others: &[BinaryDescriptor],
+    row: &mut Vec<u32>,
+) {
+    let words = descriptor_words(descriptor);
+    row.extend(others.iter().map(|other| {
+        let other = descriptor_words(other);
+        (0..4).map(|k| (words[k] ^ other[k]).count_ones()).sum::<u32>()
+    }));
+}
+
+#[inline(always)]
+fn descriptor_words(descriptor: &BinaryDescriptor) -> [u64; 4] {
+    std::array::from_fn(|k| u64::from_ne_bytes(std::array::from_fn(|i| descriptor[8 * k + i])))
+}
+
+fn correspondence(
+    reference: &Features,
+    candidate: &Features,
+    reference_index: usize,
+    candidate_index: usize,
+    distance: u32,
+    point: [f64; 2],
+) -> Correspondence {
+    let angle = |features: &Features, k: usize| features.angles.get(k).copied().unwrap_or(0.0);
+    Correspondence {
+        in_reference: point,
+        in_candidate: candidate.points[candidate_index],
+        distance,
+        turn: crate::pose::wrap_angle(
+            angle(candidate, candidate_index) - angle(reference, reference_index),
+        ),
+    }
 }
 
 #[cfg(test)]
@@ -100,6 +184,7 @@ mod tests {
         let reference = Features {
             points: vec![[0.0, 0.0]],
             descriptors: vec![[0u8; 32]],
+            ..Features::default()
         };
         let mut near = [0u8; 32];
         near[0] = 0b1;
@@ -108,13 +193,18 @@ mod tests {
         let distinct = Features {
             points: vec![[1.0, 0.0], [5.0, 0.0]],
             descriptors: vec![near, far],
+            ..Features::default()
         };
-        assert_eq!(ratio_matches(&reference, &distinct, 0.8).len(), 1);
+        let ratio_tested = |candidate: &Features| orb_matches(&reference, candidate, 0.8, 0).ratio_tested;
+        assert_eq!(ratio_tested(&distinct).len(), 1);
         let ambiguous = Features {
             points: vec![[1.0, 0.0], [5.0, 0.0]],
             descriptors: vec![near, near],
+            ..Features::default()
         };
-        assert!(ratio_matches(&reference, &ambiguous, 0.8).is_empty());
+        assert!(ratio_tested(&ambiguous).is_empty());
+        // Without the ratio test the nearest neighbour is kept.
+        assert_eq!(orb_matches(&reference, &ambiguous, 0.8, 0).nearest.len(), 1);
         // The gate removes the far twin, so the match is unambiguous again.
         assert_eq!(gated_matches(&reference, &ambiguous, 0.8, 2.0).len(), 1);
     }

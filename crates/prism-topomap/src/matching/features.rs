@@ -22,6 +22,11 @@ pub struct Features {
     pub points: Vec<[f64; 2]>,
     /// One descriptor per keypoint.
     pub descriptors: Vec<BinaryDescriptor>,
+    /// Keypoint orientations (ORB's intensity centroid), radians, in the grid frame: a grid
+    /// turned by `θ` turns them by `θ`. Zero for unsteered corners.
+    pub angles: Vec<f64>,
+    /// Pyramid level each keypoint was found at (0 for corners).
+    pub octaves: Vec<u8>,
 }
 
 impl Features {
@@ -79,6 +84,14 @@ pub fn orb_features(
             .map(|[col, row]| metric_point(geometry, wall_image.origin, *col, *row))
             .collect(),
         descriptors: orb.descriptors,
+        // kornia measures the angle from the column axis towards the row axis; the grid
+        // frame has x along rows and y along columns.
+        angles: orb
+            .orientations
+            .iter()
+            .map(|a| crate::pose::wrap_angle(std::f64::consts::FRAC_PI_2 - f64::from(*a)))
+            .collect(),
+        octaves: orb.octaves,
     }
 }
 
@@ -144,6 +157,8 @@ pub fn corner_features(
             *row as f32,
         ));
         features.descriptors.push(descriptor);
+        features.angles.push(0.0);
+        features.octaves.push(0);
     }
     features
 }

@@ -10,9 +10,11 @@
 //! corners with spatially gated matching for moving along an edge, where the reference grid is
 //! first warped by the odometry guess and only a small correction remains.
 
+pub mod consensus;
 pub mod correspondences;
 pub mod features;
 pub mod fitness;
+pub mod hypotheses;
 pub mod refine;
 pub mod rigid_fit;
 pub mod wall_image;
@@ -22,6 +24,11 @@ use crate::grid::LocalGrid;
 use crate::pose::Pose2;
 use features::Features;
 use fitness::Fitness;
+
+/// Pyramid levels between ORB keypoints that may match (the grids share one scale).
+const MAX_OCTAVE_GAP: u8 = 2;
+/// Consensus sets tried as seeds of Algorithm 1.
+const CONSENSUS_SEEDS: usize = 8;
 
 /// A verified alignment of two grids.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -139,24 +146,21 @@ impl ScanMatcher {
         if reference_features.len() < 2 || candidate_features.len() < 2 {
             return Err(MatchFailure::TooFewFeatures);
         }
-        let pairs = match self.config.detector_type {
-            DetectorType::Orb => correspondences::ratio_matches(
-                reference_features,
-                candidate_features,
-                self.config.ratio_test,
+        let fit = match self.config.detector_type {
+            DetectorType::Orb => {
+                self.orb_fit(reference, reference_features, candidate, candidate_features)
+            }
+            DetectorType::HarrisWithDistance => rigid_fit::align(
+                &correspondences::gated_matches(
+                    reference_features,
+                    candidate_features,
+                    self.config.ratio_test,
+                    self.config.search_radius,
+                ),
+                &self.config.outlier_thresholds,
+                self.config.min_matches,
             ),
-            DetectorType::HarrisWithDistance => correspondences::gated_matches(
-                reference_features,
-                candidate_features,
-                self.config.ratio_test,
-                self.config.search_radius,
-            ),
-        };
-        let fit = rigid_fit::align(
-            &pairs,
-            &self.config.outlier_thresholds,
-            self.config.min_matches,
-        )
+        }
         .ok_or(MatchFailure::TooFewMatches)?;
         let candidate_from_reference =
             refine::refine(reference, candidate, fit.candidate_from_reference);
@@ -178,6 +182,40 @@ impl ScanMatcher {
         } else {
             Err(MatchFailure::LowScore(score))
         }
+    }
+
+    /// Algorithm 1 on ORB matches without a guess. The putative pairs are the ratio-tested
+    /// matches and, since the ratio test drops most correct matches between repetitive wall
+    /// images, the [`consensus`] sets of plain nearest neighbours; Algorithm 1 starts from the
+    /// seed (those sets and the RANSAC seed of the ratio-tested matches) with the most wall
+    /// support ([`hypotheses`]).
+    fn orb_fit(
+        &self,
+        reference: &LocalGrid,
+        reference_features: &Features,
+        candidate: &LocalGrid,
+        candidate_features: &Features,
+    ) -> Option<rigid_fit::RigidFit> {
+        let thresholds = &self.config.outlier_thresholds;
+        let correspondences::OrbMatches {
+            ratio_tested: putative,
+            nearest,
+        } = correspondences::orb_matches(
+            reference_features,
+            candidate_features,
+            self.config.ratio_test,
+            MAX_OCTAVE_GAP,
+        );
+        let mut seeds = consensus::consistent_sets(&nearest, CONSENSUS_SEEDS);
+        seeds.push(rigid_fit::ransac_seed(&putative, *thresholds.first()?));
+        hypotheses::best_fit(
+            &seeds,
+            &putative,
+            thresholds,
+            self.config.min_matches,
+            reference,
+            candidate,
+        )
     }
 
     /// Aligns `reference` to `candidate` starting from a guess of `candidate_from_reference`

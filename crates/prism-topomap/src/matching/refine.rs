@@ -31,16 +31,7 @@ const LINE_ANISOTROPY: f64 = 0.2;
 
 /// The refined `candidate_from_reference`, or the guess when refinement is not possible.
 pub fn refine(reference: &LocalGrid, candidate: &LocalGrid, guess: Pose2) -> Pose2 {
-    let geometry = reference.geometry();
-    let size = reference.size();
-    let mut walls = Vec::new();
-    for row in 0..size {
-        for col in 0..size {
-            if reference.get(row, col) == Cell::Occupied {
-                walls.push(geometry.centre_of(row, col));
-            }
-        }
-    }
+    let walls = reference.wall_points();
     if walls.len() < MIN_PAIRS {
         return guess;
     }

@@ -90,10 +90,13 @@ impl SampleRng {
     }
 }
 
-/// The two-point hypothesis with the most pairs under `threshold`, refitted on them.
-fn ransac_seed(pairs: &[Correspondence], threshold: f64) -> Vec<Correspondence> {
-    let mut rng = SampleRng(RANSAC_SEED);
+/// The pairs under `threshold` of the two-point hypothesis with the most of them.
+pub fn ransac_seed(pairs: &[Correspondence], threshold: f64) -> Vec<Correspondence> {
     let mut best: Vec<Correspondence> = Vec::new();
+    if pairs.len() < 2 {
+        return best;
+    }
+    let mut rng = SampleRng(RANSAC_SEED);
     for _ in 0..RANSAC_ITERATIONS {
         let a = rng.below(pairs.len());
         let b = rng.below(pairs.len());
@@ -126,12 +129,26 @@ pub fn align(
     outlier_thresholds: &[f64],
     min_matches: usize,
 ) -> Option<RigidFit> {
-    let min_matches = min_matches.max(2);
     let (&first, _) = outlier_thresholds.split_first()?;
-    if pairs.len() < min_matches {
+    if pairs.len() < min_matches.max(2) {
         return None;
     }
-    let mut current = ransac_seed(pairs, first);
+    align_from(&ransac_seed(pairs, first), pairs, outlier_thresholds, min_matches)
+}
+
+/// Algorithm 1 from a given seed: fits the seed, then under each threshold (metres) of the
+/// schedule refits on the pairs of `pairs` within it.
+pub fn align_from(
+    seed: &[Correspondence],
+    pairs: &[Correspondence],
+    outlier_thresholds: &[f64],
+    min_matches: usize,
+) -> Option<RigidFit> {
+    let min_matches = min_matches.max(2);
+    if outlier_thresholds.is_empty() {
+        return None;
+    }
+    let mut current = seed.to_vec();
     for &threshold in outlier_thresholds {
         if current.len() < min_matches {
             return None;
@@ -162,6 +179,7 @@ mod tests {
                 in_reference: p,
                 in_candidate: candidate_from_reference.transform_point(p),
                 distance: 10,
+                turn: 0.0,
             });
         }
         for k in 0..outliers {
@@ -169,6 +187,7 @@ mod tests {
                 in_reference: [k as f64 * 0.5, 3.0],
                 in_candidate: [-(k as f64), 7.0 - k as f64 * 0.3],
                 distance: 40,
+                turn: 0.0,
             });
         }
         pairs

@@ -1,0 +1,107 @@
+//! Choosing where Algorithm 1 starts: it runs from each of several seed sets of
+//! correspondences (the RANSAC seed of the ratio-tested matches and the [`super::consensus`]
+//! sets), and the fit that lays the most reference walls on candidate walls wins. The seeds'
+//! own least-squares fits are not compared: a seed holding a few wrong pairs is off by several
+//! degrees until Algorithm 1 has dropped them.
+//!
+//! The wall support of a pose `T = candidate_from_reference` is `hits − misses` over a sample
+//! of the reference grid's wall cells `p`: `T·p` is a hit when a candidate wall lies within
+//! one cell of it and a miss when it falls on free candidate space with no wall within one
+//! cell; unknown space counts neither way. It costs a few microseconds per hypothesis, against
+//! a millisecond or more for the full [`super::fitness`], so every seed can be tried.
+
+use super::correspondences::Correspondence;
+use super::rigid_fit::{self, RigidFit};
+use crate::grid::{Cell, LocalGrid};
+use crate::pose::Pose2;
+
+/// Wall cells sampled from the reference grid, at most.
+const SAMPLED_WALLS: usize = 600;
+
+/// Algorithm 1 from every seed (over `putative` and the seed's own pairs); the fit with the
+/// largest wall support, if any seed keeps `min_matches` pairs.
+pub fn best_fit(
+    seeds: &[Vec<Correspondence>],
+    putative: &[Correspondence],
+    outlier_thresholds: &[f64],
+    min_matches: usize,
+    reference: &LocalGrid,
+    candidate: &LocalGrid,
+) -> Option<RigidFit> {
+    let walls = sampled_walls(reference);
+    seeds
+        .iter()
+        .filter_map(|seed| {
+            let mut pairs = putative.to_vec();
+            pairs.extend(seed.iter().filter(|pair| !putative.contains(pair)));
+            let fit = rigid_fit::align_from(seed, &pairs, outlier_thresholds, min_matches)?;
+            Some((wall_support(&walls, candidate, fit.candidate_from_reference), fit))
+        })
+        .max_by_key(|(support, _)| *support)
+        .map(|(_, fit)| fit)
+}
+
+/// Every `k`-th wall point of `grid`, so that at most [`SAMPLED_WALLS`] remain.
+fn sampled_walls(grid: &LocalGrid) -> Vec<[f64; 2]> {
+    let walls = grid.wall_points();
+    let stride = walls.len().div_ceil(SAMPLED_WALLS).max(1);
+    walls.into_iter().step_by(stride).collect()
+}
+
+/// `hits − misses` of `walls` (reference frame) mapped into `candidate`.
+pub fn wall_support(walls: &[[f64; 2]], candidate: &LocalGrid, candidate_from_reference: Pose2) -> i64 {
+    let geometry = candidate.geometry();
+    let size = geometry.size;
+    let mut support = 0i64;
+    for point in walls {
+        let Some((row, col)) = geometry.cell_of(candidate_from_reference.transform_point(*point))
+        else {
+            continue;
+        };
+        let centre = candidate.get(row, col);
+        if centre == Cell::Unknown {
+            continue;
+        }
+        let near_wall = (row.saturating_sub(1)..=(row + 1).min(size - 1)).any(|r| {
+            (col.saturating_sub(1)..=(col + 1).min(size - 1))
+                .any(|c| candidate.get(r, c) == Cell::Occupied)
+        });
+        if near_wall {
+            support += 1;
+        } else if centre == Cell::Free {
+            support -= 1;
+        }
+    }
+    support
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::GridGeometry;
+
+    /// An L-shaped wall with free space in front of it.
+    fn corner() -> LocalGrid {
+        let mut grid = LocalGrid::unknown(GridGeometry::new(0.1, 5.0));
+        for row in 10..90 {
+            for col in 10..90 {
+                grid.set(row, col, Cell::Free);
+            }
+        }
+        for k in 10..90 {
+            grid.set(10, k, Cell::Occupied);
+            grid.set(k, 10, Cell::Occupied);
+        }
+        grid
+    }
+
+    #[test]
+    fn the_true_pose_has_the_most_support() {
+        let grid = corner();
+        let walls = sampled_walls(&grid);
+        let at_truth = wall_support(&walls, &grid, Pose2::IDENTITY);
+        assert_eq!(at_truth, walls.len() as i64);
+        assert!(wall_support(&walls, &grid, Pose2::new(1.0, 1.0, 0.0)) < at_truth / 2);
+        assert!(wall_support(&walls, &grid, Pose2::new(0.0, 0.0, 0.3)) < at_truth / 2);
+    }
+}
