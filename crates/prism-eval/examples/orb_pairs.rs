@@ -1,98 +1,103 @@
-//! Per-pair diagnostics of the ORB matcher on the Table IV pairs of one world (CSV on stdout).
+//! Per-pair diagnostics of the global (ORB) matcher on the Table IV pairs of one world, as CSV
+//! on standard output: for each pair its true IoU and motion, how many ratio-tested and plain
+//! nearest-neighbour matches are correct under the true motion (within 0.5 m), the largest
+//! consensus set and its correct share, the fitness at the true motion, and what the matcher
+//! returned (error, score, strict agreement, inliers, ambiguity, milliseconds).
+//!
+//! ```text
+//! cargo run --release -p prism-eval --example orb_pairs [WORLD] > pairs.csv
+//! ```
+//!
+//! `WORLD` is a world spec as `sim` takes it (default `procedural:0`). It is how the matcher's
+//! failures were sorted into "no correct matches", "correct matches but a wrong seed" and
+//! "correct fit but a low score" while the consensus seeds were built.
+
 use prism_eval::matching::sample_pairs;
 use prism_sim::config::SimConfig;
 use prism_sim::tour::Tour;
 use prism_topomap::config::Config;
-use prism_topomap::matching::{ScanMatcher, correspondences, rigid_fit};
+use prism_topomap::matching::correspondences::{Correspondence, orb_matches};
+use prism_topomap::matching::{ScanMatcher, consensus, fitness, refine};
+use prism_topomap::pose::{Pose2, wrap_angle};
+use std::time::Instant;
+
+/// A match within this of the true motion is correct, metres (as in Table IV).
+const CORRECT_DISTANCE: f64 = 0.5;
+/// Pyramid levels between matching ORB keypoints (as the matcher uses).
+const MAX_OCTAVE_GAP: u8 = 2;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let spec = std::env::args().nth(1).unwrap_or_else(|| "procedural:0".into());
+    let spec = std::env::args()
+        .nth(1)
+        .unwrap_or_else(|| "procedural:0".into());
     let sim = SimConfig::default();
     let world = prism_sim::world::spec::load(&spec, None, sim.max_clutter_per_room, sim.seed)?;
     let tour = Tour::explore(&world)?;
     let config = Config::default();
     let pairs = sample_pairs(&world, &tour, &sim, &config);
     let matcher = ScanMatcher::new(config.scan_matching.clone());
-    println!("ncons,tcons,t_ratio,nn,t_nn,k,iou,dist,dtheta,nloc,ncur,nratio,ninl_seed,result,err_m,err_deg,score,strict,inliers");
+    println!(
+        "pair,iou,distance,turn_deg,ratio_matches,ratio_correct,nearest_correct,consensus,consensus_correct,truth_score,truth_strict,result,error_m,error_deg,score,strict,inliers,ambiguity,ms"
+    );
     for (k, pair) in pairs.iter().enumerate() {
         let (location, current) = (pair.location.unpack(), pair.current.unpack());
-        let lf = matcher.features(&location);
-        let cf = matcher.features(&current);
-        let m = correspondences::orb_matches(&cf, &lf, config.scan_matching.ratio_test, 2);
-        let ratio = m.ratio_tested;
-        let truth_inl = |c: &[correspondences::Correspondence]| c.iter().filter(|p| {
-            let m = pair.truth.transform_point(p.in_reference);
-            (m[0]-p.in_candidate[0]).hypot(m[1]-p.in_candidate[1]) < 0.5 }).count();
-        let t_ratio = truth_inl(&ratio);
-        let all = correspondences::orb_matches(&cf, &lf, 1.01, 0).ratio_tested;
-        let t_nn = truth_inl(&all);
-        let near = m.nearest;
-        let sets = prism_topomap::matching::consensus::consistent_sets(&near, 8);
-        let ncons = sets.len();
-        if std::env::var("PAIR").ok().and_then(|v| v.parse::<usize>().ok()) == Some(k) {
-            let walls: Vec<[f64; 2]> = current.wall_points();
-            let ws = |p| prism_topomap::matching::hypotheses::wall_support(&walls, &location, p);
-            eprintln!("truth support {}", ws(pair.truth));
-            let mut seeds = sets.clone();
-            seeds.push(rigid_fit::ransac_seed(&ratio, 2.5));
-            for s in &seeds {
-                if let Some(p) = rigid_fit::fit(s) {
-                    eprintln!("seed {}/{} err {:.2} m {:.1} deg support {}", truth_inl(s), s.len(), p.distance_to(&pair.truth), (p.theta - pair.truth.theta).to_degrees(), ws(p));
-                    let mut put = ratio.clone();
-                    for q in s { if !put.contains(q) { put.push(*q); } }
-                    if let Some(f) = rigid_fit::align_from(s, &put, &config.scan_matching.outlier_thresholds, 5) {
-                        let p = f.candidate_from_reference;
-                        let r = prism_topomap::matching::refine::refine(&current, &location, p);
-                        let fit = prism_topomap::matching::fitness::fitness(&current, &location, r);
-                        eprintln!("   alg1 err {:.2} inl {} refined err {:.2} score {:.3}", p.distance_to(&pair.truth), f.inliers.len(), r.distance_to(&pair.truth), fit.score);
-                    }
-                }
-            }
-        }
-        let tcons = sets.iter().map(|s| format!("{}/{}", truth_inl(s), s.len())).collect::<Vec<_>>().join(" ");
-        // best true anchor: consistent set of true inliers
-        // orientation residuals of true NN inliers
-        if std::env::var("ANG").is_ok() && pair.iou > 0.5 {
-            for (i, (p, d)) in cf.points.iter().zip(&cf.descriptors).enumerate() {
-                let (mut best, mut bj) = (u32::MAX, 0);
-                for (j, e) in lf.descriptors.iter().enumerate() {
-                    let h: u32 = d.iter().zip(e).map(|(a, b)| (a ^ b).count_ones()).sum();
-                    if h < best { best = h; bj = j; }
-                }
-                let m = pair.truth.transform_point(*p);
-                let q = lf.points[bj];
-                if (m[0]-q[0]).hypot(m[1]-q[1]) < 0.5 {
-                    let r = prism_topomap::pose::wrap_angle(lf.angles[bj] - cf.angles[i] - pair.truth.theta);
-                    eprintln!("ANG {k} {:.1} {} {} {:.1}", r.to_degrees(), cf.octaves[i], lf.octaves[bj], p[0].hypot(p[1]));
-                }
-            }
-        }
-        let seed = rigid_fit::align(&ratio, &config.scan_matching.outlier_thresholds, config.scan_matching.min_matches)
-            .map_or(0, |f| f.inliers.len());
-        let ft = prism_topomap::matching::fitness::fitness(&current, &location, pair.truth);
-        let fr = prism_topomap::matching::fitness::fitness(&current, &location, prism_topomap::matching::refine::refine(&current, &location, pair.truth));
-        eprintln!("TRUTH {k} {:.3} {:.3} {:.3} {:.3} {:.3}", pair.iou, ft.score, ft.strict_agreement, fr.score, fr.strict_agreement);
-        let t0 = std::time::Instant::now();
-        let res = matcher.align_features(&current, &cf, &location, &lf);
-        eprintln!("TIME {:.3}", t0.elapsed().as_secs_f64() * 1e3);
-        let (kind, err_m, err_deg, score, strict, inl) = match res {
+        let location_features = matcher.features(&location);
+        let current_features = matcher.features(&current);
+        let matches = orb_matches(
+            &current_features,
+            &location_features,
+            config.scan_matching.ratio_test,
+            MAX_OCTAVE_GAP,
+        );
+        let correct = |set: &[Correspondence]| {
+            set.iter()
+                .filter(|p| {
+                    let mapped = pair.truth.transform_point(p.in_reference);
+                    let (dx, dy) = (mapped[0] - p.in_candidate[0], mapped[1] - p.in_candidate[1]);
+                    dx.hypot(dy) < CORRECT_DISTANCE
+                })
+                .count()
+        };
+        let largest = consensus::consistent_sets(&matches.nearest, 1)
+            .into_iter()
+            .next()
+            .unwrap_or_default();
+        let at_truth = fitness::fitness(
+            &current,
+            &location,
+            refine::refine(&current, &location, pair.truth),
+        );
+        let started = Instant::now();
+        let result =
+            matcher.align_features(&current, &current_features, &location, &location_features);
+        let ms = started.elapsed().as_secs_f64() * 1e3;
+        let outcome = match result {
             Ok(a) => {
                 let e = a.candidate_from_reference;
-                let dth = prism_topomap::pose::wrap_angle(e.theta - pair.truth.theta).to_degrees();
-                ("ok".to_string(), e.distance_to(&pair.truth), dth, a.score, a.strict_agreement, a.inliers)
+                format!(
+                    "ok,{:.3},{:.2},{:.3},{:.3},{},{:.3}",
+                    e.distance_to(&pair.truth),
+                    wrap_angle(e.theta - pair.truth.theta).to_degrees(),
+                    a.score,
+                    a.strict_agreement,
+                    a.inliers,
+                    a.ambiguity
+                )
             }
-            Err(f) => (format!("{f:?}").replace(',', ";"), f64::NAN, f64::NAN, 0.0, 0.0, 0),
+            Err(failure) => format!("{failure:?}").replace(',', ";") + ",,,,,,",
         };
         println!(
-            "{ncons},{tcons},{t_ratio},{},{t_nn},{k},{:.3},{:.2},{:.1},{},{},{},{},{kind},{err_m:.3},{err_deg:.2},{score:.3},{strict:.3},{inl}",
-            all.len(),
+            "{k},{:.3},{:.2},{:.1},{},{},{},{},{},{:.3},{:.3},{outcome},{ms:.2}",
             pair.iou,
-            pair.truth.distance_to(&prism_topomap::pose::Pose2::IDENTITY),
+            pair.truth.distance_to(&Pose2::IDENTITY),
             pair.truth.theta.to_degrees(),
-            lf.len(),
-            cf.len(),
-            ratio.len(),
-            seed
+            matches.ratio_tested.len(),
+            correct(&matches.ratio_tested),
+            correct(&matches.nearest),
+            largest.len(),
+            correct(&largest),
+            at_truth.score,
+            at_truth.strict_agreement,
         );
     }
     Ok(())

@@ -131,6 +131,13 @@ pub struct MatcherConfig {
     /// An along-edge correction that turns the robot more than this from the odometry
     /// prediction is rejected, radians.
     pub jump_angle_threshold: f64,
+    /// ORB only: consensus sets of plain nearest-neighbour matches tried as extra seeds of
+    /// Algorithm 1 besides the ratio-tested RANSAC seed (0: ratio-tested matches only). They
+    /// find grids seen from far apart or turned by a large angle, whose correct matches the
+    /// ratio test drops (Table IV recall@IoU>0.5 0.88 → 0.97), but on the real logs they
+    /// also found corridor-shifted poses that passed the loop-closure gates (FR079: 14 false
+    /// edges in 5 runs against 1), so the mapper does not use them by default.
+    pub consensus_seeds: usize,
 }
 
 impl Default for MatcherConfig {
@@ -145,6 +152,7 @@ impl Default for MatcherConfig {
             search_radius: 1.5,
             jump_threshold: 0.5,
             jump_angle_threshold: 0.1,
+            consensus_seeds: 0,
         }
     }
 }
@@ -205,6 +213,10 @@ pub struct TopoMapConfig {
     /// A loop closure needs at least this share of walls within one cell of the location's
     /// walls, in the localization match and in the confirming match.
     pub loop_strict_agreement: f64,
+    /// A loop closure found by global (ORB) matching is refused when a distinctly different
+    /// pose explains the walls nearly as well: the rival's wall support over the winner's
+    /// (`Alignment::ambiguity`) must not exceed this. Corridors and equal rooms fit two ways.
+    pub loop_max_ambiguity: f64,
     /// Locations that the graph's own path estimate places near the robot, verified at each
     /// localization besides the `top_k` retrieved ones (0: place recognition only).
     pub nearby_candidates: usize,
@@ -248,6 +260,7 @@ impl Default for TopoMapConfig {
             max_path_estimate_length: 20.0,
             loop_score_threshold: 0.65,
             loop_strict_agreement: 0.93,
+            loop_max_ambiguity: 0.8,
             nearby_candidates: 5,
             scan_odometry: true,
             odometry_heading_std: 0.025,

@@ -16,7 +16,7 @@ mod ransac;
 use nearest::NearestPoints;
 use prism_sim::world::World;
 use prism_sim::{SimConfig, Simulation, Tour};
-use prism_topomap::config::Config;
+use prism_topomap::config::{Config, MatcherConfig};
 use prism_topomap::matching::ScanMatcher;
 use prism_topomap::place::{FlatIndex, PlaceRecognizer, ScanContext};
 use prism_topomap::{Cell, LocalGrid, PackedGrid, Pose2};
@@ -114,16 +114,22 @@ pub struct MethodResult {
 }
 
 /// The methods of Table IV. The ORB matcher is timed as the mapper runs it, with the
-/// location's features computed once per location beforehand; its second row keeps only the
-/// matches that the mapper accepts for a loop closure (`loop_score_threshold`,
-/// `loop_strict_agreement`).
-pub const METHODS: [&str; 5] = [
+/// location's features computed once per location beforehand; it runs as configured
+/// (`scan_matching`) and with [`CONSENSUS_SEEDS`] consensus seeds, and each of its rows has a
+/// second one that keeps only the matches that the mapper accepts for a loop closure
+/// (`loop_score_threshold`, `loop_strict_agreement`, `loop_max_ambiguity`).
+pub const METHODS: [&str; 7] = [
     "Feature2D-ORB",
     "Feature2D-ORB, loop-closure acceptance",
+    "Feature2D-ORB + consensus seeds",
+    "Feature2D-ORB + consensus seeds, loop-closure acceptance",
     "Harris along edge (odometry guess)",
     "ICP (odometry guess)",
     "RANSAC + ICP",
 ];
+
+/// Consensus seeds of the ORB rows that use them (`consensus_seeds`).
+pub const CONSENSUS_SEEDS: usize = 8;
 
 /// Each pair's estimate (if the method returned one) and time in milliseconds, per method.
 type Outcomes = Vec<(Option<Pose2>, f64)>;
@@ -160,6 +166,10 @@ pub fn evaluate(pairs: &[MatchPair], config: &Config) -> Vec<MethodResult> {
 /// Every method on each pair of `pairs` (the first has index `first`, which seeds RANSAC).
 fn run_methods(pairs: &[MatchPair], first: usize, config: &Config) -> Vec<Outcomes> {
     let orb = ScanMatcher::new(config.scan_matching.clone());
+    let orb_consensus = ScanMatcher::new(MatcherConfig {
+        consensus_seeds: CONSENSUS_SEEDS,
+        ..config.scan_matching.clone()
+    });
     let along = ScanMatcher::new(config.scan_matching_along_edge.clone());
     let mut outcomes: Vec<Outcomes> = vec![Vec::new(); METHODS.len()];
     for (k, pair) in pairs.iter().enumerate() {
@@ -171,31 +181,29 @@ fn run_methods(pairs: &[MatchPair], first: usize, config: &Config) -> Vec<Outcom
             (result, started.elapsed().as_secs_f64() * 1e3)
         };
         let location_features = orb.features(&location);
-        let (alignment, orb_ms) = {
+        for (row, matcher) in [(0, &orb), (2, &orb_consensus)] {
             let started = Instant::now();
-            let current_features = orb.features(&current);
-            let alignment = orb
+            let current_features = matcher.features(&current);
+            let alignment = matcher
                 .align_features(&current, &current_features, &location, &location_features)
                 .ok();
-            (alignment, started.elapsed().as_secs_f64() * 1e3)
-        };
-        outcomes[0].push((
-            alignment.as_ref().map(|a| a.candidate_from_reference),
-            orb_ms,
-        ));
-        let strict = alignment.filter(|a| {
-            a.score >= config.topomap.loop_score_threshold
-                && a.strict_agreement >= config.topomap.loop_strict_agreement
-        });
-        outcomes[1].push((strict.map(|a| a.candidate_from_reference), orb_ms));
-        outcomes[2].push(time(&mut || {
+            let ms = started.elapsed().as_secs_f64() * 1e3;
+            let accepted = alignment.filter(|a| {
+                a.score >= config.topomap.loop_score_threshold
+                    && a.strict_agreement >= config.topomap.loop_strict_agreement
+                    && a.ambiguity <= config.topomap.loop_max_ambiguity
+            });
+            outcomes[row].push((alignment.map(|a| a.candidate_from_reference), ms));
+            outcomes[row + 1].push((accepted.map(|a| a.candidate_from_reference), ms));
+        }
+        outcomes[4].push(time(&mut || {
             let features = along.features(&location);
             along
                 .align_with_guess(&current, &location, &features, pair.odometry_guess)
                 .ok()
                 .map(|a| a.candidate_from_reference)
         }));
-        outcomes[3].push(time(&mut || {
+        outcomes[5].push(time(&mut || {
             let location_points = NearestPoints::new(&location.wall_points());
             icp::icp(
                 &current.wall_points(),
@@ -203,7 +211,7 @@ fn run_methods(pairs: &[MatchPair], first: usize, config: &Config) -> Vec<Outcom
                 pair.odometry_guess,
             )
         }));
-        outcomes[4].push(time(&mut || {
+        outcomes[6].push(time(&mut || {
             let points = location.wall_points();
             let index = NearestPoints::new(&points);
             ransac::ransac_icp(&current.wall_points(), &points, &index, k as u64)

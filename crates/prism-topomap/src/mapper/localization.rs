@@ -41,6 +41,8 @@ pub struct LocalizedCandidate {
     pub inliers: usize,
     /// Share of walls within one cell of the location's walls.
     pub strict_agreement: f64,
+    /// How nearly a distinctly different pose fits as well (`Alignment::ambiguity`).
+    pub ambiguity: f64,
     /// Found by matching along a pose predicted by the graph (the along-edge matcher) rather
     /// than by place recognition and global (ORB) matching.
     pub along_prediction: bool,
@@ -100,6 +102,7 @@ pub fn localize(
                     score: alignment.score,
                     inliers: alignment.inliers,
                     strict_agreement: alignment.strict_agreement,
+                    ambiguity: alignment.ambiguity,
                     along_prediction: false,
                 }),
                 Err(failure) => tracing::trace!("candidate {location} rejected: {failure:?}"),

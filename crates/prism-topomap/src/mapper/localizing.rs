@@ -27,6 +27,7 @@ impl Mapper {
                     score: alignment.score,
                     inliers: alignment.inliers,
                     strict_agreement: alignment.strict_agreement,
+                    ambiguity: alignment.ambiguity,
                     along_prediction: true,
                 });
             }

@@ -68,6 +68,7 @@ impl Mapper {
                         candidate.score >= self.config.topomap.loop_score_threshold
                             && candidate.strict_agreement
                                 >= self.config.topomap.loop_strict_agreement
+                            && candidate.ambiguity <= self.config.topomap.loop_max_ambiguity
                             && self.loop_confirmed(
                                 candidate.location,
                                 candidate_from_base,
@@ -77,12 +78,13 @@ impl Mapper {
                     }
                 };
             tracing::debug!(
-                "frame {}: candidate {} at {candidate_from_base:?} (score {:.2}, strict {:.2}, {} inliers) from {}: {verdict:?}, fits {fits}, take {take}",
+                "frame {}: candidate {} at {candidate_from_base:?} (score {:.2}, strict {:.2}, {} inliers, ambiguity {:.2}) from {}: {verdict:?}, fits {fits}, take {take}",
                 self.frame_index - 1,
                 candidate.location,
                 candidate.score,
                 candidate.strict_agreement,
                 candidate.inliers,
+                candidate.ambiguity,
                 tracking.current
             );
             if !take {

@@ -36,6 +36,9 @@ const MIN_SEGMENT: f64 = 1.0;
 /// returned because a repeated structure (a row of equal door frames) can gather a larger
 /// consistent set than the true motion; [`super::hypotheses`] chooses among them.
 pub fn consistent_sets(pairs: &[Correspondence], limit: usize) -> Vec<Vec<Correspondence>> {
+    if limit == 0 {
+        return Vec::new();
+    }
     let turns: Vec<[f64; 2]> = pairs
         .iter()
         .map(|p| [p.turn.cos(), p.turn.sin()])
@@ -138,7 +141,9 @@ fn consistent(
         b.in_candidate[0] - a.in_candidate[0],
         b.in_candidate[1] - a.in_candidate[1],
     ];
-    let (length_p, length_q) = (p[0].hypot(p[1]), q[0].hypot(q[1]));
+    // `sqrt` rather than `hypot`: no overflow is possible here, and it is several times faster.
+    let length_p = (p[0] * p[0] + p[1] * p[1]).sqrt();
+    let length_q = (q[0] * q[0] + q[1] * q[1]).sqrt();
     if (length_p - length_q).abs() >= DISTANCE_TOLERANCE {
         return false;
     }

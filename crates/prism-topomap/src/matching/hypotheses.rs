@@ -8,18 +8,23 @@
 //! of the reference grid's wall cells `p`: `T·p` is a hit when a candidate wall lies within
 //! one cell of it and a miss when it falls on free candidate space with no wall within one
 //! cell; unknown space counts neither way. It costs a few microseconds per hypothesis, against
-//! a millisecond or more for the full [`super::fitness`], so every seed can be tried.
+//! a millisecond or more for the full [`super::fitness`], so every seed can be tried. The
+//! best rival fit (one far from the winner) measures how ambiguous the match is.
 
 use super::correspondences::Correspondence;
 use super::rigid_fit::{self, RigidFit};
 use crate::grid::{Cell, LocalGrid};
-use crate::pose::Pose2;
+use crate::pose::{Pose2, wrap_angle};
 
 /// Wall cells sampled from the reference grid, at most.
 const SAMPLED_WALLS: usize = 600;
+/// A fit farther than this from the winner, metres, or turned more ([`RIVAL_ANGLE`],
+/// radians), is a rival: a different explanation of the walls rather than the same one.
+const RIVAL_DISTANCE: f64 = 1.0;
+const RIVAL_ANGLE: f64 = 0.2;
 
-/// Algorithm 1 from every seed (over `putative` and the seed's own pairs); the fit with the
-/// largest wall support, if any seed keeps `min_matches` pairs.
+/// Algorithm 1 from every seed (over `putative` and the seed's own pairs): the fit with the
+/// largest wall support, if any seed keeps `min_matches` pairs, and its [`ambiguity`].
 pub fn best_fit(
     seeds: &[Vec<Correspondence>],
     putative: &[Correspondence],
@@ -27,9 +32,9 @@ pub fn best_fit(
     min_matches: usize,
     reference: &LocalGrid,
     candidate: &LocalGrid,
-) -> Option<RigidFit> {
+) -> Option<(RigidFit, f64)> {
     let walls = sampled_walls(reference);
-    seeds
+    let fits: Vec<(i64, RigidFit)> = seeds
         .iter()
         .filter_map(|seed| {
             let mut pairs = putative.to_vec();
@@ -37,8 +42,28 @@ pub fn best_fit(
             let fit = rigid_fit::align_from(seed, &pairs, outlier_thresholds, min_matches)?;
             Some((wall_support(&walls, candidate, fit.candidate_from_reference), fit))
         })
-        .max_by_key(|(support, _)| *support)
-        .map(|(_, fit)| fit)
+        .collect();
+    let (best_support, best) = fits.iter().max_by_key(|(support, _)| *support)?;
+    let rival = fits
+        .iter()
+        .filter(|(_, fit)| {
+            let (a, b) = (fit.candidate_from_reference, best.candidate_from_reference);
+            a.distance_to(&b) > RIVAL_DISTANCE || wrap_angle(a.theta - b.theta).abs() > RIVAL_ANGLE
+        })
+        .map(|(support, _)| *support)
+        .max();
+    Some((best.clone(), ambiguity(*best_support, rival)))
+}
+
+/// How well a distinct rival explains the walls compared with the winner: the rival's support
+/// over the winner's, in `[0, 1]`; 0 without a rival (or with one that explains nothing), 1
+/// when the winner explains nothing. Near 1, the grids fit two ways (a corridor, two equal
+/// rooms), and the winner may be the wrong one.
+fn ambiguity(best_support: i64, rival_support: Option<i64>) -> f64 {
+    if best_support <= 0 {
+        return 1.0;
+    }
+    rival_support.map_or(0.0, |rival| rival.clamp(0, best_support) as f64 / best_support as f64)
 }
 
 /// Every `k`-th wall point of `grid`, so that at most [`SAMPLED_WALLS`] remain.
@@ -93,6 +118,33 @@ mod tests {
             grid.set(k, 10, Cell::Occupied);
         }
         grid
+    }
+
+    /// Two parallel walls along the rows (x), free space between them.
+    fn corridor() -> LocalGrid {
+        let mut grid = LocalGrid::unknown(GridGeometry::new(0.1, 5.0));
+        for row in 0..100 {
+            for col in 41..60 {
+                grid.set(row, col, Cell::Free);
+            }
+            grid.set(row, 40, Cell::Occupied);
+            grid.set(row, 60, Cell::Occupied);
+        }
+        grid
+    }
+
+    #[test]
+    fn a_corridor_fits_two_ways_and_a_corner_one() {
+        let shifted = Pose2::new(1.0, 0.0, 0.0);
+        let ambiguity_of = |grid: &LocalGrid| {
+            let walls = sampled_walls(grid);
+            let rival = wall_support(&walls, grid, shifted);
+            ambiguity(wall_support(&walls, grid, Pose2::IDENTITY), Some(rival))
+        };
+        assert!(ambiguity_of(&corridor()) > 0.85);
+        assert!(ambiguity_of(&corner()) < 0.2);
+        assert_eq!(ambiguity(0, None), 1.0);
+        assert_eq!(ambiguity(50, None), 0.0);
     }
 
     #[test]

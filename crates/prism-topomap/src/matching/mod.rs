@@ -2,7 +2,9 @@
 //!
 //! Both grids become wall images ([`wall_image`]), features are detected and matched
 //! ([`features`], [`correspondences`]), Algorithm 1 fits a rigid transform ([`rigid_fit`]) and
-//! the [`fitness`] scores it. The result is always `candidate_from_reference`: the pose of the
+//! the [`fitness`] scores it. Without a guess, Algorithm 1 starts from several seeds (the
+//! RANSAC seed of the ratio-tested matches and [`consensus`] sets of plain nearest
+//! neighbours) and keeps the fit with the most wall support ([`hypotheses`]). The result is always `candidate_from_reference`: the pose of the
 //! reference (current robot) grid's frame in the candidate (location) grid's frame, i.e. the
 //! robot pose in the location.
 //!
@@ -27,8 +29,6 @@ use fitness::Fitness;
 
 /// Pyramid levels between ORB keypoints that may match (the grids share one scale).
 const MAX_OCTAVE_GAP: u8 = 2;
-/// Consensus sets tried as seeds of Algorithm 1.
-const CONSENSUS_SEEDS: usize = 8;
 
 /// A verified alignment of two grids.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -43,6 +43,10 @@ pub struct Alignment {
     pub inliers: usize,
     /// Share of reference walls within one cell of a candidate wall ([`Fitness`]).
     pub strict_agreement: f64,
+    /// Wall support of the best rival hypothesis (a distinctly different pose) over the
+    /// winner's, in `[0, 1]` ([`hypotheses`]): near 1 the grids fit two ways, as along a
+    /// corridor. 0 for matches from a guess, which have no rival hypotheses.
+    pub ambiguity: f64,
 }
 
 /// How far a match with a guess may move it.
@@ -146,7 +150,7 @@ impl ScanMatcher {
         if reference_features.len() < 2 || candidate_features.len() < 2 {
             return Err(MatchFailure::TooFewFeatures);
         }
-        let fit = match self.config.detector_type {
+        let (fit, ambiguity) = match self.config.detector_type {
             DetectorType::Orb => {
                 self.orb_fit(reference, reference_features, candidate, candidate_features)
             }
@@ -159,7 +163,8 @@ impl ScanMatcher {
                 ),
                 &self.config.outlier_thresholds,
                 self.config.min_matches,
-            ),
+            )
+            .map(|fit| (fit, 0.0)),
         }
         .ok_or(MatchFailure::TooFewMatches)?;
         let candidate_from_reference =
@@ -176,6 +181,7 @@ impl ScanMatcher {
             iou,
             inliers: fit.inliers.len(),
             strict_agreement,
+            ambiguity,
         };
         if score >= self.config.score_threshold {
             Ok(alignment)
@@ -186,16 +192,16 @@ impl ScanMatcher {
 
     /// Algorithm 1 on ORB matches without a guess. The putative pairs are the ratio-tested
     /// matches and, since the ratio test drops most correct matches between repetitive wall
-    /// images, the [`consensus`] sets of plain nearest neighbours; Algorithm 1 starts from the
-    /// seed (those sets and the RANSAC seed of the ratio-tested matches) with the most wall
-    /// support ([`hypotheses`]).
+    /// images, up to `consensus_seeds` [`consensus`] sets of plain nearest neighbours;
+    /// Algorithm 1 starts from the seed (those sets and the RANSAC seed of the ratio-tested
+    /// matches) with the most wall support ([`hypotheses`]). Returns the fit and its ambiguity.
     fn orb_fit(
         &self,
         reference: &LocalGrid,
         reference_features: &Features,
         candidate: &LocalGrid,
         candidate_features: &Features,
-    ) -> Option<rigid_fit::RigidFit> {
+    ) -> Option<(rigid_fit::RigidFit, f64)> {
         let thresholds = &self.config.outlier_thresholds;
         let correspondences::OrbMatches {
             ratio_tested: putative,
@@ -206,7 +212,7 @@ impl ScanMatcher {
             self.config.ratio_test,
             MAX_OCTAVE_GAP,
         );
-        let mut seeds = consensus::consistent_sets(&nearest, CONSENSUS_SEEDS);
+        let mut seeds = consensus::consistent_sets(&nearest, self.config.consensus_seeds);
         seeds.push(rigid_fit::ransac_seed(&putative, *thresholds.first()?));
         hypotheses::best_fit(
             &seeds,
@@ -290,6 +296,7 @@ impl ScanMatcher {
                 iou,
                 inliers: 0,
                 strict_agreement,
+                ambiguity: 0.0,
             })
         } else {
             Err(MatchFailure::LowScore(score))

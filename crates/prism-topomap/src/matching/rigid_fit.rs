@@ -65,15 +65,19 @@ pub fn fit(pairs: &[Correspondence]) -> Option<Pose2> {
     pose.is_finite().then_some(pose)
 }
 
-fn residual(candidate_from_reference: &Pose2, pair: &Correspondence) -> f64 {
-    let mapped = candidate_from_reference.transform_point(pair.in_reference);
-    (mapped[0] - pair.in_candidate[0]).hypot(mapped[1] - pair.in_candidate[1])
-}
-
+/// The pairs whose residual `‖R(θ)·p + t − q‖` is under `threshold` (compared squared, with
+/// the rotation computed once: this runs for every RANSAC hypothesis).
 fn inliers_of(pose: &Pose2, pairs: &[Correspondence], threshold: f64) -> Vec<Correspondence> {
+    let (sin, cos) = pose.theta.sin_cos();
+    let limit = threshold * threshold;
     pairs
         .iter()
-        .filter(|p| residual(pose, p) < threshold)
+        .filter(|pair| {
+            let [x, y] = pair.in_reference;
+            let dx = cos * x - sin * y + pose.x - pair.in_candidate[0];
+            let dy = sin * x + cos * y + pose.y - pair.in_candidate[1];
+            dx * dx + dy * dy < limit
+        })
         .copied()
         .collect()
 }
