@@ -12,9 +12,7 @@
 //! failures were sorted into "no correct matches", "correct matches but a wrong seed" and
 //! "correct fit but a low score" while the consensus seeds were built.
 
-use prism_eval::matching::sample_pairs;
-use prism_sim::config::SimConfig;
-use prism_sim::tour::Tour;
+use prism_eval::matching::world_pairs;
 use prism_topomap::config::Config;
 use prism_topomap::matching::correspondences::{Correspondence, orb_matches};
 use prism_topomap::matching::{ScanMatcher, consensus, fitness, refine};
@@ -30,11 +28,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let spec = std::env::args()
         .nth(1)
         .unwrap_or_else(|| "procedural:0".into());
-    let sim = SimConfig::default();
-    let world = prism_sim::world::spec::load(&spec, None, sim.max_clutter_per_room, sim.seed)?;
-    let tour = Tour::explore(&world)?;
     let config = Config::default();
-    let pairs = sample_pairs(&world, &tour, &sim, &config);
+    let pairs = world_pairs(&spec, &config)?;
     let matcher = ScanMatcher::new(config.scan_matching.clone());
     println!(
         "pair,iou,distance,turn_deg,ratio_matches,ratio_correct,nearest_correct,consensus,consensus_correct,truth_score,truth_strict,result,error_m,error_deg,score,strict,inliers,ambiguity,ms"

@@ -5,9 +5,7 @@
 //! cargo run --release -p prism-eval --example orb_timing [WORLD]
 //! ```
 
-use prism_eval::matching::sample_pairs;
-use prism_sim::config::SimConfig;
-use prism_sim::tour::Tour;
+use prism_eval::matching::world_pairs;
 use prism_topomap::config::Config;
 use prism_topomap::matching::{
     ScanMatcher, consensus, correspondences, fitness, hypotheses, refine, rigid_fit,
@@ -33,12 +31,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let spec = std::env::args()
         .nth(1)
         .unwrap_or_else(|| "procedural:0".into());
-    let sim = SimConfig::default();
-    let world = prism_sim::world::spec::load(&spec, None, sim.max_clutter_per_room, sim.seed)?;
-    let tour = Tour::explore(&world)?;
     let config = Config::default();
     let matching = &config.scan_matching;
-    let pairs = sample_pairs(&world, &tour, &sim, &config);
+    let pairs = world_pairs(&spec, &config)?;
     let matcher = ScanMatcher::new(matching.clone());
     let mut times: Vec<Vec<f64>> = vec![Vec::new(); STEPS.len()];
     let mut timed = |step: usize, started: Instant| {

@@ -92,6 +92,18 @@ pub fn sample_pairs(
     pairs
 }
 
+/// The pairs of the world `spec` (a world spec as `sim` takes it) along its exploration tour,
+/// with the default simulation (for the examples that study the matcher on one world).
+pub fn world_pairs(
+    spec: &str,
+    config: &Config,
+) -> Result<Vec<MatchPair>, Box<dyn std::error::Error>> {
+    let sim = SimConfig::default();
+    let world = prism_sim::world::spec::load(spec, None, sim.max_clutter_per_room, sim.seed)?;
+    let tour = Tour::explore(&world)?;
+    Ok(sample_pairs(&world, &tour, &sim, config))
+}
+
 /// Table IV figures of one method.
 #[derive(Clone, Debug, Serialize)]
 pub struct MethodResult {

@@ -39,10 +39,7 @@ pub fn consistent_sets(pairs: &[Correspondence], limit: usize) -> Vec<Vec<Corres
     if limit == 0 {
         return Vec::new();
     }
-    let turns: Vec<[f64; 2]> = pairs
-        .iter()
-        .map(|p| [p.turn.cos(), p.turn.sin()])
-        .collect();
+    let turns: Vec<[f64; 2]> = pairs.iter().map(|p| [p.turn.cos(), p.turn.sin()]).collect();
     let by_turn = ByTurn::new(pairs);
     let members = |i: usize| -> Vec<usize> {
         let mut set: Vec<usize> = by_turn
@@ -112,8 +109,16 @@ impl ByTurn {
         let (low, high) = (turn - TURN_WINDOW, turn + TURN_WINDOW);
         let middle = range(low, high);
         // The parts of the window beyond ±π wrap around to the other end.
-        let wrapped_low = if low < -PI { range(low + TAU, PI) } else { 0..0 };
-        let wrapped_high = if high > PI { range(-PI, high - TAU) } else { 0..0 };
+        let wrapped_low = if low < -PI {
+            range(low + TAU, PI)
+        } else {
+            0..0
+        };
+        let wrapped_high = if high > PI {
+            range(-PI, high - TAU)
+        } else {
+            0..0
+        };
         middle
             .chain(wrapped_low)
             .chain(wrapped_high)
@@ -123,12 +128,7 @@ impl ByTurn {
 
 /// True when `a` and `b` can both be correct under one rigid motion turning by about
 /// `a.turn`. `turn_*` are `[cos, sin]` of the matches' turns.
-fn consistent(
-    a: &Correspondence,
-    turn_a: [f64; 2],
-    b: &Correspondence,
-    turn_b: [f64; 2],
-) -> bool {
+fn consistent(a: &Correspondence, turn_a: [f64; 2], b: &Correspondence, turn_b: [f64; 2]) -> bool {
     // The two keypoint turns agree.
     if turn_a[0] * turn_b[0] + turn_a[1] * turn_b[1] < COS_TURN_TOLERANCE {
         return false;
@@ -190,7 +190,11 @@ mod tests {
         let set = &sets[0];
         let correct = set.iter().filter(|p| p.distance == 30).count();
         assert_eq!(correct, 12);
-        assert!(set.len() - correct <= 1, "{} random matches kept", set.len() - correct);
+        assert!(
+            set.len() - correct <= 1,
+            "{} random matches kept",
+            set.len() - correct
+        );
     }
 
     #[test]

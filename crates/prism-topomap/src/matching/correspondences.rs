@@ -41,12 +41,17 @@ pub fn orb_matches(
     let mut matches = OrbMatches::default();
     let mut row = Vec::with_capacity(candidate.len());
     let octave = |features: &Features, k: usize| features.octaves.get(k).copied().unwrap_or(0);
-    for (k, (point, descriptor)) in reference.points.iter().zip(&reference.descriptors).enumerate() {
+    for (k, (point, descriptor)) in reference
+        .points
+        .iter()
+        .zip(&reference.descriptors)
+        .enumerate()
+    {
         distances(descriptor, &candidate.descriptors, &mut row);
         if let Some((distance, index)) = ratio_tested(&row, ratio, |_| true) {
-            matches
-                .ratio_tested
-                .push(correspondence(reference, candidate, k, index, distance, *point));
+            matches.ratio_tested.push(correspondence(
+                reference, candidate, k, index, distance, *point,
+            ));
         }
         let level = octave(reference, k);
         let nearest = row
@@ -56,9 +61,9 @@ pub fn orb_matches(
             .map(|(index, distance)| (*distance, index))
             .min();
         if let Some((distance, index)) = nearest {
-            matches
-                .nearest
-                .push(correspondence(reference, candidate, k, index, distance, *point));
+            matches.nearest.push(correspondence(
+                reference, candidate, k, index, distance, *point,
+            ));
         }
     }
     matches
@@ -75,7 +80,12 @@ pub fn gated_matches(
     let radius_squared = search_radius * search_radius;
     let mut out = Vec::new();
     let mut row = Vec::with_capacity(candidate.len());
-    for (k, (point, descriptor)) in reference.points.iter().zip(&reference.descriptors).enumerate() {
+    for (k, (point, descriptor)) in reference
+        .points
+        .iter()
+        .zip(&reference.descriptors)
+        .enumerate()
+    {
         distances(descriptor, &candidate.descriptors, &mut row);
         let admissible = |index: usize| {
             let other = candidate.points[index];
@@ -83,7 +93,9 @@ pub fn gated_matches(
             dx * dx + dy * dy <= radius_squared
         };
         if let Some((distance, index)) = ratio_tested(&row, ratio, admissible) {
-            out.push(correspondence(reference, candidate, k, index, distance, *point));
+            out.push(correspondence(
+                reference, candidate, k, index, distance, *point,
+            ));
         }
     }
     out
@@ -134,7 +146,11 @@ fn distances(descriptor: &BinaryDescriptor, others: &[BinaryDescriptor], row: &m
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "popcnt")]
-fn distances_popcnt(descriptor: &BinaryDescriptor, others: &[BinaryDescriptor], row: &mut Vec<u32>) {
+fn distances_popcnt(
+    descriptor: &BinaryDescriptor,
+    others: &[BinaryDescriptor],
+    row: &mut Vec<u32>,
+) {
     distances_portable(descriptor, others, row);
 }
 
@@ -147,7 +163,9 @@ fn distances_portable(
     let words = descriptor_words(descriptor);
     row.extend(others.iter().map(|other| {
         let other = descriptor_words(other);
-        (0..4).map(|k| (words[k] ^ other[k]).count_ones()).sum::<u32>()
+        (0..4)
+            .map(|k| (words[k] ^ other[k]).count_ones())
+            .sum::<u32>()
     }));
 }
 
@@ -195,7 +213,8 @@ mod tests {
             descriptors: vec![near, far],
             ..Features::default()
         };
-        let ratio_tested = |candidate: &Features| orb_matches(&reference, candidate, 0.8, 0).ratio_tested;
+        let ratio_tested =
+            |candidate: &Features| orb_matches(&reference, candidate, 0.8, 0).ratio_tested;
         assert_eq!(ratio_tested(&distinct).len(), 1);
         let ambiguous = Features {
             points: vec![[1.0, 0.0], [5.0, 0.0]],

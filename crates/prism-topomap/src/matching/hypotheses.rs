@@ -40,7 +40,10 @@ pub fn best_fit(
             let mut pairs = putative.to_vec();
             pairs.extend(seed.iter().filter(|pair| !putative.contains(pair)));
             let fit = rigid_fit::align_from(seed, &pairs, outlier_thresholds, min_matches)?;
-            Some((wall_support(&walls, candidate, fit.candidate_from_reference), fit))
+            Some((
+                wall_support(&walls, candidate, fit.candidate_from_reference),
+                fit,
+            ))
         })
         .collect();
     let (best_support, best) = fits.iter().max_by_key(|(support, _)| *support)?;
@@ -63,7 +66,9 @@ fn ambiguity(best_support: i64, rival_support: Option<i64>) -> f64 {
     if best_support <= 0 {
         return 1.0;
     }
-    rival_support.map_or(0.0, |rival| rival.clamp(0, best_support) as f64 / best_support as f64)
+    rival_support.map_or(0.0, |rival| {
+        rival.clamp(0, best_support) as f64 / best_support as f64
+    })
 }
 
 /// Every `k`-th wall point of `grid`, so that at most [`SAMPLED_WALLS`] remain.
@@ -74,7 +79,11 @@ fn sampled_walls(grid: &LocalGrid) -> Vec<[f64; 2]> {
 }
 
 /// `hits − misses` of `walls` (reference frame) mapped into `candidate`.
-pub fn wall_support(walls: &[[f64; 2]], candidate: &LocalGrid, candidate_from_reference: Pose2) -> i64 {
+pub fn wall_support(
+    walls: &[[f64; 2]],
+    candidate: &LocalGrid,
+    candidate_from_reference: Pose2,
+) -> i64 {
     let geometry = candidate.geometry();
     let size = geometry.size;
     let mut support = 0i64;

@@ -137,7 +137,12 @@ pub fn align(
     if pairs.len() < min_matches.max(2) {
         return None;
     }
-    align_from(&ransac_seed(pairs, first), pairs, outlier_thresholds, min_matches)
+    align_from(
+        &ransac_seed(pairs, first),
+        pairs,
+        outlier_thresholds,
+        min_matches,
+    )
 }
 
 /// Algorithm 1 from a given seed: fits the seed, then under each threshold (metres) of the
