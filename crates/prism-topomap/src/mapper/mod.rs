@@ -190,6 +190,23 @@ pub struct Mapper {
     recent_scans: RecentScans,
     /// The last match that fixed the robot pose in a location.
     last_match: LastMatch,
+    /// The last frame whose pose a match fixed, kept so that a new location can be created
+    /// there rather than at a drifted pose ([`VerifiedFrame`]).
+    last_verified: Option<VerifiedFrame>,
+}
+
+/// A frame whose pose in its location a match has just fixed. When the robot leaves a
+/// location a frame or two later, the new location is created at this frame: its pose is
+/// known, while the current one carries the dead reckoning since (seconds of it on a keyframe
+/// log), which the odometry link would otherwise freeze.
+#[derive(Clone)]
+struct VerifiedFrame {
+    snapshot: Snapshot,
+    location: LocationId,
+    location_from_base: Pose2,
+    frame_index: u64,
+    odometer: f64,
+    truth: Option<Pose2>,
 }
 
 /// When the robot pose was last fixed by a match against a location (or by creating one).
@@ -277,6 +294,7 @@ impl Mapper {
             previous_scan: None,
             recent_scans: RecentScans::default(),
             last_match: LastMatch::default(),
+            last_verified: None,
         }
     }
 
@@ -400,6 +418,18 @@ impl Mapper {
                 localization_seconds = Some(localization_started.elapsed().as_secs_f64());
             }
             self.maintain_graph(&snapshot, frame, frame_index, &mut events);
+            if self.last_match.frame == self.frame_index
+                && let Some(tracking) = self.tracking
+            {
+                self.last_verified = Some(VerifiedFrame {
+                    snapshot: snapshot.clone(),
+                    location: tracking.current,
+                    location_from_base: tracking.location_from_base,
+                    frame_index,
+                    odometer: self.odometer,
+                    truth: frame.truth,
+                });
+            }
             if let Some(tracking) = self.tracking {
                 self.recent_scans.record(
                     &snapshot.grid,

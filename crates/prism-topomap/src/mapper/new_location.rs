@@ -3,6 +3,10 @@
 
 use super::*;
 
+/// A new location is created at the last verified frame when that is at most this many
+/// frames old.
+const MAX_FRAMES_BACK: u64 = 2;
+
 impl Mapper {
     /// Stage 4: a new location at the robot pose, linked to the current one by the odometry
     /// pose and to every consistently localized location by its matched pose.
@@ -13,6 +17,10 @@ impl Mapper {
         frame_index: u64,
         events: &mut Vec<Event>,
     ) {
+        if let Some(verified) = self.verified_origin(frame_index) {
+            self.add_location_at_verified(verified, snapshot, frame_index, events);
+            return;
+        }
         let previous = self.tracking;
         let robot = previous.map(|tracking| self.robot_state(snapshot, tracking));
         let consistent: Vec<(LocationId, Pose2, bool)> =
@@ -119,6 +127,77 @@ impl Mapper {
         self.last_correction_stamp = snapshot.stamp;
         self.last_localization = None;
         self.mark_matched();
+    }
+
+    /// The last verified frame, if the robot is still in its location and it is at most
+    /// [`MAX_FRAMES_BACK`] frames old ([`VerifiedFrame`]).
+    fn verified_origin(&self, frame_index: u64) -> Option<VerifiedFrame> {
+        let tracking = self.tracking?;
+        self.last_verified.clone().filter(|v| {
+            v.location == tracking.current
+                && v.frame_index < frame_index
+                && frame_index - v.frame_index <= MAX_FRAMES_BACK
+        })
+    }
+
+    /// Stage 4 at the last verified frame: the new location is that frame's scan (completed
+    /// by the recent scans), linked to the current location by that frame's matched pose; the
+    /// robot's pose in it is the dead reckoning since. Localized links, which hold the current
+    /// frame's pose, are left to later matches.
+    fn add_location_at_verified(
+        &mut self,
+        verified: VerifiedFrame,
+        snapshot: &Snapshot,
+        frame_index: u64,
+        events: &mut Vec<Event>,
+    ) {
+        let Some(tracking) = self.tracking else {
+            return;
+        };
+        let current_from_new = verified.location_from_base;
+        let grid = self.recent_scans.fuse_into(
+            &verified.snapshot.grid,
+            &self.map,
+            tracking.current,
+            current_from_new,
+            self.config.topomap.max_edge_length,
+        );
+        let origin = &verified.snapshot;
+        let id = self.map.add_location(Location {
+            grid: PackedGrid::pack(&grid),
+            descriptor: origin.descriptor.clone(),
+            odom_from_location: origin.odom_from_base,
+            odometer_at_creation: verified.odometer,
+            created_at_frame: verified.frame_index,
+            created_at_stamp: origin.stamp,
+            truth: verified.truth,
+        });
+        self.index.add(&origin.descriptor);
+        self.link(tracking.current, id, current_from_new, EdgeKind::Odometry);
+        tracing::debug!(
+            "frame {frame_index}: new location {id} at frame {} linked to [{}]",
+            verified.frame_index,
+            tracking.current
+        );
+        events.push(Event::NewLocation {
+            location: id,
+            linked: vec![tracking.current],
+        });
+        self.tracking = Some(Tracking {
+            current: id,
+            location_from_base: current_from_new.inverse() * tracking.location_from_base,
+        });
+        self.last_verified = None;
+        self.last_correction_stamp = snapshot.stamp;
+        self.last_localization = None;
+        // The pose in the new location is dead reckoning, not a match: the frame does not
+        // count as matched (so it is not a verified frame, and the next step runs scan
+        // odometry), but the unverified clock restarts with the new location.
+        self.last_match = LastMatch {
+            frame: self.frame_index.saturating_sub(1),
+            stamp: snapshot.stamp,
+            odometer: verified.odometer,
+        };
     }
 
     pub(super) fn link(
