@@ -1,5 +1,6 @@
 //! Stage 4 of Sec. IV-A: add a location at the robot pose, linked to the previous one and to
-//! the consistently localized ones.
+//! the consistently localized ones, or, when the pose was last fixed by a match a frame or
+//! two ago, at that verified frame, linked by its matched pose (`VerifiedFrame`).
 
 use super::*;
 
