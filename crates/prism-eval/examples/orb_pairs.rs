@@ -42,7 +42,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             &current_features,
             &location_features,
             config.scan_matching.ratio_test,
-            MAX_OCTAVE_GAP,
+            Some(MAX_OCTAVE_GAP),
         );
         let correct = |set: &[Correspondence]| {
             set.iter()

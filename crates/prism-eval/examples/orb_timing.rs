@@ -50,7 +50,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             &current_features,
             &location_features,
             matching.ratio_test,
-            MAX_OCTAVE_GAP,
+            Some(MAX_OCTAVE_GAP),
         );
         timed(1, started);
         let started = Instant::now();

@@ -418,18 +418,6 @@ impl Mapper {
                 localization_seconds = Some(localization_started.elapsed().as_secs_f64());
             }
             self.maintain_graph(&snapshot, frame, frame_index, &mut events);
-            if self.last_match.frame == self.frame_index
-                && let Some(tracking) = self.tracking
-            {
-                self.last_verified = Some(VerifiedFrame {
-                    snapshot: snapshot.clone(),
-                    location: tracking.current,
-                    location_from_base: tracking.location_from_base,
-                    frame_index,
-                    odometer: self.odometer,
-                    truth: frame.truth,
-                });
-            }
             if let Some(tracking) = self.tracking {
                 self.recent_scans.record(
                     &snapshot.grid,
@@ -438,6 +426,16 @@ impl Mapper {
                     self.odometer,
                     self.config.topomap.fusion_path,
                 );
+                if self.last_match.frame == self.frame_index {
+                    self.last_verified = Some(VerifiedFrame {
+                        snapshot,
+                        location: tracking.current,
+                        location_from_base: tracking.location_from_base,
+                        frame_index,
+                        odometer: self.odometer,
+                        truth: frame.truth,
+                    });
+                }
             }
         }
         let total = started.elapsed().as_secs_f64();

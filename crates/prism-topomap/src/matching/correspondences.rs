@@ -27,45 +27,42 @@ pub struct OrbMatches {
     pub ratio_tested: Vec<Correspondence>,
     /// Nearest neighbours among candidate keypoints found at most `max_octave_gap` pyramid
     /// levels from the reference keypoint (both grids share one scale), without the ratio
-    /// test, for [`super::consensus`].
+    /// test, for [`super::consensus`]; empty unless asked for.
     pub nearest: Vec<Correspondence>,
 }
 
-/// Matches every reference feature against all candidate features.
+/// Matches every reference feature against all candidate features; the plain nearest
+/// neighbours only when `max_octave_gap` is given.
 pub fn orb_matches(
     reference: &Features,
     candidate: &Features,
     ratio: f32,
-    max_octave_gap: u8,
+    max_octave_gap: Option<u8>,
 ) -> OrbMatches {
     let mut matches = OrbMatches::default();
-    let mut row = Vec::with_capacity(candidate.len());
     let octave = |features: &Features, k: usize| features.octaves.get(k).copied().unwrap_or(0);
-    for (k, (point, descriptor)) in reference
-        .points
-        .iter()
-        .zip(&reference.descriptors)
-        .enumerate()
-    {
-        distances(descriptor, &candidate.descriptors, &mut row);
-        if let Some((distance, index)) = ratio_tested(&row, ratio, |_| true) {
+    for_each_row(reference, candidate, |k, point, row| {
+        if let Some((distance, index)) = ratio_tested(row, ratio, |_| true) {
             matches.ratio_tested.push(correspondence(
-                reference, candidate, k, index, distance, *point,
+                reference, candidate, k, index, distance, point,
             ));
         }
+        let Some(gap) = max_octave_gap else {
+            return;
+        };
         let level = octave(reference, k);
         let nearest = row
             .iter()
             .enumerate()
-            .filter(|(index, _)| octave(candidate, *index).abs_diff(level) <= max_octave_gap)
+            .filter(|(index, _)| octave(candidate, *index).abs_diff(level) <= gap)
             .map(|(index, distance)| (*distance, index))
             .min();
         if let Some((distance, index)) = nearest {
             matches.nearest.push(correspondence(
-                reference, candidate, k, index, distance, *point,
+                reference, candidate, k, index, distance, point,
             ));
         }
-    }
+    });
     matches
 }
 
@@ -79,6 +76,28 @@ pub fn gated_matches(
 ) -> Vec<Correspondence> {
     let radius_squared = search_radius * search_radius;
     let mut out = Vec::new();
+    for_each_row(reference, candidate, |k, point, row| {
+        let admissible = |index: usize| {
+            let other = candidate.points[index];
+            let (dx, dy) = (point[0] - other[0], point[1] - other[1]);
+            dx * dx + dy * dy <= radius_squared
+        };
+        if let Some((distance, index)) = ratio_tested(row, ratio, admissible) {
+            out.push(correspondence(
+                reference, candidate, k, index, distance, point,
+            ));
+        }
+    });
+    out
+}
+
+/// Calls `visit(k, point, row)` for each reference feature `k`, with `row` its Hamming
+/// distances to every candidate feature (one buffer, reused).
+fn for_each_row(
+    reference: &Features,
+    candidate: &Features,
+    mut visit: impl FnMut(usize, [f64; 2], &[u32]),
+) {
     let mut row = Vec::with_capacity(candidate.len());
     for (k, (point, descriptor)) in reference
         .points
@@ -87,18 +106,8 @@ pub fn gated_matches(
         .enumerate()
     {
         distances(descriptor, &candidate.descriptors, &mut row);
-        let admissible = |index: usize| {
-            let other = candidate.points[index];
-            let (dx, dy) = (point[0] - other[0], point[1] - other[1]);
-            dx * dx + dy * dy <= radius_squared
-        };
-        if let Some((distance, index)) = ratio_tested(&row, ratio, admissible) {
-            out.push(correspondence(
-                reference, candidate, k, index, distance, *point,
-            ));
-        }
+        visit(k, *point, &row);
     }
-    out
 }
 
 /// The nearest admissible candidate `(distance, index)` of a row of distances, if it passes
@@ -214,7 +223,7 @@ mod tests {
             ..Features::default()
         };
         let ratio_tested =
-            |candidate: &Features| orb_matches(&reference, candidate, 0.8, 0).ratio_tested;
+            |candidate: &Features| orb_matches(&reference, candidate, 0.8, None).ratio_tested;
         assert_eq!(ratio_tested(&distinct).len(), 1);
         let ambiguous = Features {
             points: vec![[1.0, 0.0], [5.0, 0.0]],
@@ -223,7 +232,12 @@ mod tests {
         };
         assert!(ratio_tested(&ambiguous).is_empty());
         // Without the ratio test the nearest neighbour is kept.
-        assert_eq!(orb_matches(&reference, &ambiguous, 0.8, 0).nearest.len(), 1);
+        assert_eq!(
+            orb_matches(&reference, &ambiguous, 0.8, Some(0))
+                .nearest
+                .len(),
+            1
+        );
         // The gate removes the far twin, so the match is unambiguous again.
         assert_eq!(gated_matches(&reference, &ambiguous, 0.8, 2.0).len(), 1);
     }

@@ -33,13 +33,20 @@ pub fn best_fit(
     reference: &LocalGrid,
     candidate: &LocalGrid,
 ) -> Option<(RigidFit, f64)> {
+    let from_seed = |seed: &Vec<Correspondence>| {
+        let mut pairs = putative.to_vec();
+        pairs.extend(seed.iter().filter(|pair| !putative.contains(pair)));
+        rigid_fit::align_from(seed, &pairs, outlier_thresholds, min_matches)
+    };
+    // A single seed has nothing to be chosen against, nor a rival.
+    if let [seed] = seeds {
+        return from_seed(seed).map(|fit| (fit, 0.0));
+    }
     let walls = sampled_walls(reference);
     let fits: Vec<(i64, RigidFit)> = seeds
         .iter()
         .filter_map(|seed| {
-            let mut pairs = putative.to_vec();
-            pairs.extend(seed.iter().filter(|pair| !putative.contains(pair)));
-            let fit = rigid_fit::align_from(seed, &pairs, outlier_thresholds, min_matches)?;
+            let fit = from_seed(seed)?;
             Some((
                 wall_support(&walls, candidate, fit.candidate_from_reference),
                 fit,
@@ -86,10 +93,12 @@ pub fn wall_support(
 ) -> i64 {
     let geometry = candidate.geometry();
     let size = geometry.size;
+    let (sin, cos) = candidate_from_reference.theta.sin_cos();
+    let Pose2 { x, y, .. } = candidate_from_reference;
     let mut support = 0i64;
-    for point in walls {
-        let Some((row, col)) = geometry.cell_of(candidate_from_reference.transform_point(*point))
-        else {
+    for [px, py] in walls {
+        let mapped = [cos * px - sin * py + x, sin * px + cos * py + y];
+        let Some((row, col)) = geometry.cell_of(mapped) else {
             continue;
         };
         let centre = candidate.get(row, col);

@@ -4,9 +4,9 @@
 //! ([`features`], [`correspondences`]), Algorithm 1 fits a rigid transform ([`rigid_fit`]) and
 //! the [`fitness`] scores it. Without a guess, Algorithm 1 starts from several seeds (the
 //! RANSAC seed of the ratio-tested matches and [`consensus`] sets of plain nearest
-//! neighbours) and keeps the fit with the most wall support ([`hypotheses`]). The result is always `candidate_from_reference`: the pose of the
-//! reference (current robot) grid's frame in the candidate (location) grid's frame, i.e. the
-//! robot pose in the location.
+//! neighbours) and keeps the fit with the most wall support ([`hypotheses`]). The result is
+//! always `candidate_from_reference`: the pose of the reference (current robot) grid's frame
+//! in the candidate (location) grid's frame, i.e. the robot pose in the location.
 //!
 //! Two detectors: ORB, rotation invariant, for localization where no guess exists; and Harris
 //! corners with spatially gated matching for moving along an edge, where the reference grid is
@@ -210,7 +210,7 @@ impl ScanMatcher {
             reference_features,
             candidate_features,
             self.config.ratio_test,
-            MAX_OCTAVE_GAP,
+            (self.config.consensus_seeds > 0).then_some(MAX_OCTAVE_GAP),
         );
         let mut seeds = consensus::consistent_sets(&nearest, self.config.consensus_seeds);
         seeds.push(rigid_fit::ransac_seed(&putative, *thresholds.first()?));
