@@ -64,8 +64,12 @@ impl Mapper {
                 && match verdict {
                     Verdict::Rejected => false,
                     Verdict::Consistent => need_change || nearer,
+                    // A loop closure is verified by feature-based matching (Sec. IV-B): a
+                    // pose from dense refinement alone (no inliers) of a graph prediction
+                    // stays wherever the drifted prediction put it along a corridor.
                     Verdict::Loop => {
-                        candidate.score >= self.config.topomap.loop_score_threshold
+                        candidate.inliers > 0
+                            && candidate.score >= self.config.topomap.loop_score_threshold
                             && candidate.strict_agreement
                                 >= self.config.topomap.loop_strict_agreement
                             && candidate.ambiguity <= self.config.topomap.loop_max_ambiguity
