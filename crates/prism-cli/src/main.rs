@@ -22,7 +22,7 @@ struct Cli {
     /// Configuration file (TOML, see `dump-config`); defaults are used when absent.
     #[arg(long, global = true)]
     config: Option<PathBuf>,
-    /// More log output (-v info, -vv debug).
+    /// More log output (-v info, -vv debug, -vvv trace); `RUST_LOG` overrides it.
     #[arg(short, long, global = true, action = clap::ArgAction::Count)]
     verbose: u8,
     #[command(subcommand)]
@@ -306,7 +306,8 @@ fn main() {
     let level = match cli.verbose {
         0 => "warn",
         1 => "info",
-        _ => "debug",
+        2 => "debug",
+        _ => "trace",
     };
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));

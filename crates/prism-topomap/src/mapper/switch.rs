@@ -152,9 +152,12 @@ impl Mapper {
 
     /// [`Self::match_along`] for a guess from the tracked pose, which may be corrected as far
     /// as the dead reckoning since the last match can have drifted
-    /// ([`Self::tracking_jump`]). A correction must fit better than the guess itself:
-    /// otherwise the guess is kept (with its own fitness), so that weak matches do not walk
-    /// the pose away step by step.
+    /// ([`Self::tracking_jump`]). A correction must fit better than the guess itself, by
+    /// the fitness and without losing strict (one-cell) wall agreement: otherwise the guess is
+    /// kept (with its own fitness), so that weak matches do not walk the pose away step by
+    /// step. The fitness alone is nearly flat over a few degrees of heading (its IoU term
+    /// grows as a turned scan spreads over more known cells); the strict agreement peaks at
+    /// the right heading.
     pub(super) fn match_tracked(
         &mut self,
         grid: &LocalGrid,
@@ -165,7 +168,9 @@ impl Mapper {
         let alignment = self.match_within(grid, location, guess, jump)?;
         let location_grid = self.cache.grid(&self.map, location)?;
         let at_guess = crate::matching::fitness::fitness(grid, &location_grid, guess);
-        if at_guess.score < alignment.score {
+        if at_guess.score < alignment.score
+            && at_guess.strict_agreement <= alignment.strict_agreement
+        {
             return Some(alignment);
         }
         Some(Alignment {
