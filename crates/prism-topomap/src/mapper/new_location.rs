@@ -72,15 +72,12 @@ impl Mapper {
                 ..tracking
             }
         });
-        let grid = match previous {
-            Some(tracking) => self.recent_scans.fuse_into(
-                &snapshot.grid,
-                &self.map,
-                tracking.current,
-                tracking.location_from_base,
-                self.config.topomap.max_edge_length,
-            ),
-            None => (*snapshot.grid).clone(),
+        let (grid, previous) = match previous {
+            Some(tracking) => {
+                let (grid, tracking) = self.fused_origin(snapshot, tracking);
+                (grid, Some(tracking))
+            }
+            None => ((*snapshot.grid).clone(), None),
         };
         let location = Location {
             grid: PackedGrid::pack(&grid),
@@ -128,6 +125,44 @@ impl Mapper {
         self.last_correction_stamp = snapshot.stamp;
         self.last_localization = None;
         self.mark_matched();
+    }
+
+    /// The new location's grid: the creation scan completed by the recent scans
+    /// ([`RecentScans::fuse_into`]), and the odometry link's pose checked once more by
+    /// matching that whole grid, which overlaps the current location more than the scan
+    /// alone, against the current location ([`Self::match_tracked`]). A correction is
+    /// fused again at the corrected pose.
+    fn fused_origin(&mut self, snapshot: &Snapshot, tracking: Tracking) -> (LocalGrid, Tracking) {
+        let max_distance = self.config.topomap.max_edge_length;
+        let fuse = |mapper: &Self, current_from_new: Pose2| {
+            mapper.recent_scans.fuse_into(
+                &snapshot.grid,
+                &mapper.map,
+                tracking.current,
+                current_from_new,
+                max_distance,
+            )
+        };
+        let grid = fuse(self, tracking.location_from_base);
+        let corrected = self
+            .match_tracked(&grid, tracking.current, tracking.location_from_base)
+            .map(|alignment| alignment.candidate_from_reference)
+            .filter(|pose| *pose != tracking.location_from_base);
+        match corrected {
+            Some(current_from_new) => {
+                tracing::debug!(
+                    "frame {}: odometry link corrected by the fused grid by {:?}",
+                    self.frame_index - 1,
+                    tracking.location_from_base.between(&current_from_new)
+                );
+                let tracking = Tracking {
+                    location_from_base: current_from_new,
+                    ..tracking
+                };
+                (fuse(self, current_from_new), tracking)
+            }
+            None => (grid, tracking),
+        }
     }
 
     /// The last verified frame, if the robot is still in its location and it is at most
