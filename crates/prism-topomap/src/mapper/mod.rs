@@ -180,6 +180,9 @@ pub struct Mapper {
     frame_index: u64,
     last_localization_stamp: Option<f64>,
     last_correction_stamp: f64,
+    /// How far (radians) the last match in the current location turned the tracked pose:
+    /// a pose that consecutive matches disagree on is not linked by a shortcut edge.
+    last_correction_turn: f64,
     last_localization: Option<Localization>,
     pending_closures: Vec<PendingClosure>,
     failed_relocalizations: u32,
@@ -285,6 +288,7 @@ impl Mapper {
             frame_index: 0,
             last_localization_stamp: None,
             last_correction_stamp: f64::NEG_INFINITY,
+            last_correction_turn: 0.0,
             last_localization: None,
             pending_closures: Vec::new(),
             failed_relocalizations: 0,

@@ -123,6 +123,7 @@ impl Mapper {
             location_from_base: Pose2::IDENTITY,
         });
         self.last_correction_stamp = snapshot.stamp;
+        self.last_correction_turn = 0.0;
         self.last_localization = None;
         self.mark_matched();
     }
@@ -225,6 +226,7 @@ impl Mapper {
         });
         self.last_verified = None;
         self.last_correction_stamp = snapshot.stamp;
+        self.last_correction_turn = 0.0;
         self.last_localization = None;
         // The pose in the new location is dead reckoning, not a match: the frame does not
         // count as matched (so it is not a verified frame, and the next step runs scan

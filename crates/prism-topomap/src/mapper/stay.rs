@@ -32,6 +32,10 @@ impl Mapper {
                     alignment.inliers
                 );
                 self.mark_matched();
+                self.last_correction_turn = crate::pose::wrap_angle(
+                    alignment.candidate_from_reference.theta - tracking.location_from_base.theta,
+                )
+                .abs();
                 self.set_pose(alignment.candidate_from_reference);
             }
         }

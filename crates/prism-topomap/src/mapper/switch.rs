@@ -115,7 +115,11 @@ impl Mapper {
             };
             let current_from_candidate =
                 tracking.location_from_base * candidate_from_base.inverse();
+            // The edge holds the tracked pose too: one that the last match just turned by
+            // more than the second opinion's tolerance is not known well enough.
+            let settled = self.last_correction_turn <= SECOND_OPINION_ANGLE;
             let linked = verified
+                && settled
                 && self.mode == Mode::Mapping
                 && self.link(
                     tracking.current,
@@ -261,6 +265,7 @@ impl Mapper {
 
     pub(super) fn switch_to(&mut self, location: LocationId, location_from_base: Pose2) {
         self.mark_matched();
+        self.last_correction_turn = 0.0;
         self.tracking = Some(Tracking {
             current: location,
             location_from_base,
