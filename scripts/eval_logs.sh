@@ -17,9 +17,9 @@ printf '%s\n' "${jobs[@]}" | xargs -P 2 -L 1 bash -c './target/release/prism-top
   | python3 -c '
 import json, sys
 rows = [json.loads(line) for line in sys.stdin if line.strip()]
-keys = ["components", "false_edges", "localized_fraction", "revisit_reuse", "locations", "update_ms_median", "localization_ms_median", "peak_rss_mb"]
+keys = ["components", "false_edges", "edges_over_6_deg", "worst_edge_heading_deg", "localized_fraction", "revisit_reuse", "locations", "update_ms_median", "localization_ms_median", "peak_rss_mb"]
 for r in sorted(rows, key=lambda r: (r["log"], r["seed"])):
     print(r["log"].split("/")[-1].split("-corrected")[0], "seed", r["seed"], " ".join(f"{k}={round(r[k], 3)}" for k in keys))
-worst = {k: (max if k in ("components", "false_edges", "update_ms_median", "localization_ms_median", "peak_rss_mb") else min)(r[k] for r in rows) for k in keys}
+worst = {k: (max if k in ("components", "false_edges", "edges_over_6_deg", "worst_edge_heading_deg", "update_ms_median", "localization_ms_median", "peak_rss_mb") else min)(r[k] for r in rows) for k in keys}
 print("worst", " ".join(f"{k}={round(v, 3)}" for k, v in worst.items()))
 '

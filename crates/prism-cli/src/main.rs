@@ -786,6 +786,8 @@ fn eval_log(config: Config, args: &LogArgs, json: bool) -> Result<()> {
         "components": figures.components,
         "false_edges": figures.false_edges,
         "worst_edge_error_m": figures.worst_edge_error_m,
+        "worst_edge_heading_deg": figures.worst_edge_heading_deg,
+        "edges_over_6_deg": figures.edges_over_6_deg,
         "localized_fraction": figures.localized_fraction,
         "revisit_reuse": figures.revisit_reuse,
         "revisits": figures.revisits,

@@ -3,7 +3,9 @@
 //!
 //! - `components`: connected components of the graph;
 //! - `false_edges`: edges whose `u_from_v` differs from the reference relative pose of the two
-//!   locations' creation frames by more than 1.0 m or 10°;
+//!   locations' creation frames by more than 1.0 m or 10°; beside them the worst heading
+//!   error and the edges off by more than 6° (`edges_over_6_deg`), the tail that false
+//!   edges come from, less subject to chance than the count over 10°;
 //! - `localized_fraction`: frames whose estimate (reference pose of the current location's
 //!   creation frame ∘ `location_from_base`) lies within 1.0 m of the frame's reference pose;
 //! - `revisit_reuse`: of the frames within 1 m of an earlier frame at least 10 m of path
@@ -15,6 +17,7 @@ use serde::Serialize;
 
 const FALSE_EDGE_DISTANCE: f64 = 1.0;
 const FALSE_EDGE_ANGLE_DEGREES: f64 = 10.0;
+const TAIL_EDGE_ANGLE_DEGREES: f64 = 6.0;
 const LOCALIZED_DISTANCE: f64 = 1.0;
 const REVISIT_DISTANCE: f64 = 1.0;
 const REVISIT_PATH: f64 = 10.0;
@@ -45,6 +48,10 @@ pub struct LogMetrics {
     pub false_edges: usize,
     /// Largest edge translation error, metres.
     pub worst_edge_error_m: f64,
+    /// Largest edge heading error, degrees.
+    pub worst_edge_heading_deg: f64,
+    /// Edges off the reference by more than 6° of heading.
+    pub edges_over_6_deg: usize,
     /// Share of frames localized within 1 m.
     pub localized_fraction: f64,
     /// Share of revisiting frames attached to an old location.
@@ -58,6 +65,8 @@ pub fn log_metrics(map: &TopoMap, frames: &[FrameRecord], reference: &[Pose2]) -
     let creation = |id: usize| map.location(id).map(|l| l.created_at_frame as usize);
     let mut false_edges = 0;
     let mut worst = 0.0f64;
+    let mut worst_heading = 0.0f64;
+    let mut edges_over_6_deg = 0;
     let edges = map.edges();
     for edge in &edges {
         let (Some(fu), Some(fv)) = (creation(edge.u), creation(edge.v)) else {
@@ -67,6 +76,8 @@ pub fn log_metrics(map: &TopoMap, frames: &[FrameRecord], reference: &[Pose2]) -
         let error = truth.distance_to(&edge.u_from_v);
         let angle = wrap_angle(truth.theta - edge.u_from_v.theta).abs();
         worst = worst.max(error);
+        worst_heading = worst_heading.max(angle.to_degrees());
+        edges_over_6_deg += usize::from(angle > TAIL_EDGE_ANGLE_DEGREES.to_radians());
         if error > FALSE_EDGE_DISTANCE || angle > FALSE_EDGE_ANGLE_DEGREES.to_radians() {
             false_edges += 1;
         }
@@ -107,8 +118,59 @@ pub fn log_metrics(map: &TopoMap, frames: &[FrameRecord], reference: &[Pose2]) -
         components: map.components(),
         false_edges,
         worst_edge_error_m: worst,
+        worst_edge_heading_deg: worst_heading,
+        edges_over_6_deg,
         localized_fraction: localized as f64 / frames.len().max(1) as f64,
         revisit_reuse: reused as f64 / revisits.max(1) as f64,
         revisits,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use prism_topomap::graph::Location;
+    use prism_topomap::grid::{GridGeometry, LocalGrid, PackedGrid};
+
+    fn location_at(frame: u64) -> Location {
+        Location {
+            grid: PackedGrid::pack(&LocalGrid::unknown(GridGeometry::new(0.1, 1.0))),
+            descriptor: vec![0.0; 4],
+            odom_from_location: Pose2::IDENTITY,
+            odometer_at_creation: 0.0,
+            created_at_frame: frame,
+            created_at_stamp: frame as f64,
+            truth: None,
+        }
+    }
+
+    #[test]
+    fn edges_are_judged_by_translation_and_heading() {
+        // Frames 0, 1, 2, 3 on a straight line, 2 m apart; one location per frame.
+        let reference: Vec<Pose2> = (0..4)
+            .map(|k| Pose2::new(2.0 * k as f64, 0.0, 0.0))
+            .collect();
+        let mut map = TopoMap::new();
+        let ids: Vec<_> = (0..4).map(|k| map.add_location(location_at(k))).collect();
+        let exact = Pose2::new(2.0, 0.0, 0.0);
+        map.add_edge(ids[0], ids[1], exact);
+        map.add_edge(ids[1], ids[2], Pose2::new(2.0, 0.0, 7f64.to_radians()));
+        map.add_edge(ids[2], ids[3], Pose2::new(2.0, 0.0, -12f64.to_radians()));
+        map.add_edge(ids[0], ids[3], Pose2::new(7.5, 0.0, 0.0));
+        let frames: Vec<FrameRecord> = (0..4)
+            .map(|k| FrameRecord {
+                stamp: k as f64,
+                location: Some(k),
+                location_from_base: Pose2::IDENTITY,
+            })
+            .collect();
+        let figures = log_metrics(&map, &frames, &reference);
+        assert_eq!(figures.components, 1);
+        // 12° off and 1.5 m off are false; 7° is only in the tail.
+        assert_eq!(figures.false_edges, 2);
+        assert_eq!(figures.edges_over_6_deg, 2);
+        assert!((figures.worst_edge_heading_deg - 12.0).abs() < 1e-9);
+        assert!((figures.worst_edge_error_m - 1.5).abs() < 1e-9);
+        assert_eq!(figures.localized_fraction, 1.0);
     }
 }

@@ -159,9 +159,9 @@ impl Mapper {
     /// ([`Self::tracking_jump`]). A correction must fit better than the guess itself, by
     /// the fitness and without losing strict (one-cell) wall agreement: otherwise the guess is
     /// kept (with its own fitness), so that weak matches do not walk the pose away step by
-    /// step. The fitness alone is nearly flat over a few degrees of heading (its IoU term
-    /// grows as a turned scan spreads over more known cells); the strict agreement peaks at
-    /// the right heading.
+    /// step; a kept guess that scores below `score_threshold` is no match. The fitness alone
+    /// is nearly flat over a few degrees of heading (its IoU term grows as a turned scan
+    /// spreads over more known cells); the strict agreement peaks at the right heading.
     pub(super) fn match_tracked(
         &mut self,
         grid: &LocalGrid,
@@ -176,6 +176,10 @@ impl Mapper {
             && at_guess.strict_agreement <= alignment.strict_agreement
         {
             return Some(alignment);
+        }
+        // A kept guess is a match only if it fits well enough to be accepted itself.
+        if at_guess.score < self.edge_matcher.config().score_threshold {
+            return None;
         }
         Some(Alignment {
             candidate_from_reference: guess,
