@@ -12,7 +12,7 @@
 //!   before, the share whose current location was created at least 10 m of path before.
 
 use prism_topomap::graph::TopoMap;
-use prism_topomap::pose::{Pose2, wrap_angle};
+use prism_topomap::pose::Pose2;
 use serde::Serialize;
 
 const FALSE_EDGE_DISTANCE: f64 = 1.0;
@@ -74,7 +74,7 @@ pub fn log_metrics(map: &TopoMap, frames: &[FrameRecord], reference: &[Pose2]) -
         };
         let truth = reference[fu].between(&reference[fv]);
         let error = truth.distance_to(&edge.u_from_v);
-        let angle = wrap_angle(truth.theta - edge.u_from_v.theta).abs();
+        let angle = truth.angle_to(&edge.u_from_v);
         worst = worst.max(error);
         worst_heading = worst_heading.max(angle.to_degrees());
         edges_over_6_deg += usize::from(angle > TAIL_EDGE_ANGLE_DEGREES.to_radians());

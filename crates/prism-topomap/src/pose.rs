@@ -78,6 +78,12 @@ impl Pose2 {
         (self.x - other.x).hypot(self.y - other.y)
     }
 
+    /// Absolute difference of the headings of two poses expressed in the same frame, in
+    /// `[0, π]` radians.
+    pub fn angle_to(&self, other: &Pose2) -> f64 {
+        wrap_angle(self.theta - other.theta).abs()
+    }
+
     /// `self⁻¹ * other`: the pose of `other` seen from `self`, when both are given in one frame.
     pub fn between(&self, other: &Pose2) -> Pose2 {
         self.inverse() * *other
@@ -135,6 +141,14 @@ mod tests {
         assert!((wrap_angle(-PI) - PI).abs() < 1e-12);
         assert!((wrap_angle(3.0 * PI / 2.0) + PI / 2.0).abs() < 1e-12);
         assert!(wrap_angle(f64::NAN).is_nan());
+    }
+
+    #[test]
+    fn headings_differ_across_the_wrap_by_the_short_way() {
+        let a = Pose2::new(0.0, 0.0, PI - 0.1);
+        let b = Pose2::new(5.0, 0.0, -PI + 0.1);
+        assert!((a.angle_to(&b) - 0.2).abs() < 1e-12);
+        assert!((b.angle_to(&a) - 0.2).abs() < 1e-12);
     }
 
     proptest! {

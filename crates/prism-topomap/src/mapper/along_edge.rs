@@ -75,9 +75,7 @@ impl Mapper {
                 location_from_base: alignment.candidate_from_reference,
             });
             self.last_correction_stamp = snapshot.stamp;
-            self.last_correction_turn =
-                crate::pose::wrap_angle(alignment.candidate_from_reference.theta - guess.theta)
-                    .abs();
+            self.last_correction_turn = alignment.candidate_from_reference.angle_to(&guess);
             self.stats.edge_moves += 1;
             self.mark_matched();
             events.push(Event::MovedAlongEdge {

@@ -68,7 +68,7 @@ pub fn judge(
 ) -> Verdict {
     let agrees = |predicted: Pose2, distance: f64, angle: f64| {
         predicted.distance_to(&candidate_from_base) <= distance
-            && wrap_angle(predicted.theta - candidate_from_base.theta).abs() <= angle
+            && predicted.angle_to(&candidate_from_base) <= angle
     };
     if let Some(path) = map.shortest_path(robot.current, candidate, PATH_SEARCH_LIMIT) {
         let predicted = path.start_from_goal.inverse() * robot.location_from_base;
@@ -161,6 +161,6 @@ impl PendingClosure {
             return false;
         };
         predicted.distance_to(&candidate_from_base) <= CONFIRMATION_DISTANCE
-            && wrap_angle(predicted.theta - candidate_from_base.theta).abs() <= CONFIRMATION_ANGLE
+            && predicted.angle_to(&candidate_from_base) <= CONFIRMATION_ANGLE
     }
 }

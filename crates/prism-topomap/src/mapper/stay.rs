@@ -32,10 +32,9 @@ impl Mapper {
                     alignment.inliers
                 );
                 self.mark_matched();
-                self.last_correction_turn = crate::pose::wrap_angle(
-                    alignment.candidate_from_reference.theta - tracking.location_from_base.theta,
-                )
-                .abs();
+                self.last_correction_turn = alignment
+                    .candidate_from_reference
+                    .angle_to(&tracking.location_from_base);
                 self.set_pose(alignment.candidate_from_reference);
             }
         }

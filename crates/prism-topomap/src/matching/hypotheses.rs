@@ -14,7 +14,7 @@
 use super::correspondences::Correspondence;
 use super::rigid_fit::{self, RigidFit};
 use crate::grid::{Cell, LocalGrid};
-use crate::pose::{Pose2, wrap_angle};
+use crate::pose::Pose2;
 
 /// Wall cells sampled from the reference grid, at most.
 const SAMPLED_WALLS: usize = 600;
@@ -58,7 +58,7 @@ pub fn best_fit(
         .iter()
         .filter(|(_, fit)| {
             let (a, b) = (fit.candidate_from_reference, best.candidate_from_reference);
-            a.distance_to(&b) > RIVAL_DISTANCE || wrap_angle(a.theta - b.theta).abs() > RIVAL_ANGLE
+            a.distance_to(&b) > RIVAL_DISTANCE || a.angle_to(&b) > RIVAL_ANGLE
         })
         .map(|(support, _)| *support)
         .max();

@@ -69,8 +69,7 @@ impl Jump {
 
     /// True when `pose` lies within the thresholds of `guess`.
     pub fn admits(&self, guess: Pose2, pose: Pose2) -> bool {
-        let turn = crate::pose::wrap_angle(pose.theta - guess.theta).abs();
-        pose.distance_to(&guess) <= self.distance && turn <= self.angle
+        pose.distance_to(&guess) <= self.distance && pose.angle_to(&guess) <= self.angle
     }
 }
 
