@@ -5,10 +5,11 @@
 //! returned (error, score, strict agreement, inliers, ambiguity, milliseconds).
 //!
 //! ```text
-//! cargo run --release -p prism-eval --example orb_pairs [WORLD] > pairs.csv
+//! cargo run --release -p prism-eval --example orb_pairs [WORLD] [SEEDS] > pairs.csv
 //! ```
 //!
-//! `WORLD` is a world spec as `sim` takes it (default `procedural:0`). It is how the matcher's
+//! `WORLD` is a world spec as `sim` takes it (default `procedural:0`); `SEEDS`, the matcher's
+//! `consensus_seeds` (default 0). It is how the matcher's
 //! failures were sorted into "no correct matches", "correct matches but a wrong seed" and
 //! "correct fit but a low score" while the consensus seeds were built.
 
@@ -28,7 +29,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let spec = std::env::args()
         .nth(1)
         .unwrap_or_else(|| "procedural:0".into());
-    let config = Config::default();
+    let seeds: usize = std::env::args().nth(2).and_then(|s| s.parse().ok()).unwrap_or(0);
+    let mut config = Config::default();
+    config.scan_matching.consensus_seeds = seeds;
     let pairs = world_pairs(&spec, &config)?;
     let matcher = ScanMatcher::new(config.scan_matching.clone());
     println!(
