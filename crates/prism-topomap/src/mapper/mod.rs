@@ -190,6 +190,9 @@ pub struct Mapper {
     edge_origins: Vec<EdgeOrigin>,
     left_location: Option<(LocationId, u64)>,
     previous_scan: Option<Arc<LocalGrid>>,
+    /// This frame's scan odometry, put off because the previous frame was matched: it runs
+    /// only if no match fixes the pose at this frame ([`Self::run_deferred_scan_odometry`]).
+    deferred_scan_odometry: Option<odometry::DeferredIncrement>,
     recent_scans: RecentScans,
     /// The last match that fixed the robot pose in a location.
     last_match: LastMatch,
@@ -296,6 +299,7 @@ impl Mapper {
             edge_origins: Vec::new(),
             left_location: None,
             previous_scan: None,
+            deferred_scan_odometry: None,
             recent_scans: RecentScans::default(),
             last_match: LastMatch::default(),
             last_verified: None,
@@ -399,6 +403,7 @@ impl Mapper {
         let increment = self.dead_reckon(frame.odom_from_base, frame_index);
 
         let grid = Arc::new(LocalGrid::from_range(&frame.range, &self.config.grid));
+        self.deferred_scan_odometry = None;
         if let (Some(before), Some(increment)) = (before, increment) {
             self.refine_increment(&grid, before, increment, stamp, elapsed);
         }

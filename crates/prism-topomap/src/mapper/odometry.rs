@@ -1,12 +1,24 @@
 //! Dead reckoning between frames: odometry increments, scan odometry, a monotonic clock.
 
 use super::*;
+use crate::config::TopoMapConfig;
 
 /// Standard deviation of a scan-to-scan match's heading, radians (measured on FR079 against
 /// the reference poses: mean absolute error 0.008 rad).
 const SCAN_HEADING_STD: f64 = 0.01;
 /// Standard deviation of a scan-to-scan match's position, metres (mean error 0.02–0.04 m).
 const SCAN_POSITION_STD: f64 = 0.03;
+
+/// A scan odometry step put off until this frame's match against a location has failed.
+pub(super) struct DeferredIncrement {
+    previous_grid: Arc<LocalGrid>,
+    /// The tracked pose before the increment.
+    before: Pose2,
+    /// The wheel odometry increment.
+    increment: Pose2,
+    /// Seconds of the increment.
+    dt: f64,
+}
 
 /// Largest correction of the tracked pose by one match, metres and radians.
 const MAX_TRACKING_JUMP: f64 = 1.5;
@@ -20,6 +32,29 @@ fn weight(prior_variance: f64, measurement_std: f64) -> f64 {
         prior_variance / total
     } else {
         0.0
+    }
+}
+
+/// `base` widened by three standard deviations of the dead-reckoning error after `elapsed`
+/// seconds and `travelled` metres: a heading random walk `σ_θ = odometry_heading_std · √t`
+/// and, from it and the speed noise, `σ_p = σ_θ · d + odometry_speed_std · t`. Capped at
+/// [`MAX_TRACKING_JUMP`] and [`MAX_TRACKING_TURN`]; negative or non-finite inputs give `base`
+/// or the caps, never NaN.
+fn drift_jump(base: Jump, topomap: &TopoMapConfig, elapsed: f64, travelled: f64) -> Jump {
+    let positive = |value: f64| if value > 0.0 { value } else { 0.0 };
+    let (elapsed, travelled) = (positive(elapsed), positive(travelled));
+    let heading_std = topomap.odometry_heading_std * elapsed.sqrt();
+    let position_std = heading_std * travelled + topomap.odometry_speed_std * elapsed;
+    let finite_or = |value: f64, cap: f64| {
+        if value.is_finite() {
+            value.min(cap)
+        } else {
+            cap
+        }
+    };
+    Jump {
+        distance: finite_or(base.distance + 3.0 * position_std, MAX_TRACKING_JUMP),
+        angle: finite_or(base.angle + 3.0 * heading_std, MAX_TRACKING_TURN),
     }
 }
 
@@ -54,8 +89,13 @@ impl Mapper {
     /// [`SCAN_HEADING_STD`] and [`SCAN_POSITION_STD`]. So on a keyframe log (seconds between
     /// scans) the scan match fixes the heading, while at 10 Hz it barely moves an already good
     /// increment, which its own errors would otherwise make worse.
-    /// It runs only when no match against a location has fixed the pose at the previous frame
-    /// or within `pose_correction_period`, so that it costs nothing while those succeed.
+    ///
+    /// Within `pose_correction_period` of a match against a location it does not run: the
+    /// pose is fresh. Right after a frame that a match fixed it is put off
+    /// ([`DeferredIncrement`]): this frame's own match will most likely fix the pose, and only
+    /// if none does ([`Self::run_deferred_scan_odometry`]) is the increment refined. On a
+    /// keyframe log the increment after a matched frame carries seconds of heading drift (on
+    /// Intel seed 8 a 7° error at frame 233, whose match failed, became a 13° odometry link).
     pub(super) fn refine_increment(
         &mut self,
         grid: &LocalGrid,
@@ -67,17 +107,66 @@ impl Mapper {
         let Some(previous_grid) = self.previous_scan.take() else {
             return;
         };
-        if self.last_match.frame.saturating_add(1) == self.frame_index
-            || stamp - self.last_match.stamp <= self.config.topomap.pose_correction_period
-        {
+        if stamp - self.last_match.stamp <= self.config.topomap.pose_correction_period {
             return;
         }
-        let previous_features = self.edge_matcher.features(&previous_grid);
-        let alignment = match self.edge_matcher.align_with_guess(
+        if self.last_match.frame.saturating_add(1) == self.frame_index {
+            self.deferred_scan_odometry = Some(DeferredIncrement {
+                previous_grid,
+                before,
+                increment,
+                dt,
+            });
+            return;
+        }
+        self.apply_scan_odometry(grid, &previous_grid, before, increment, dt);
+    }
+
+    /// Runs the scan odometry put off by [`Self::refine_increment`], unless a match has fixed
+    /// the pose at this frame since.
+    pub(super) fn run_deferred_scan_odometry(&mut self, grid: &LocalGrid) {
+        let Some(deferred) = self.deferred_scan_odometry.take() else {
+            return;
+        };
+        if self.last_match.frame == self.frame_index {
+            return;
+        }
+        self.apply_scan_odometry(
             grid,
-            &previous_grid,
+            &deferred.previous_grid,
+            deferred.before,
+            deferred.increment,
+            deferred.dt,
+        );
+    }
+
+    /// Matches `grid` against the previous scan along `increment` and fuses the two
+    /// estimates of the increment (see [`Self::refine_increment`]); the tracked pose takes
+    /// the fused increment if it is still `before · increment`. The match may move the
+    /// increment by the jump thresholds widened by the drift of `dt` seconds
+    /// ([`drift_jump`]): with the fixed 0.1 rad, every scan odometry failure on Intel seed 8
+    /// (9 of 89) was a rejected jump, after steps of several seconds.
+    fn apply_scan_odometry(
+        &mut self,
+        grid: &LocalGrid,
+        previous_grid: &LocalGrid,
+        before: Pose2,
+        increment: Pose2,
+        dt: f64,
+    ) {
+        let previous_features = self.edge_matcher.features(previous_grid);
+        let jump = drift_jump(
+            Jump::of(&self.config.scan_matching_along_edge),
+            &self.config.topomap,
+            dt,
+            increment.translation_norm(),
+        );
+        let alignment = match self.edge_matcher.align_with_guess_within(
+            grid,
+            previous_grid,
             &previous_features,
             increment,
+            jump,
         ) {
             Ok(alignment) => alignment,
             Err(failure) => {
@@ -88,16 +177,30 @@ impl Mapper {
                 return;
             }
         };
-        // A match whose walls agree no better than the odometry guess's is noise; the strict
-        // (one-cell) agreement resolves the small corrections that the fitness does not.
-        let at_guess = crate::matching::fitness::fitness(grid, &previous_grid, increment);
-        if at_guess.strict_agreement >= alignment.strict_agreement {
-            return;
-        }
         let topomap = &self.config.topomap;
         let dt = dt.max(0.0);
         let heading_weight = weight(topomap.odometry_heading_std.powi(2) * dt, SCAN_HEADING_STD);
         let position_weight = weight((topomap.odometry_speed_std * dt).powi(2), SCAN_POSITION_STD);
+        // Where the odometry increment is the more precise estimate (a short step), a match
+        // whose walls agree no better than the increment's is noise; the strict (one-cell)
+        // agreement resolves the small corrections that the fitness does not. Where the
+        // match is the more precise one (seconds of heading drift), that test says nothing:
+        // the strict agreement saturates (1.000 at an increment 7° off on Intel seed 8), and
+        // of the matches it refused on Intel 58 in 75 were closer to the truth than the
+        // increment, against 79 in 739 on FR079.
+        let at_guess = crate::matching::fitness::fitness(grid, previous_grid, increment);
+        if heading_weight <= 0.5 && at_guess.strict_agreement >= alignment.strict_agreement {
+            tracing::trace!(
+                "frame {}: scan odometry kept the odometry increment {increment:?} (strict agreement {:.3}, score {:.3}) over {:?} ({:.3}, {:.3})",
+                self.frame_index - 1,
+                at_guess.strict_agreement,
+                at_guess.score,
+                alignment.candidate_from_reference,
+                alignment.strict_agreement,
+                alignment.score
+            );
+            return;
+        }
         let scan = alignment.candidate_from_reference;
         let fused = Pose2::new(
             increment.x + position_weight * (scan.x - increment.x),
@@ -116,30 +219,18 @@ impl Mapper {
         }
     }
 
-    /// How far a match may move the tracked pose: the configured jump thresholds plus three
-    /// standard deviations of the dead-reckoning error since the pose was last fixed, a
-    /// heading random walk `σ_θ = odometry_heading_std · √t` and, from it and the speed noise,
-    /// `σ_p = σ_θ · d + odometry_speed_std · t` after `t` seconds and `d` metres. Capped at
-    /// [`MAX_TRACKING_JUMP`] and [`MAX_TRACKING_TURN`].
+    /// How far a match may move the tracked pose: the configured jump thresholds widened by
+    /// the dead-reckoning error since the pose was last fixed ([`drift_jump`]).
     pub(super) fn tracking_jump(&self) -> Jump {
-        let base = Jump::of(&self.config.scan_matching_along_edge);
-        let topomap = &self.config.topomap;
         let now = self.previous_stamp.unwrap_or(f64::NEG_INFINITY);
         let elapsed = (now - self.last_match.stamp).clamp(0.0, f64::MAX);
         let travelled = (self.odometer - self.last_match.odometer).clamp(0.0, f64::MAX);
-        let heading_std = topomap.odometry_heading_std * elapsed.sqrt();
-        let position_std = heading_std * travelled + topomap.odometry_speed_std * elapsed;
-        let finite_or = |value: f64, cap: f64| {
-            if value.is_finite() {
-                value.min(cap)
-            } else {
-                cap
-            }
-        };
-        Jump {
-            distance: finite_or(base.distance + 3.0 * position_std, MAX_TRACKING_JUMP),
-            angle: finite_or(base.angle + 3.0 * heading_std, MAX_TRACKING_TURN),
-        }
+        drift_jump(
+            Jump::of(&self.config.scan_matching_along_edge),
+            &self.config.topomap,
+            elapsed,
+            travelled,
+        )
     }
 
     /// Stamps that go backwards are held at the latest stamp seen (with a warning), so that
@@ -157,5 +248,43 @@ impl Mapper {
         };
         self.previous_stamp = Some(stamp);
         stamp
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn base() -> Jump {
+        Jump {
+            distance: 0.5,
+            angle: 0.1,
+        }
+    }
+
+    #[test]
+    fn drift_jump_widens_with_the_heading_random_walk() {
+        let topomap = TopoMapConfig::default();
+        assert_eq!(drift_jump(base(), &topomap, 0.0, 0.0), base());
+        // A 5 s keyframe step of 0.3 m: 3 σ_θ = 3 · 0.025 · √5 ≈ 0.168 rad on top of 0.1.
+        let step = drift_jump(base(), &topomap, 5.0, 0.3);
+        let heading_std = topomap.odometry_heading_std * 5.0_f64.sqrt();
+        assert!((step.angle - (0.1 + 3.0 * heading_std)).abs() < 1e-12);
+        let position_std = heading_std * 0.3 + topomap.odometry_speed_std * 5.0;
+        assert!((step.distance - (0.5 + 3.0 * position_std)).abs() < 1e-12);
+        // A quarter of the time, half the heading spread.
+        let shorter = drift_jump(base(), &topomap, 1.25, 0.0);
+        assert!((shorter.angle - 0.1 - 0.5 * 3.0 * heading_std).abs() < 1e-12);
+    }
+
+    #[test]
+    fn drift_jump_is_capped_and_never_nan() {
+        let topomap = TopoMapConfig::default();
+        let far = drift_jump(base(), &topomap, 1e6, 1e6);
+        assert_eq!((far.distance, far.angle), (MAX_TRACKING_JUMP, MAX_TRACKING_TURN));
+        let odd = drift_jump(base(), &topomap, f64::NAN, -3.0);
+        assert_eq!(odd, base());
+        let infinite = drift_jump(base(), &topomap, f64::INFINITY, 0.0);
+        assert_eq!(infinite.angle, MAX_TRACKING_TURN);
     }
 }

@@ -38,6 +38,7 @@ impl Mapper {
                 self.set_pose(alignment.candidate_from_reference);
             }
         }
+        self.run_deferred_scan_odometry(&snapshot.grid);
         let location_from_base = self
             .tracking
             .map_or(tracking.location_from_base, |t| t.location_from_base);
