@@ -39,7 +39,7 @@ use crate::matching::{Alignment, Jump, ScanMatcher};
 use crate::place::{FlatIndex, PlaceRecognizer, ScanContext};
 use crate::pose::Pose2;
 use gates::{PendingClosure, RobotState, Verdict};
-use localization::{Localization, Snapshot};
+use localization::{Localization, LocalizedCandidate, Snapshot};
 use location_features::FeatureCache;
 use recent_scans::RecentScans;
 use std::sync::Arc;
@@ -151,8 +151,12 @@ const OLDER_NEIGHBOUR_MARGIN: f64 = 0.25;
 const NEWER_NEIGHBOUR_MARGIN: f64 = 1.0;
 /// How far along the graph nearby locations are looked for, metres.
 const NEARBY_SEARCH_PATH: f64 = 100.0;
-/// A consistently localized older location is taken even when it is this much farther.
-const OLDER_PREFERENCE: f64 = 1.5;
+/// A consistently localized older location is taken even when its origin is this much
+/// farther than the current one's, metres. Of two copies of a place the older one is the
+/// map's; a 180° laser that comes back the other way sees an old location well only near
+/// the far end of its grid (on the twenty log runs 3.0 rather than 1.5 m: least
+/// revisit_reuse 0.774 → 0.831, false edges 2 → 3, edges over 6° 28 → 32).
+const OLDER_PREFERENCE: f64 = 3.0;
 /// Frames during which the location just left can only be re-entered by a handover.
 const NO_RETURN_FRAMES: u64 = 10;
 /// A second opinion agrees with a localized pose within these, metres and radians.
@@ -511,11 +515,27 @@ impl Mapper {
         {
             self.run_localization(snapshot);
         }
-        let best = self.last_localization.as_ref().and_then(|l| {
-            l.matched
-                .first()
-                .map(|c| (c.location, l.location_from_base(c, snapshot.odom_from_base)))
-        });
+        // Placing the robot in a loaded map closes a loop against the whole map: it needs the
+        // loop-closure acceptance and a second localization that confirms it. The Intel lab
+        // has rooms that match each other turned by 90°; from the first acceptable match
+        // alone, the end-to-end test once relocalized 9.6 m off and tracked the wrong place.
+        let acceptable: Vec<(LocationId, Pose2)> = self
+            .last_localization
+            .as_ref()
+            .map(|l| {
+                l.matched
+                    .iter()
+                    .filter(|c| self.passes_loop_acceptance(c))
+                    .map(|c| (c.location, l.location_from_base(c, snapshot.odom_from_base)))
+                    .collect()
+            })
+            .unwrap_or_default();
+        let stamp = self.last_localization.as_ref().map_or(snapshot.stamp, |l| l.stamp);
+        let best = acceptable
+            .into_iter()
+            .find(|(location, location_from_base)| {
+                self.loop_confirmed(*location, *location_from_base, stamp, snapshot)
+            });
         if let Some((location, location_from_base)) = best {
             tracing::info!("frame {frame_index}: relocalized in location {location}");
             self.tracking = Some(Tracking {

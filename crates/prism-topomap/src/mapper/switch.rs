@@ -68,11 +68,7 @@ impl Mapper {
                     // pose from dense refinement alone (no inliers) of a graph prediction
                     // stays wherever the drifted prediction put it along a corridor.
                     Verdict::Loop => {
-                        candidate.inliers > 0
-                            && candidate.score >= self.config.topomap.loop_score_threshold
-                            && candidate.strict_agreement
-                                >= self.config.topomap.loop_strict_agreement
-                            && candidate.ambiguity <= self.config.topomap.loop_max_ambiguity
+                        self.passes_loop_acceptance(&candidate)
                             && self.loop_confirmed(
                                 candidate.location,
                                 candidate_from_base,
@@ -305,6 +301,17 @@ impl Mapper {
     /// True when an independent match confirms the loop candidate: a match from another
     /// localization, or of another location (the same one or one close along the graph to it)
     /// in the same localization. Otherwise the candidate is remembered for later.
+    /// The loop-closure acceptance of a localization match: feature inliers (a pose from
+    /// dense refinement alone stays where its guess put it), `loop_score_threshold`,
+    /// `loop_strict_agreement` and `loop_max_ambiguity`.
+    pub(super) fn passes_loop_acceptance(&self, candidate: &LocalizedCandidate) -> bool {
+        let topomap = &self.config.topomap;
+        candidate.inliers > 0
+            && candidate.score >= topomap.loop_score_threshold
+            && candidate.strict_agreement >= topomap.loop_strict_agreement
+            && candidate.ambiguity <= topomap.loop_max_ambiguity
+    }
+
     pub(super) fn loop_confirmed(
         &mut self,
         location: LocationId,
