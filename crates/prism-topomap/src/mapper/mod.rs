@@ -517,7 +517,7 @@ impl Mapper {
         }
         // Placing the robot in a loaded map closes a loop against the whole map: it needs the
         // loop-closure acceptance and a second localization that confirms it. The Intel lab
-        // has rooms that match each other turned by 90°; from the first acceptable match
+        // has rooms that match each other turned by about 85°; from the first acceptable match
         // alone, the end-to-end test once relocalized 9.6 m off and tracked the wrong place.
         let acceptable: Vec<(LocationId, Pose2)> = self
             .last_localization

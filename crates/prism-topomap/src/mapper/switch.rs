@@ -298,9 +298,6 @@ impl Mapper {
             .then_some((location, alignment.candidate_from_reference))
     }
 
-    /// True when an independent match confirms the loop candidate: a match from another
-    /// localization, or of another location (the same one or one close along the graph to it)
-    /// in the same localization. Otherwise the candidate is remembered for later.
     /// The loop-closure acceptance of a localization match: feature inliers (a pose from
     /// dense refinement alone stays where its guess put it), `loop_score_threshold`,
     /// `loop_strict_agreement` and `loop_max_ambiguity`.
@@ -312,6 +309,9 @@ impl Mapper {
             && candidate.ambiguity <= topomap.loop_max_ambiguity
     }
 
+    /// True when an independent match confirms the loop candidate: a match from another
+    /// localization, or of another location (the same one or one close along the graph to it)
+    /// in the same localization. Otherwise the candidate is remembered for later.
     pub(super) fn loop_confirmed(
         &mut self,
         location: LocationId,
