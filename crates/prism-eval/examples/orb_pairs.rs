@@ -29,7 +29,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let spec = std::env::args()
         .nth(1)
         .unwrap_or_else(|| "procedural:0".into());
-    let seeds: usize = std::env::args().nth(2).and_then(|s| s.parse().ok()).unwrap_or(0);
+    let seeds: usize = std::env::args()
+        .nth(2)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0);
     let mut config = Config::default();
     config.scan_matching.consensus_seeds = seeds;
     let pairs = world_pairs(&spec, &config)?;

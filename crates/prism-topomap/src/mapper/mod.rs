@@ -530,7 +530,10 @@ impl Mapper {
                     .collect()
             })
             .unwrap_or_default();
-        let stamp = self.last_localization.as_ref().map_or(snapshot.stamp, |l| l.stamp);
+        let stamp = self
+            .last_localization
+            .as_ref()
+            .map_or(snapshot.stamp, |l| l.stamp);
         let best = acceptable
             .into_iter()
             .find(|(location, location_from_base)| {

@@ -281,7 +281,10 @@ mod tests {
     fn drift_jump_is_capped_and_never_nan() {
         let topomap = TopoMapConfig::default();
         let far = drift_jump(base(), &topomap, 1e6, 1e6);
-        assert_eq!((far.distance, far.angle), (MAX_TRACKING_JUMP, MAX_TRACKING_TURN));
+        assert_eq!(
+            (far.distance, far.angle),
+            (MAX_TRACKING_JUMP, MAX_TRACKING_TURN)
+        );
         let odd = drift_jump(base(), &topomap, f64::NAN, -3.0);
         assert_eq!(odd, base());
         let infinite = drift_jump(base(), &topomap, f64::INFINITY, 0.0);
