@@ -9,6 +9,10 @@ const SCAN_HEADING_STD: f64 = 0.01;
 /// Standard deviation of a scan-to-scan match's position, metres (mean error 0.02–0.04 m).
 const SCAN_POSITION_STD: f64 = 0.03;
 
+/// Largest correction of the tracked pose by one match, metres and radians.
+const MAX_TRACKING_JUMP: f64 = 1.5;
+const MAX_TRACKING_TURN: f64 = 0.35;
+
 /// A scan odometry step put off until this frame's match against a location has failed.
 pub(super) struct DeferredIncrement {
     previous_grid: Arc<LocalGrid>,
@@ -19,10 +23,6 @@ pub(super) struct DeferredIncrement {
     /// Seconds of the increment.
     dt: f64,
 }
-
-/// Largest correction of the tracked pose by one match, metres and radians.
-const MAX_TRACKING_JUMP: f64 = 1.5;
-const MAX_TRACKING_TURN: f64 = 0.35;
 
 /// The weight of a measurement of standard deviation `measurement_std` against a prior of
 /// variance `prior_variance`: `σ_p² / (σ_p² + σ_m²)`.
@@ -223,13 +223,11 @@ impl Mapper {
     /// the dead-reckoning error since the pose was last fixed ([`drift_jump`]).
     pub(super) fn tracking_jump(&self) -> Jump {
         let now = self.previous_stamp.unwrap_or(f64::NEG_INFINITY);
-        let elapsed = (now - self.last_match.stamp).clamp(0.0, f64::MAX);
-        let travelled = (self.odometer - self.last_match.odometer).clamp(0.0, f64::MAX);
         drift_jump(
             Jump::of(&self.config.scan_matching_along_edge),
             &self.config.topomap,
-            elapsed,
-            travelled,
+            now - self.last_match.stamp,
+            self.odometer - self.last_match.odometer,
         )
     }
 
