@@ -5,13 +5,17 @@ Reads the CSVs that `cargo run --release -p prism-eval --example orb_pairs WORLD
 (one per world) and, for every combination of minimum score, minimum strict wall agreement,
 maximum ambiguity and minimum inliers, counts the accepted matches, the wrong ones among them
 (farther than 0.5 m from the truth, as in Table IV) and the recall of the pairs with IoU > 0.5.
+Every match must also pass the mapper's odometry drift gate (`mapper/gates.rs`): within
+`drift_offset + heading_drift * travelled * sqrt(elapsed)` metres of the pair's odometry guess.
 Prints the Pareto front: each row is the best recall at a precision above the row before.
 
-Usage: scripts/acceptance_sweep.py pairs-*.csv
+Usage: scripts/acceptance_sweep.py [--drift-offset M] [--heading-drift K] pairs-*.csv
+(defaults: the mapper's, 2.0 m and 0.015; --heading-drift inf turns the gate off)
 """
+import argparse
 import csv
 import itertools
-import sys
+import math
 
 CORRECT_DISTANCE = 0.5
 SCORES = [0.6, 0.65, 0.7, 0.75, 0.8, 0.85, 0.9]
@@ -20,13 +24,16 @@ AMBIGUITY = [0.7, 0.8, 0.9, 1.01]
 INLIERS = [0, 10, 20]
 
 
-def load(paths):
+def load(paths, drift_offset, heading_drift):
     pairs, returned = 0, []
     for path in paths:
         for row in csv.DictReader(open(path)):
             pairs += 1
             high = float(row["iou"]) > 0.5
-            if row["result"] != "ok":
+            root_elapsed = math.sqrt(max(float(row["elapsed_s"]), 0.0))
+            run = float(row["travelled_m"]) * root_elapsed
+            tolerance = math.inf if math.isinf(heading_drift) else drift_offset + heading_drift * run
+            if row["result"] != "ok" or not float(row["from_guess_m"]) <= tolerance:
                 returned.append(None if not high else ("miss",))
                 continue
             returned.append((
@@ -41,9 +48,12 @@ def load(paths):
 
 
 def main():
-    if len(sys.argv) < 2:
-        sys.exit(__doc__)
-    pairs, rows = load(sys.argv[1:])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--drift-offset", type=float, default=2.0)
+    parser.add_argument("--heading-drift", type=float, default=0.015)
+    parser.add_argument("csv", nargs="+")
+    args = parser.parse_args()
+    pairs, rows = load(args.csv, args.drift_offset, args.heading_drift)
     high = sum(1 for r in rows if r is not None and r[0] in (True, "miss"))
     matches = [r for r in rows if r is not None and len(r) == 6]
     results = []

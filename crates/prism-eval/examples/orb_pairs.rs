@@ -38,7 +38,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let pairs = world_pairs(&spec, &config)?;
     let matcher = ScanMatcher::new(config.scan_matching.clone());
     println!(
-        "pair,iou,distance,turn_deg,ratio_matches,ratio_correct,nearest_correct,consensus,consensus_correct,truth_score,truth_strict,result,error_m,error_deg,score,strict,inliers,ambiguity,ms"
+        "pair,iou,distance,turn_deg,ratio_matches,ratio_correct,nearest_correct,consensus,consensus_correct,truth_score,truth_strict,guess_error_m,travelled_m,elapsed_s,result,error_m,error_deg,score,strict,inliers,ambiguity,from_guess_m,ms"
     );
     for (k, pair) in pairs.iter().enumerate() {
         let (location, current) = (pair.location.unpack(), pair.current.unpack());
@@ -76,19 +76,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             Ok(a) => {
                 let e = a.candidate_from_reference;
                 format!(
-                    "ok,{:.3},{:.2},{:.3},{:.3},{},{:.3}",
+                    "ok,{:.3},{:.2},{:.3},{:.3},{},{:.3},{:.3}",
                     e.distance_to(&pair.truth),
                     wrap_angle(e.theta - pair.truth.theta).to_degrees(),
                     a.score,
                     a.strict_agreement,
                     a.inliers,
-                    a.ambiguity
+                    a.ambiguity,
+                    e.distance_to(&pair.odometry_guess)
                 )
             }
-            Err(failure) => format!("{failure:?}").replace(',', ";") + ",,,,,,",
+            Err(failure) => format!("{failure:?}").replace(',', ";") + ",,,,,,,",
         };
         println!(
-            "{k},{:.3},{:.2},{:.1},{},{},{},{},{},{:.3},{:.3},{outcome},{ms:.2}",
+            "{k},{:.3},{:.2},{:.1},{},{},{},{},{},{:.3},{:.3},{:.3},{:.2},{:.1},{outcome},{ms:.2}",
             pair.iou,
             pair.truth.distance_to(&Pose2::IDENTITY),
             pair.truth.theta.to_degrees(),
@@ -99,6 +100,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             correct(&largest),
             at_truth.score,
             at_truth.strict_agreement,
+            pair.odometry_guess.distance_to(&pair.truth),
+            pair.since.travelled,
+            pair.since.elapsed,
         );
     }
     Ok(())

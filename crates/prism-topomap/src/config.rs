@@ -189,9 +189,13 @@ pub struct TopoMapConfig {
     pub localization_period: f64,
     /// A localization result older than this is not used, seconds.
     pub localization_max_age: f64,
-    /// Allowed disagreement between a loop-closure edge and odometry grows by this many metres
-    /// per metre travelled since the location was created.
-    pub drift_coef: f64,
+    /// Odometry heading drift that the drift gate allows for, radians per √second: a loop
+    /// closure may disagree with odometry by `drift_offset + heading_drift · d · √t` metres,
+    /// `d` metres and `t` seconds after the location was created (`mapper::gates::drift_tolerance`).
+    /// The default, 0.015, is `σ/√3` for the heading random walk of the paper's large noise
+    /// (`σ` = 0.025 rad/√s): the one-sigma end error of a straight run. Raise it for worse
+    /// odometry.
+    pub heading_drift: f64,
     /// Base of the odometry drift gate, metres.
     pub drift_offset: f64,
     /// A localized edge must agree with the graph's own path estimate within this, metres,
@@ -216,6 +220,8 @@ pub struct TopoMapConfig {
     /// A loop closure found by global (ORB) matching is refused when a distinctly different
     /// pose explains the walls nearly as well: the rival's wall support over the winner's
     /// (`Alignment::ambiguity`) must not exceed this. Corridors and equal rooms fit two ways.
+    /// 1.0 (the default) turns the gate off: the drift gate and the confirming match refuse
+    /// most rivals, and this gate cost more correct closures than wrong ones.
     pub loop_max_ambiguity: f64,
     /// Locations that the graph's own path estimate places near the robot, verified at each
     /// localization besides the `top_k` retrieved ones (0: place recognition only).
@@ -251,16 +257,16 @@ impl Default for TopoMapConfig {
             inside_margin: 0.5,
             localization_period: 0.5,
             localization_max_age: 5.0,
-            drift_coef: 0.3,
-            drift_offset: 5.0,
+            heading_drift: 0.015,
+            drift_offset: 2.0,
             path_agreement: 1.0,
             path_agreement_per_metre: 0.05,
             path_agreement_angle: 0.2,
             path_agreement_angle_per_metre: 0.01,
             max_path_estimate_length: 20.0,
             loop_score_threshold: 0.65,
-            loop_strict_agreement: 0.93,
-            loop_max_ambiguity: 0.8,
+            loop_strict_agreement: 0.9,
+            loop_max_ambiguity: 1.0,
             nearby_candidates: 5,
             scan_odometry: true,
             odometry_heading_std: 0.025,

@@ -17,7 +17,8 @@ use nearest::NearestPoints;
 use prism_sim::world::World;
 use prism_sim::{SimConfig, Simulation, Tour};
 use prism_topomap::config::{Config, MatcherConfig};
-use prism_topomap::matching::ScanMatcher;
+use prism_topomap::mapper::gates::{self, Drift};
+use prism_topomap::matching::{Alignment, ScanMatcher};
 use prism_topomap::place::{FlatIndex, PlaceRecognizer, ScanContext};
 use prism_topomap::{Cell, LocalGrid, PackedGrid, Pose2};
 use serde::Serialize;
@@ -45,6 +46,8 @@ pub struct MatchPair {
     pub odometry_guess: Pose2,
     /// IoU of the two grids under the true transform.
     pub iou: f64,
+    /// Odometry run between the two frames (what the mapper's drift gate allows for).
+    pub since: Drift,
 }
 
 /// Samples pairs along `tour` in `world`.
@@ -56,13 +59,18 @@ pub fn sample_pairs(
 ) -> Vec<MatchPair> {
     let recognizer = ScanContext::new(&config.place_recognition);
     let mut index = FlatIndex::new(recognizer.dimension());
-    let mut locations: Vec<(Arc<PackedGrid>, Pose2, Pose2)> = Vec::new();
+    // Each location's grid, true pose, odometry pose, odometer and stamp.
+    let mut locations: Vec<(Arc<PackedGrid>, Pose2, Pose2, f64, f64)> = Vec::new();
     let mut pairs = Vec::new();
+    let mut odometer = 0.0;
+    let mut previous_odometry: Option<Pose2> = None;
     for (k, frame) in Simulation::new(world, tour, sim.clone()).enumerate() {
         let truth = frame.truth.unwrap_or(Pose2::IDENTITY);
+        odometer += previous_odometry.map_or(0.0, |p| p.distance_to(&frame.odom_from_base));
+        previous_odometry = Some(frame.odom_from_base);
         let is_location = locations
             .last()
-            .is_none_or(|(_, t, _)| t.distance_to(&truth) >= LOCATION_SPACING);
+            .is_none_or(|(_, t, _, _, _)| t.distance_to(&truth) >= LOCATION_SPACING);
         let query = k % QUERY_STRIDE == 0 && !locations.is_empty();
         if !is_location && !query {
             continue;
@@ -72,7 +80,8 @@ pub fn sample_pairs(
         let packed = Arc::new(PackedGrid::pack(&grid));
         if query {
             for neighbour in index.search(&descriptor, config.place_recognition.top_k) {
-                let (location, location_truth, location_odometry) = &locations[neighbour.row];
+                let (location, location_truth, location_odometry, location_odometer, stamp) =
+                    &locations[neighbour.row];
                 let location_from_current = location_truth.between(&truth);
                 let location_grid = location.unpack();
                 pairs.push(MatchPair {
@@ -81,12 +90,16 @@ pub fn sample_pairs(
                     truth: location_from_current,
                     odometry_guess: location_odometry.between(&frame.odom_from_base),
                     iou: location_grid.iou(&grid, location_from_current),
+                    since: Drift {
+                        travelled: odometer - location_odometer,
+                        elapsed: frame.stamp - stamp,
+                    },
                 });
             }
         }
         if is_location {
             index.add(&descriptor);
-            locations.push((packed, truth, frame.odom_from_base));
+            locations.push((packed, truth, frame.odom_from_base, odometer, frame.stamp));
         }
     }
     pairs
@@ -129,7 +142,7 @@ pub struct MethodResult {
 /// location's features computed once per location beforehand; it runs as configured
 /// (`scan_matching`) and with [`CONSENSUS_SEEDS`] consensus seeds, and each of its rows has a
 /// second one that keeps only the matches that the mapper accepts for a loop closure
-/// (`loop_score_threshold`, `loop_strict_agreement`, `loop_max_ambiguity`).
+/// ([`loop_acceptance`]: the loop thresholds and the odometry drift gate).
 pub const METHODS: [&str; 7] = [
     "Feature2D-ORB",
     "Feature2D-ORB, loop-closure acceptance",
@@ -200,11 +213,7 @@ fn run_methods(pairs: &[MatchPair], first: usize, config: &Config) -> Vec<Outcom
                 .align_features(&current, &current_features, &location, &location_features)
                 .ok();
             let ms = started.elapsed().as_secs_f64() * 1e3;
-            let accepted = alignment.filter(|a| {
-                a.score >= config.topomap.loop_score_threshold
-                    && a.strict_agreement >= config.topomap.loop_strict_agreement
-                    && a.ambiguity <= config.topomap.loop_max_ambiguity
-            });
+            let accepted = alignment.filter(|a| loop_acceptance(a, pair, config));
             outcomes[row].push((alignment.map(|a| a.candidate_from_reference), ms));
             outcomes[row + 1].push((accepted.map(|a| a.candidate_from_reference), ms));
         }
@@ -230,6 +239,24 @@ fn run_methods(pairs: &[MatchPair], first: usize, config: &Config) -> Vec<Outcom
         }));
     }
     outcomes
+}
+
+/// The mapper's loop-closure acceptance of a global match (`Mapper::passes_loop_acceptance`
+/// and the drift gate of [`gates::judge`]): feature inliers, `loop_score_threshold`,
+/// `loop_strict_agreement`, `loop_max_ambiguity`, and within the odometry drift of the pair's
+/// odometry guess.
+fn loop_acceptance(alignment: &Alignment, pair: &MatchPair, config: &Config) -> bool {
+    let topomap = &config.topomap;
+    alignment.inliers > 0
+        && alignment.score >= topomap.loop_score_threshold
+        && alignment.strict_agreement >= topomap.loop_strict_agreement
+        && alignment.ambiguity <= topomap.loop_max_ambiguity
+        && gates::within_drift(
+            &pair.odometry_guess,
+            &alignment.candidate_from_reference,
+            pair.since,
+            topomap,
+        )
 }
 
 fn summarise(name: &str, pairs: &[MatchPair], results: &[(Option<Pose2>, f64)]) -> MethodResult {
@@ -275,11 +302,13 @@ fn summarise(name: &str, pairs: &[MatchPair], results: &[(Option<Pose2>, f64)]) 
 
 /// Writes the pairs for other implementations: `NNNNN_location.png`, `NNNNN_current.png`
 /// (grids as grey images: unknown 128, free 255, occupied 0; row = x, column = y, 0.1 m cells)
-/// and `pairs.csv` with the true transform, the IoU and the odometry guess.
+/// and `pairs.csv` with the true transform, the IoU, the odometry guess and the odometry run
+/// between the two frames (metres travelled, seconds elapsed: the drift gate's input).
 pub fn export_pairs(pairs: &[MatchPair], folder: &Path) -> std::io::Result<()> {
     std::fs::create_dir_all(folder)?;
-    let mut csv =
-        String::from("pair,location_png,current_png,x,y,theta,iou,guess_x,guess_y,guess_theta\n");
+    let mut csv = String::from(
+        "pair,location_png,current_png,x,y,theta,iou,guess_x,guess_y,guess_theta,travelled,elapsed\n",
+    );
     for (k, pair) in pairs.iter().enumerate() {
         let names = [
             format!("{k:05}_location.png"),
@@ -292,8 +321,18 @@ pub fn export_pairs(pairs: &[MatchPair], folder: &Path) -> std::io::Result<()> {
         }
         let (t, g) = (pair.truth, pair.odometry_guess);
         csv += &format!(
-            "{k},{},{},{:.4},{:.4},{:.5},{:.4},{:.4},{:.4},{:.5}\n",
-            names[0], names[1], t.x, t.y, t.theta, pair.iou, g.x, g.y, g.theta
+            "{k},{},{},{:.4},{:.4},{:.5},{:.4},{:.4},{:.4},{:.5},{:.3},{:.2}\n",
+            names[0],
+            names[1],
+            t.x,
+            t.y,
+            t.theta,
+            pair.iou,
+            g.x,
+            g.y,
+            g.theta,
+            pair.since.travelled,
+            pair.since.elapsed
         );
     }
     std::fs::write(folder.join("pairs.csv"), csv)

@@ -14,7 +14,8 @@
 //!   refused every time the robot comes back;
 //! - the odometry drift gate for loops: the odometry poses at which `v` was created and at
 //!   which the robot is now predict `v_from_base` up to the drift accumulated since, allowed to
-//!   grow as `drift_offset + drift_coef · distance travelled`.
+//!   grow as `drift_offset + heading_drift · distance travelled · √time elapsed`
+//!   ([`drift_tolerance`]).
 //!
 //! A loop candidate closes a loop only after a second, independent localization agrees with it
 //! ([`PendingClosure`]): one lucky match in a repetitive corridor is not enough.
@@ -56,6 +57,8 @@ pub struct RobotState {
     pub odom_from_base: Pose2,
     /// Odometer now, metres.
     pub odometer: f64,
+    /// Stamp of the frame, seconds.
+    pub stamp: f64,
 }
 
 /// Judges the match `candidate_from_base` of location `candidate`.
@@ -105,17 +108,54 @@ pub fn judge(
         return Verdict::Rejected;
     };
     let predicted = location.odom_from_location.between(&robot.odom_from_base);
-    let travelled = (robot.odometer - location.odometer_at_creation).max(0.0);
-    let tolerance = config.drift_offset + config.drift_coef * travelled;
+    let since = Drift {
+        travelled: robot.odometer - location.odometer_at_creation,
+        elapsed: robot.stamp - location.created_at_stamp,
+    };
     tracing::trace!(
-        "GATE drift: off by {:.2} m (tolerance {tolerance:.2})",
-        predicted.distance_to(&candidate_from_base)
+        "GATE drift: off by {:.2} m (tolerance {:.2}) after {:.1} m, {:.1} s",
+        predicted.distance_to(&candidate_from_base),
+        drift_tolerance(since, config),
+        since.travelled,
+        since.elapsed
     );
-    if predicted.distance_to(&candidate_from_base) <= tolerance {
+    if within_drift(&predicted, &candidate_from_base, since, config) {
         Verdict::Loop
     } else {
         Verdict::Rejected
     }
+}
+
+/// What odometry has run since a location was made: the drift gate's input.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Drift {
+    /// Distance travelled by odometry, metres.
+    pub travelled: f64,
+    /// Time elapsed, seconds.
+    pub elapsed: f64,
+}
+
+/// How far odometry may have drifted: `drift_offset + heading_drift · travelled · √elapsed`
+/// metres. The odometry heading error random-walks (by `σ` per √s in the paper's noise model,
+/// Sec. V-C), so after `t` seconds it is about `σ·√t`, and a run of `d` metres ends up to
+/// `d·σ·√t` off: a slow robot drifts more per metre than a fast one. A negative or
+/// non-finite distance or time counts as none.
+pub fn drift_tolerance(since: Drift, config: &TopoMapConfig) -> f64 {
+    let valid = |x: f64| if x.is_finite() { x.max(0.0) } else { 0.0 };
+    config.drift_offset
+        + config.heading_drift * valid(since.travelled) * valid(since.elapsed).sqrt()
+}
+
+/// The odometry drift gate: a match `matched` of a location's frame is plausible when odometry,
+/// which has run `since` the location was made, predicts it (`predicted`) within
+/// [`drift_tolerance`]. Table IV applies the same gate to its pairs' odometry guesses.
+pub fn within_drift(
+    predicted: &Pose2,
+    matched: &Pose2,
+    since: Drift,
+    config: &TopoMapConfig,
+) -> bool {
+    predicted.distance_to(matched) <= drift_tolerance(since, config)
 }
 
 /// A loop candidate waiting for an independent match to confirm it.
@@ -162,5 +202,47 @@ impl PendingClosure {
         };
         predicted.distance_to(&candidate_from_base) <= CONFIRMATION_DISTANCE
             && predicted.angle_to(&candidate_from_base) <= CONFIRMATION_ANGLE
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn drift_gate_grows_with_distance_and_time() {
+        let config = TopoMapConfig {
+            drift_offset: 2.0,
+            heading_drift: 0.01,
+            ..TopoMapConfig::default()
+        };
+        let since = |travelled, elapsed| Drift { travelled, elapsed };
+        assert_eq!(drift_tolerance(since(0.0, 100.0), &config), 2.0);
+        assert!((drift_tolerance(since(100.0, 400.0), &config) - 22.0).abs() < 1e-9);
+        for bad in [-5.0, f64::NAN, f64::INFINITY] {
+            assert_eq!(drift_tolerance(since(bad, bad), &config), 2.0);
+        }
+        let predicted = Pose2::new(10.0, 0.0, 0.0);
+        // An equal room 8 m from where odometry puts the robot, 30 m and 25 s later: not it.
+        let alias = Pose2::new(2.0, 0.0, 0.0);
+        assert!(!within_drift(
+            &predicted,
+            &alias,
+            since(30.0, 25.0),
+            &config
+        ));
+        // The same match for a slow robot, 60 m and 400 s later: odometry may be 14 m off.
+        assert!(within_drift(
+            &predicted,
+            &alias,
+            since(60.0, 400.0),
+            &config
+        ));
+        assert!(within_drift(
+            &predicted,
+            &Pose2::new(11.5, 1.0, 0.3),
+            since(0.0, 0.0),
+            &config
+        ));
     }
 }

@@ -563,6 +563,7 @@ impl Mapper {
             location_from_base: tracking.location_from_base,
             odom_from_base: snapshot.odom_from_base,
             odometer: self.odometer,
+            stamp: snapshot.stamp,
         }
     }
 
