@@ -5,18 +5,20 @@
 //! returned (error, score, strict agreement, inliers, ambiguity, milliseconds).
 //!
 //! ```text
-//! cargo run --release -p prism-eval --example orb_pairs [WORLD] [SEEDS] > pairs.csv
+//! cargo run --release -p prism-eval --example orb_pairs [WORLD] [SEEDS] [region] > pairs.csv
 //! ```
 //!
 //! `WORLD` is a world spec as `sim` takes it (default `procedural:0`); `SEEDS`, the matcher's
-//! `consensus_seeds` (default 0). It is how the matcher's
+//! `consensus_seeds` (default 0); `region` searches each pair only within the drift region of
+//! its odometry guess (`ScanMatcher::align_features_in`). It is how the matcher's
 //! failures were sorted into "no correct matches", "correct matches but a wrong seed" and
 //! "correct fit but a low score" while the consensus seeds were built.
 
 use prism_eval::matching::world_pairs;
 use prism_topomap::config::Config;
+use prism_topomap::mapper::gates;
 use prism_topomap::matching::correspondences::{Correspondence, orb_matches};
-use prism_topomap::matching::{ScanMatcher, consensus, fitness, refine};
+use prism_topomap::matching::{PoseRegion, ScanMatcher, consensus, fitness, refine};
 use prism_topomap::pose::{Pose2, wrap_angle};
 use std::time::Instant;
 
@@ -33,6 +35,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .nth(2)
         .and_then(|s| s.parse().ok())
         .unwrap_or(0);
+    // `region`: search only where odometry allows the robot to be (the drift region).
+    let in_region = std::env::args().nth(3).is_some_and(|a| a == "region");
     let mut config = Config::default();
     config.scan_matching.consensus_seeds = seeds;
     let pairs = world_pairs(&spec, &config)?;
@@ -69,8 +73,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             refine::refine(&current, &location, pair.truth),
         );
         let started = Instant::now();
-        let result =
-            matcher.align_features(&current, &current_features, &location, &location_features);
+        let region = in_region.then(|| PoseRegion {
+            center: pair.odometry_guess,
+            radius: gates::drift_tolerance(pair.since, &config.topomap),
+        });
+        let result = matcher.align_features_in(
+            &current,
+            &current_features,
+            &location,
+            &location_features,
+            region,
+        );
         let ms = started.elapsed().as_secs_f64() * 1e3;
         let outcome = match result {
             Ok(a) => {

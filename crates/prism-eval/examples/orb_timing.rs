@@ -66,6 +66,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             matching.min_matches,
             &current,
             &location,
+            None,
         );
         timed(3, started);
         let Some((fit, _)) = fit else { continue };

@@ -220,8 +220,8 @@ pub struct TopoMapConfig {
     /// A loop closure found by global (ORB) matching is refused when a distinctly different
     /// pose explains the walls nearly as well: the rival's wall support over the winner's
     /// (`Alignment::ambiguity`) must not exceed this. Corridors and equal rooms fit two ways.
-    /// 1.0 (the default) turns the gate off: the drift gate and the confirming match refuse
-    /// most rivals, and this gate cost more correct closures than wrong ones.
+    /// Only rivals inside the drift region count (the search is confined to it); 1.0 turns
+    /// the gate off.
     pub loop_max_ambiguity: f64,
     /// Locations that the graph's own path estimate places near the robot, verified at each
     /// localization besides the `top_k` retrieved ones (0: place recognition only).
@@ -265,8 +265,8 @@ impl Default for TopoMapConfig {
             path_agreement_angle_per_metre: 0.01,
             max_path_estimate_length: 20.0,
             loop_score_threshold: 0.65,
-            loop_strict_agreement: 0.9,
-            loop_max_ambiguity: 1.0,
+            loop_strict_agreement: 0.91,
+            loop_max_ambiguity: 0.85,
             nearby_candidates: 5,
             scan_odometry: true,
             odometry_heading_std: 0.025,

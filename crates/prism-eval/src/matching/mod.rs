@@ -18,7 +18,7 @@ use prism_sim::world::World;
 use prism_sim::{SimConfig, Simulation, Tour};
 use prism_topomap::config::{Config, MatcherConfig};
 use prism_topomap::mapper::gates::{self, Drift};
-use prism_topomap::matching::{Alignment, ScanMatcher};
+use prism_topomap::matching::{Alignment, PoseRegion, ScanMatcher};
 use prism_topomap::place::{FlatIndex, PlaceRecognizer, ScanContext};
 use prism_topomap::{Cell, LocalGrid, PackedGrid, Pose2};
 use serde::Serialize;
@@ -141,13 +141,14 @@ pub struct MethodResult {
 /// The methods of Table IV. The ORB matcher is timed as the mapper runs it, with the
 /// location's features computed once per location beforehand; it runs as configured
 /// (`scan_matching`) and with [`CONSENSUS_SEEDS`] consensus seeds, and each of its rows has a
-/// second one that keeps only the matches that the mapper accepts for a loop closure
-/// ([`loop_acceptance`]: the loop thresholds and the odometry drift gate).
+/// second one that matches as the mapper does for a loop closure: searched in the drift region
+/// of the pair's odometry guess and kept only when the mapper accepts it ([`loop_acceptance`]:
+/// the loop thresholds and the odometry drift gate).
 pub const METHODS: [&str; 7] = [
     "Feature2D-ORB",
-    "Feature2D-ORB, loop-closure acceptance",
+    "Feature2D-ORB, loop closure (drift region + acceptance)",
     "Feature2D-ORB + consensus seeds",
-    "Feature2D-ORB + consensus seeds, loop-closure acceptance",
+    "Feature2D-ORB + consensus seeds, loop closure (drift region + acceptance)",
     "Harris along edge (odometry guess)",
     "ICP (odometry guess)",
     "RANSAC + ICP",
@@ -206,16 +207,29 @@ fn run_methods(pairs: &[MatchPair], first: usize, config: &Config) -> Vec<Outcom
             (result, started.elapsed().as_secs_f64() * 1e3)
         };
         let location_features = orb.features(&location);
+        // Each ORB matcher as place recognition runs it (searched everywhere), and as a loop
+        // closure runs it: searched in the pair's drift region, then the acceptance.
+        let region = PoseRegion {
+            center: pair.odometry_guess,
+            radius: gates::drift_tolerance(pair.since, &config.topomap),
+        };
         for (row, matcher) in [(0, &orb), (2, &orb_consensus)] {
-            let started = Instant::now();
-            let current_features = matcher.features(&current);
-            let alignment = matcher
-                .align_features(&current, &current_features, &location, &location_features)
-                .ok();
-            let ms = started.elapsed().as_secs_f64() * 1e3;
-            let accepted = alignment.filter(|a| loop_acceptance(a, pair, config));
-            outcomes[row].push((alignment.map(|a| a.candidate_from_reference), ms));
-            outcomes[row + 1].push((accepted.map(|a| a.candidate_from_reference), ms));
+            for (row, region) in [(row, None), (row + 1, Some(region))] {
+                let started = Instant::now();
+                let current_features = matcher.features(&current);
+                let alignment = matcher
+                    .align_features_in(
+                        &current,
+                        &current_features,
+                        &location,
+                        &location_features,
+                        region,
+                    )
+                    .ok()
+                    .filter(|a| region.is_none() || loop_acceptance(a, pair, config));
+                let ms = started.elapsed().as_secs_f64() * 1e3;
+                outcomes[row].push((alignment.map(|a| a.candidate_from_reference), ms));
+            }
         }
         outcomes[4].push(time(&mut || {
             let features = along.features(&location);

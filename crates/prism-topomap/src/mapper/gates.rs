@@ -21,7 +21,8 @@
 //! ([`PendingClosure`]): one lucky match in a repetitive corridor is not enough.
 
 use crate::config::TopoMapConfig;
-use crate::graph::{LocationId, TopoMap};
+use crate::graph::{Location, LocationId, TopoMap};
+use crate::matching::PoseRegion;
 use crate::pose::{Pose2, wrap_angle};
 
 /// Loop candidates must agree with a long path within this share of its length, metres/metre.
@@ -107,22 +108,43 @@ pub fn judge(
     let Some(location) = map.location(candidate) else {
         return Verdict::Rejected;
     };
-    let predicted = location.odom_from_location.between(&robot.odom_from_base);
-    let since = Drift {
-        travelled: robot.odometer - location.odometer_at_creation,
-        elapsed: robot.stamp - location.created_at_stamp,
-    };
-    tracing::trace!(
-        "GATE drift: off by {:.2} m (tolerance {:.2}) after {:.1} m, {:.1} s",
-        predicted.distance_to(&candidate_from_base),
-        drift_tolerance(since, config),
-        since.travelled,
-        since.elapsed
+    let region = drift_region(
+        location,
+        robot.odom_from_base,
+        robot.odometer,
+        robot.stamp,
+        config,
     );
-    if within_drift(&predicted, &candidate_from_base, since, config) {
+    tracing::trace!(
+        "GATE drift: off by {:.2} m (tolerance {:.2})",
+        region.center.distance_to(&candidate_from_base),
+        region.radius
+    );
+    if region.contains(&candidate_from_base) {
         Verdict::Loop
     } else {
         Verdict::Rejected
+    }
+}
+
+/// Where odometry allows the robot to be in `location`'s frame, with odometry now at
+/// `odom_from_base`, the odometer at `odometer` and the clock at `stamp`: around the odometry
+/// prediction `location.odom_from_location⁻¹ · odom_from_base`, within [`drift_tolerance`] of
+/// what odometry has run since the location was made.
+pub fn drift_region(
+    location: &Location,
+    odom_from_base: Pose2,
+    odometer: f64,
+    stamp: f64,
+    config: &TopoMapConfig,
+) -> PoseRegion {
+    let since = Drift {
+        travelled: odometer - location.odometer_at_creation,
+        elapsed: stamp - location.created_at_stamp,
+    };
+    PoseRegion {
+        center: location.odom_from_location.between(&odom_from_base),
+        radius: drift_tolerance(since, config),
     }
 }
 

@@ -10,7 +10,7 @@
 use super::location_features::FeatureCache;
 use crate::graph::{LocationId, TopoMap};
 use crate::grid::LocalGrid;
-use crate::matching::ScanMatcher;
+use crate::matching::{PoseRegion, ScanMatcher};
 use crate::place::FlatIndex;
 use crate::pose::Pose2;
 use std::sync::Arc;
@@ -22,6 +22,8 @@ pub struct Snapshot {
     pub stamp: f64,
     /// Odometry pose at the frame.
     pub odom_from_base: Pose2,
+    /// Odometer at the frame, metres.
+    pub odometer: f64,
     /// The frame's grid.
     pub grid: Arc<LocalGrid>,
     /// The frame's place descriptor.
@@ -72,7 +74,9 @@ impl Localization {
     }
 }
 
-/// Retrieves `top_k` locations for the snapshot and verifies each by global scan matching.
+/// Retrieves `top_k` locations for the snapshot and verifies each by global scan matching,
+/// searched within `region_of(location)` where that gives a region (the drift region of a
+/// location of this run: [`super::gates::drift_region`]).
 pub fn localize(
     snapshot: &Snapshot,
     map: &TopoMap,
@@ -80,6 +84,7 @@ pub fn localize(
     matcher: &ScanMatcher,
     cache: &mut FeatureCache,
     top_k: usize,
+    region_of: &dyn Fn(LocationId) -> Option<PoseRegion>,
 ) -> Localization {
     let retrieved: Vec<LocationId> = index
         .search(&snapshot.descriptor, top_k)
@@ -95,7 +100,13 @@ pub fn localize(
                 continue;
             };
             let features = cache.orb(map, *location, matcher);
-            match matcher.align_features(&snapshot.grid, &snapshot_features, &grid, &features) {
+            match matcher.align_features_in(
+                &snapshot.grid,
+                &snapshot_features,
+                &grid,
+                &features,
+                region_of(*location),
+            ) {
                 Ok(alignment) => matched.push(LocalizedCandidate {
                     location: *location,
                     location_from_snapshot: alignment.candidate_from_reference,

@@ -5,13 +5,27 @@ use super::*;
 impl Mapper {
     pub(super) fn run_localization(&mut self, snapshot: &Snapshot) {
         self.last_localization_stamp = Some(snapshot.stamp);
+        // A loop closure is searched where odometry allows the robot to be; the locations of
+        // a loaded map have another run's odometry, so they are searched everywhere.
+        let (map, topomap, first_of_run) = (&self.map, &self.config.topomap, self.first_of_run);
+        let region_of = |id: LocationId| {
+            let location = map.location(id).filter(|_| id >= first_of_run)?;
+            Some(gates::drift_region(
+                location,
+                snapshot.odom_from_base,
+                snapshot.odometer,
+                snapshot.stamp,
+                topomap,
+            ))
+        };
         let mut localization = localization::localize(
             snapshot,
-            &self.map,
+            map,
             &self.index,
             &self.global_matcher,
             &mut self.cache,
             self.config.place_recognition.top_k,
+            &region_of,
         );
         // Locations the graph places near the robot are verified along their predicted pose:
         // the along-edge matcher cannot slide far from it, so corridor aliasing cannot enter.

@@ -189,6 +189,8 @@ pub struct Mapper {
     last_correction_turn: f64,
     last_localization: Option<Localization>,
     pending_closures: Vec<PendingClosure>,
+    /// The first location made in this run (the loaded map's locations come before it).
+    first_of_run: LocationId,
     failed_relocalizations: u32,
     stats: MapperStats,
     edge_origins: Vec<EdgeOrigin>,
@@ -279,6 +281,7 @@ impl Mapper {
         for location in map.locations() {
             index.add(&location.descriptor);
         }
+        let first_of_run = map.len();
         Self {
             global_matcher: ScanMatcher::new(config.scan_matching.clone()),
             edge_matcher: ScanMatcher::new(config.scan_matching_along_edge.clone()),
@@ -298,6 +301,7 @@ impl Mapper {
             last_correction_turn: 0.0,
             last_localization: None,
             pending_closures: Vec::new(),
+            first_of_run,
             failed_relocalizations: 0,
             stats: MapperStats::default(),
             edge_origins: Vec::new(),
@@ -422,6 +426,7 @@ impl Mapper {
             let snapshot = Snapshot {
                 stamp,
                 odom_from_base: frame.odom_from_base,
+                odometer: self.odometer,
                 descriptor: self.recognizer.describe(&frame.range, &frame.images),
                 grid,
             };

@@ -11,6 +11,7 @@
 //! a millisecond or more for the full [`super::fitness`], so every seed can be tried. The
 //! best rival fit (one far from the winner) measures how ambiguous the match is.
 
+use super::PoseRegion;
 use super::correspondences::Correspondence;
 use super::rigid_fit::{self, RigidFit};
 use crate::grid::{Cell, LocalGrid};
@@ -24,7 +25,9 @@ const RIVAL_DISTANCE: f64 = 1.0;
 const RIVAL_ANGLE: f64 = 0.2;
 
 /// Algorithm 1 from every seed (over `putative` and the seed's own pairs): the fit with the
-/// largest wall support, if any seed keeps `min_matches` pairs, and its [`ambiguity`].
+/// largest wall support, if any seed keeps `min_matches` pairs, and its [`ambiguity`]. With a
+/// `region`, only fits inside it count, as winner or as rival: a loop closure searched where
+/// odometry allows the robot to be ([`PoseRegion`]).
 pub fn best_fit(
     seeds: &[Vec<Correspondence>],
     putative: &[Correspondence],
@@ -32,11 +35,13 @@ pub fn best_fit(
     min_matches: usize,
     reference: &LocalGrid,
     candidate: &LocalGrid,
+    region: Option<PoseRegion>,
 ) -> Option<(RigidFit, f64)> {
     let from_seed = |seed: &Vec<Correspondence>| {
         let mut pairs = putative.to_vec();
         pairs.extend(seed.iter().filter(|pair| !putative.contains(pair)));
         rigid_fit::align_from(seed, &pairs, outlier_thresholds, min_matches)
+            .filter(|fit| region.is_none_or(|r| r.contains(&fit.candidate_from_reference)))
     };
     // A single seed has nothing to be chosen against, nor a rival.
     if let [seed] = seeds {
@@ -163,6 +168,37 @@ mod tests {
         assert!(ambiguity_of(&corner()) < 0.2);
         assert_eq!(ambiguity(0, None), 1.0);
         assert_eq!(ambiguity(50, None), 0.0);
+    }
+
+    #[test]
+    fn a_region_confines_the_winner_and_its_rivals() {
+        // Along a corridor the identity and a 1.5 m shift explain the walls about as well.
+        let grid = corridor();
+        let seed = |dx: f64| -> Vec<Correspondence> {
+            [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]]
+                .iter()
+                .map(|&[x, y]| Correspondence {
+                    in_reference: [x, y],
+                    in_candidate: [x + dx, y],
+                    distance: 0,
+                    turn: 0.0,
+                })
+                .collect()
+        };
+        let seeds = [seed(0.0), seed(1.5)];
+        let fit = |region| best_fit(&seeds, &[], &[0.5], 3, &grid, &grid, region);
+        let (_, ambiguity) = fit(None).expect("a fit");
+        assert!(ambiguity > 0.5, "two ways along the corridor: {ambiguity}");
+        let region = |x| PoseRegion {
+            center: Pose2::new(x, 0.0, 0.0),
+            radius: 0.5,
+        };
+        for x in [0.0, 1.5] {
+            let (inside, ambiguity) = fit(Some(region(x))).expect("a fit in the region");
+            assert!(region(x).contains(&inside.candidate_from_reference));
+            assert_eq!(ambiguity, 0.0, "the other fit is outside: no rival");
+        }
+        assert!(fit(Some(region(5.0))).is_none());
     }
 
     #[test]

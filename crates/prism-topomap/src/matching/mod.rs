@@ -49,6 +49,23 @@ pub struct Alignment {
     pub ambiguity: f64,
 }
 
+/// Where a pose may lie: within `radius` metres of `center`. For a loop closure it is the
+/// odometry prediction and its drift tolerance (`mapper::gates::drift_tolerance`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PoseRegion {
+    /// The predicted pose.
+    pub center: Pose2,
+    /// Largest distance from it, metres.
+    pub radius: f64,
+}
+
+impl PoseRegion {
+    /// True when `pose` lies in the region.
+    pub fn contains(&self, pose: &Pose2) -> bool {
+        self.center.distance_to(pose) <= self.radius
+    }
+}
+
 /// How far a match with a guess may move it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Jump {
@@ -146,13 +163,37 @@ impl ScanMatcher {
         candidate: &LocalGrid,
         candidate_features: &Features,
     ) -> Result<Alignment, MatchFailure> {
+        self.align_features_in(
+            reference,
+            reference_features,
+            candidate,
+            candidate_features,
+            None,
+        )
+    }
+
+    /// [`Self::align_features`] choosing among the ORB hypotheses inside `region` only (winner
+    /// and rivals): a global match searched where odometry allows the robot to be. The
+    /// refined pose may leave the region by the refinement's step; callers gate it again.
+    pub fn align_features_in(
+        &self,
+        reference: &LocalGrid,
+        reference_features: &Features,
+        candidate: &LocalGrid,
+        candidate_features: &Features,
+        region: Option<PoseRegion>,
+    ) -> Result<Alignment, MatchFailure> {
         if reference_features.len() < 2 || candidate_features.len() < 2 {
             return Err(MatchFailure::TooFewFeatures);
         }
         let (fit, ambiguity) = match self.config.detector_type {
-            DetectorType::Orb => {
-                self.orb_fit(reference, reference_features, candidate, candidate_features)
-            }
+            DetectorType::Orb => self.orb_fit(
+                reference,
+                reference_features,
+                candidate,
+                candidate_features,
+                region,
+            ),
             DetectorType::HarrisWithDistance => rigid_fit::align(
                 &correspondences::gated_matches(
                     reference_features,
@@ -200,6 +241,7 @@ impl ScanMatcher {
         reference_features: &Features,
         candidate: &LocalGrid,
         candidate_features: &Features,
+        region: Option<PoseRegion>,
     ) -> Option<(rigid_fit::RigidFit, f64)> {
         let thresholds = &self.config.outlier_thresholds;
         let correspondences::OrbMatches {
@@ -220,6 +262,7 @@ impl ScanMatcher {
             self.config.min_matches,
             reference,
             candidate,
+            region,
         )
     }
 
