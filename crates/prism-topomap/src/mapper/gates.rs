@@ -15,7 +15,8 @@
 //! - the odometry drift gate for loops: the odometry poses at which `v` was created and at
 //!   which the robot is now predict `v_from_base` up to the drift accumulated since, allowed to
 //!   grow as `drift_offset + heading_drift · distance travelled · √time elapsed`
-//!   ([`drift_tolerance`]).
+//!   ([`drift_tolerance`]). The localizer searches the global match of a location of this run
+//!   in that region already ([`drift_region`]), so a wrong twin outside it does not compete.
 //!
 //! A loop candidate closes a loop only after a second, independent localization agrees with it
 //! ([`PendingClosure`]): one lucky match in a repetitive corridor is not enough.

@@ -174,7 +174,8 @@ impl ScanMatcher {
 
     /// [`Self::align_features`] choosing among the ORB hypotheses inside `region` only (winner
     /// and rivals): a global match searched where odometry allows the robot to be. The
-    /// refined pose may leave the region by the refinement's step; callers gate it again.
+    /// refined pose may leave the region by the refinement's step; callers gate it again. The
+    /// corner detector, which matches near a guess already, ignores the region.
     pub fn align_features_in(
         &self,
         reference: &LocalGrid,
@@ -234,7 +235,8 @@ impl ScanMatcher {
     /// matches and, since the ratio test drops most correct matches between repetitive wall
     /// images, up to `consensus_seeds` [`consensus`] sets of plain nearest neighbours;
     /// Algorithm 1 starts from the seed (those sets and the RANSAC seed of the ratio-tested
-    /// matches) with the most wall support ([`hypotheses`]). Returns the fit and its ambiguity.
+    /// matches) with the most wall support ([`hypotheses`]), among those inside `region` when
+    /// one is given. Returns the fit and its ambiguity.
     fn orb_fit(
         &self,
         reference: &LocalGrid,
