@@ -18,7 +18,7 @@ use prism_eval::matching::world_pairs;
 use prism_topomap::config::Config;
 use prism_topomap::mapper::gates;
 use prism_topomap::matching::correspondences::{Correspondence, orb_matches};
-use prism_topomap::matching::{PoseRegion, ScanMatcher, consensus, fitness, refine};
+use prism_topomap::matching::{ScanMatcher, consensus, fitness, refine};
 use prism_topomap::pose::{Pose2, wrap_angle};
 use std::time::Instant;
 
@@ -73,10 +73,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             refine::refine(&current, &location, pair.truth),
         );
         let started = Instant::now();
-        let region = in_region.then(|| PoseRegion {
-            center: pair.odometry_guess,
-            radius: gates::drift_tolerance(pair.since, &config.topomap),
-        });
+        let region = in_region
+            .then(|| gates::region_around(pair.odometry_guess, pair.since, &config.topomap));
         let result = matcher.align_features_in(
             &current,
             &current_features,

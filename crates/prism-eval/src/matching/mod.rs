@@ -209,14 +209,14 @@ fn run_methods(pairs: &[MatchPair], first: usize, config: &Config) -> Vec<Outcom
         let location_features = orb.features(&location);
         // Each ORB matcher as place recognition runs it (searched everywhere), and as a loop
         // closure runs it: searched in the pair's drift region, then the acceptance.
-        let region = PoseRegion {
-            center: pair.odometry_guess,
-            radius: gates::drift_tolerance(pair.since, &config.topomap),
-        };
+        // Each row's time includes the current grid's features, computed once per matcher.
+        let region = gates::region_around(pair.odometry_guess, pair.since, &config.topomap);
         for (row, matcher) in [(0, &orb), (2, &orb_consensus)] {
+            let started = Instant::now();
+            let current_features = matcher.features(&current);
+            let features_ms = started.elapsed().as_secs_f64() * 1e3;
             for (row, region) in [(row, None), (row + 1, Some(region))] {
                 let started = Instant::now();
-                let current_features = matcher.features(&current);
                 let alignment = matcher
                     .align_features_in(
                         &current,
@@ -226,8 +226,8 @@ fn run_methods(pairs: &[MatchPair], first: usize, config: &Config) -> Vec<Outcom
                         region,
                     )
                     .ok()
-                    .filter(|a| region.is_none() || loop_acceptance(a, pair, config));
-                let ms = started.elapsed().as_secs_f64() * 1e3;
+                    .filter(|a| region.is_none_or(|r| loop_acceptance(a, &r, config)));
+                let ms = features_ms + started.elapsed().as_secs_f64() * 1e3;
                 outcomes[row].push((alignment.map(|a| a.candidate_from_reference), ms));
             }
         }
@@ -255,22 +255,17 @@ fn run_methods(pairs: &[MatchPair], first: usize, config: &Config) -> Vec<Outcom
     outcomes
 }
 
-/// The mapper's loop-closure acceptance of a global match (`Mapper::passes_loop_acceptance`
-/// and the drift gate of [`gates::judge`]): feature inliers, `loop_score_threshold`,
-/// `loop_strict_agreement`, `loop_max_ambiguity`, and within the odometry drift of the pair's
-/// odometry guess.
-fn loop_acceptance(alignment: &Alignment, pair: &MatchPair, config: &Config) -> bool {
-    let topomap = &config.topomap;
-    alignment.inliers > 0
-        && alignment.score >= topomap.loop_score_threshold
-        && alignment.strict_agreement >= topomap.loop_strict_agreement
-        && alignment.ambiguity <= topomap.loop_max_ambiguity
-        && gates::within_drift(
-            &pair.odometry_guess,
-            &alignment.candidate_from_reference,
-            pair.since,
-            topomap,
-        )
+/// The mapper's loop-closure acceptance of a global match: its thresholds
+/// ([`gates::passes_loop_thresholds`]) and the odometry drift gate of [`gates::judge`], here
+/// the pair's drift `region`.
+fn loop_acceptance(alignment: &Alignment, region: &PoseRegion, config: &Config) -> bool {
+    gates::passes_loop_thresholds(
+        alignment.inliers,
+        alignment.score,
+        alignment.strict_agreement,
+        alignment.ambiguity,
+        &config.topomap,
+    ) && region.contains(&alignment.candidate_from_reference)
 }
 
 fn summarise(name: &str, pairs: &[MatchPair], results: &[(Option<Pose2>, f64)]) -> MethodResult {

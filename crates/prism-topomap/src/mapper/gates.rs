@@ -143,10 +143,37 @@ pub fn drift_region(
         travelled: odometer - location.odometer_at_creation,
         elapsed: stamp - location.created_at_stamp,
     };
+    region_around(
+        location.odom_from_location.between(&odom_from_base),
+        since,
+        config,
+    )
+}
+
+/// The poses within [`drift_tolerance`] of the odometry prediction `predicted`, odometry
+/// having run `since` the location was made. Table IV builds the same region around its
+/// pairs' odometry guesses.
+pub fn region_around(predicted: Pose2, since: Drift, config: &TopoMapConfig) -> PoseRegion {
     PoseRegion {
-        center: location.odom_from_location.between(&odom_from_base),
+        center: predicted,
         radius: drift_tolerance(since, config),
     }
+}
+
+/// The loop-closure thresholds of a match: feature inliers (a pose from dense refinement
+/// alone stays where its guess put it), `loop_score_threshold`, `loop_strict_agreement` and
+/// `loop_max_ambiguity`.
+pub fn passes_loop_thresholds(
+    inliers: usize,
+    score: f64,
+    strict_agreement: f64,
+    ambiguity: f64,
+    config: &TopoMapConfig,
+) -> bool {
+    inliers > 0
+        && score >= config.loop_score_threshold
+        && strict_agreement >= config.loop_strict_agreement
+        && ambiguity <= config.loop_max_ambiguity
 }
 
 /// What odometry has run since a location was made: the drift gate's input.
@@ -167,18 +194,6 @@ pub fn drift_tolerance(since: Drift, config: &TopoMapConfig) -> f64 {
     let valid = |x: f64| if x.is_finite() { x.max(0.0) } else { 0.0 };
     config.drift_offset
         + config.heading_drift * valid(since.travelled) * valid(since.elapsed).sqrt()
-}
-
-/// The odometry drift gate: a match `matched` of a location's frame is plausible when odometry,
-/// which has run `since` the location was made, predicts it (`predicted`) within
-/// [`drift_tolerance`]. Table IV applies the same gate to its pairs' odometry guesses.
-pub fn within_drift(
-    predicted: &Pose2,
-    matched: &Pose2,
-    since: Drift,
-    config: &TopoMapConfig,
-) -> bool {
-    predicted.distance_to(matched) <= drift_tolerance(since, config)
 }
 
 /// A loop candidate waiting for an independent match to confirm it.
@@ -248,24 +263,10 @@ mod tests {
         let predicted = Pose2::new(10.0, 0.0, 0.0);
         // An equal room 8 m from where odometry puts the robot, 30 m and 25 s later: not it.
         let alias = Pose2::new(2.0, 0.0, 0.0);
-        assert!(!within_drift(
-            &predicted,
-            &alias,
-            since(30.0, 25.0),
-            &config
-        ));
+        assert!(!region_around(predicted, since(30.0, 25.0), &config).contains(&alias));
         // The same match for a slow robot, 60 m and 400 s later: odometry may be 14 m off.
-        assert!(within_drift(
-            &predicted,
-            &alias,
-            since(60.0, 400.0),
-            &config
-        ));
-        assert!(within_drift(
-            &predicted,
-            &Pose2::new(11.5, 1.0, 0.3),
-            since(0.0, 0.0),
-            &config
-        ));
+        assert!(region_around(predicted, since(60.0, 400.0), &config).contains(&alias));
+        let close = Pose2::new(11.5, 1.0, 0.3);
+        assert!(region_around(predicted, since(0.0, 0.0), &config).contains(&close));
     }
 }

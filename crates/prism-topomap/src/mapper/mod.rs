@@ -524,21 +524,17 @@ impl Mapper {
         // loop-closure acceptance and a second localization that confirms it. The Intel lab
         // has rooms that match each other turned by about 85°; from the first acceptable match
         // alone, the end-to-end test once relocalized 9.6 m off and tracked the wrong place.
-        let acceptable: Vec<(LocationId, Pose2)> = self
-            .last_localization
-            .as_ref()
-            .map(|l| {
+        let (stamp, acceptable): (f64, Vec<(LocationId, Pose2)>) = match &self.last_localization {
+            Some(l) => (
+                l.stamp,
                 l.matched
                     .iter()
                     .filter(|c| self.passes_loop_acceptance(c))
                     .map(|c| (c.location, l.location_from_base(c, snapshot.odom_from_base)))
-                    .collect()
-            })
-            .unwrap_or_default();
-        let stamp = self
-            .last_localization
-            .as_ref()
-            .map_or(snapshot.stamp, |l| l.stamp);
+                    .collect(),
+            ),
+            None => (snapshot.stamp, Vec::new()),
+        };
         let best = acceptable
             .into_iter()
             .find(|(location, location_from_base)| {

@@ -298,15 +298,15 @@ impl Mapper {
             .then_some((location, alignment.candidate_from_reference))
     }
 
-    /// The loop-closure acceptance of a localization match: feature inliers (a pose from
-    /// dense refinement alone stays where its guess put it), `loop_score_threshold`,
-    /// `loop_strict_agreement` and `loop_max_ambiguity`.
+    /// The loop-closure acceptance of a localization match ([`gates::passes_loop_thresholds`]).
     pub(super) fn passes_loop_acceptance(&self, candidate: &LocalizedCandidate) -> bool {
-        let topomap = &self.config.topomap;
-        candidate.inliers > 0
-            && candidate.score >= topomap.loop_score_threshold
-            && candidate.strict_agreement >= topomap.loop_strict_agreement
-            && candidate.ambiguity <= topomap.loop_max_ambiguity
+        gates::passes_loop_thresholds(
+            candidate.inliers,
+            candidate.score,
+            candidate.strict_agreement,
+            candidate.ambiguity,
+            &self.config.topomap,
+        )
     }
 
     /// True when an independent match confirms the loop candidate: a match from another
