@@ -1,7 +1,7 @@
 //! `prism-topomap`: online topological mapping from laser logs and simulated robots.
 
 use prism_cli::{
-    benchmarks, eval_matrix, export, metrics, picture, plan_picture, run_log, sim_run,
+    benchmarks, diagnosis, eval_matrix, export, metrics, picture, plan_picture, run_log, sim_run,
 };
 
 use anyhow::{Context, Result, bail};
@@ -96,6 +96,11 @@ enum Command {
         /// Print one JSON object instead of a table.
         #[arg(long)]
         json: bool,
+        /// Add a "diagnosis": why each revisit frame that did not reuse an old location did
+        /// not (not retrieved, no or wrong pose, refused by which gate, current kept), and
+        /// the stage and scores of each false edge.
+        #[arg(long)]
+        diagnose: bool,
     },
     /// Build a map from a log: writes the map file, graph.json, frames.csv and map.png.
     Map {
@@ -337,7 +342,11 @@ fn run(cli: Cli) -> Result<()> {
             print!("{}", config.to_toml());
             Ok(())
         }
-        Command::EvalLog { log, json } => eval_log(config, &log, json),
+        Command::EvalLog {
+            log,
+            json,
+            diagnose,
+        } => eval_log(config, &log, json, diagnose),
         Command::Map {
             log,
             out,
@@ -414,7 +423,7 @@ fn map_log(
     continue_from: Option<&Path>,
     quiet: bool,
 ) -> Result<()> {
-    let loaded = run_log::load(&args.log, args.source())?;
+    let loaded = run_log::load(&args.log, args.source(), &config.clock)?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let mut mapper = match continue_from {
         Some(path) => {
@@ -476,9 +485,9 @@ fn localize(
     quiet: bool,
 ) -> Result<()> {
     let contents = prism_topomap::map_file::load(map_path)?;
+    let loaded = run_log::load(&args.log, args.source(), &config.clock)?;
     let mut mapper =
         Mapper::from_contents(config, contents, Mode::Localization).map_err(anyhow::Error::msg)?;
-    let loaded = run_log::load(&args.log, args.source())?;
     let record = run_log::run(
         &mut mapper,
         loaded.frames(),
@@ -733,14 +742,22 @@ fn demo(config: Config, out: &Path, seed: u64) -> Result<()> {
     Ok(())
 }
 
-fn eval_log(config: Config, args: &LogArgs, json: bool) -> Result<()> {
+fn eval_log(config: Config, args: &LogArgs, json: bool, diagnose: bool) -> Result<()> {
     let source = args.source();
-    let loaded = run_log::load(&args.log, source)?;
+    let loaded = run_log::load(&args.log, source, &config.clock)?;
     let mut mapper = Mapper::new(config);
     let started = std::time::Instant::now();
-    let record = run_log::run(&mut mapper, loaded.frames(), loaded.len(), !json, |_, _| {
-        Ok(())
-    })?;
+    let mut traces = Vec::new();
+    let record = run_log::run(
+        &mut mapper,
+        loaded.frames(),
+        loaded.len(),
+        !json,
+        |mapper, frame| {
+            traces.push(diagnosis::FrameTrace::of(mapper, frame.odom_from_base));
+            Ok(())
+        },
+    )?;
     let Some(reference) = record.reference() else {
         bail!(
             "{} has no reference poses (a raw log): eval-log needs a corrected log or a run folder",
@@ -749,31 +766,24 @@ fn eval_log(config: Config, args: &LogArgs, json: bool) -> Result<()> {
     };
     let wall = started.elapsed().as_secs_f64();
     let figures = metrics::log_metrics(mapper.map(), &record.frames, &reference);
-    for origin in mapper.edge_origins() {
-        let (Some(u), Some(v)) = (
-            mapper.map().location(origin.u),
-            mapper.map().location(origin.v),
-        ) else {
-            continue;
-        };
-        let truth =
-            reference[u.created_at_frame as usize].between(&reference[v.created_at_frame as usize]);
-        let Some(stored) = mapper.map().edge(origin.u, origin.v) else {
-            continue;
-        };
-        let error = truth.distance_to(&stored);
-        let angle = prism_topomap::pose::wrap_angle(truth.theta - stored.theta)
-            .abs()
-            .to_degrees();
-        if error > 1.0 || angle > 10.0 {
-            tracing::info!(
-                "false edge {}-{} ({:?}, frame {}): {error:.2} m, {angle:.1}°",
-                origin.u,
-                origin.v,
-                origin.kind,
-                origin.frame
-            );
-        }
+    let diagnosis = diagnosis::diagnose(
+        mapper.map(),
+        mapper.edge_origins(),
+        &record.frames,
+        &traces,
+        &reference,
+        mapper.config().topomap.max_edge_length,
+    );
+    for edge in &diagnosis.false_edges {
+        tracing::info!(
+            "false edge {}-{} ({}, frame {}): {:.2} m, {:.1}°",
+            edge.u,
+            edge.v,
+            edge.kind,
+            edge.frame,
+            edge.error_m,
+            edge.error_deg
+        );
     }
     let stats = mapper.stats();
     let output = serde_json::json!({
@@ -801,6 +811,10 @@ fn eval_log(config: Config, args: &LogArgs, json: bool) -> Result<()> {
         "frames_per_second": figures.frames as f64 / wall.max(1e-9),
         "peak_rss_mb": peak_rss_mb(),
     });
+    let mut output = output;
+    if diagnose {
+        output["diagnosis"] = serde_json::to_value(&diagnosis)?;
+    }
     if json {
         println!("{output}");
     } else {

@@ -4,6 +4,7 @@ use crate::metrics::FrameRecord;
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use prism_io::{CarmenLog, LogKind};
+use prism_topomap::clock::ClockConfig;
 use prism_topomap::odometry_noise::{NoiseLevel, OdometryNoiser};
 use prism_topomap::{Frame, Mapper, Pose2};
 use std::borrow::{Borrow, Cow};
@@ -66,8 +67,8 @@ impl LoadedLog {
 }
 
 /// Reads a log, or opens a run folder written by `sim`. A run folder carries its own
-/// odometry, so `source` is not used for it.
-pub fn load(path: &Path, source: OdometrySource) -> Result<LoadedLog> {
+/// odometry, so `source` is not used for it. `clock` repairs a log's unusable stamps.
+pub fn load(path: &Path, source: OdometrySource, clock: &ClockConfig) -> Result<LoadedLog> {
     if prism_io::kitti::is_run_folder(path) {
         let run = prism_io::KittiRun::open(path)
             .with_context(|| format!("reading run folder {}", path.display()))?;
@@ -77,7 +78,7 @@ pub fn load(path: &Path, source: OdometrySource) -> Result<LoadedLog> {
     }
     let log = CarmenLog::read(path).with_context(|| format!("reading log {}", path.display()))?;
     let mut noiser = OdometryNoiser::new(source.noise, source.seed);
-    let frames = log.frames(source.kind, &mut noiser);
+    let frames = log.frames(source.kind, &mut noiser, clock);
     Ok(LoadedLog {
         source: FrameSource::Log(frames),
     })

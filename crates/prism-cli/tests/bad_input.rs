@@ -114,7 +114,11 @@ fn truncated_and_garbage_logs_are_read_up_to_the_damage() {
     let log = CarmenLog::read(&garbage).unwrap();
     assert_eq!(log.scans.len(), 2);
     assert_eq!(log.skipped_lines, 1);
-    let frames = log.frames(LogKind::Raw, &mut OdometryNoiser::new(NoiseLevel::Zero, 0));
+    let frames = log.frames(
+        LogKind::Raw,
+        &mut OdometryNoiser::new(NoiseLevel::Zero, 0),
+        &prism_topomap::clock::ClockConfig::default(),
+    );
     let mut mapper = Mapper::new(Config::default());
     for frame in &frames {
         mapper.update(frame).unwrap();

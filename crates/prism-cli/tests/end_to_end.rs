@@ -20,7 +20,7 @@ fn intel_lab_large_noise_maps_saves_and_relocalizes() {
         noise: NoiseLevel::Large,
         seed: 1,
     };
-    let loaded = run_log::load(&log, source).unwrap();
+    let loaded = run_log::load(&log, source, &Config::default().clock).unwrap();
     let mut mapper = Mapper::new(Config::default());
     let record = run_log::run(&mut mapper, loaded.frames(), loaded.len(), false, |_, _| {
         Ok(())
@@ -70,7 +70,7 @@ fn intel_lab_large_noise_maps_saves_and_relocalizes() {
         noise: NoiseLevel::Large,
         seed: 7,
     };
-    let loaded = run_log::load(&log, second).unwrap();
+    let loaded = run_log::load(&log, second, &Config::default().clock).unwrap();
     let half = loaded.len() / 2;
     let rest = loaded.frames().skip(half);
     let record = run_log::run(&mut localizer, rest, loaded.len() - half, false, |_, _| {

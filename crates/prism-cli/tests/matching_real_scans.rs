@@ -4,6 +4,7 @@
 mod common;
 
 use prism_io::{CarmenLog, LogKind};
+use prism_topomap::clock::ClockConfig;
 use prism_topomap::config::Config;
 use prism_topomap::matching::{Alignment, ScanMatcher};
 use prism_topomap::odometry_noise::{NoiseLevel, OdometryNoiser};
@@ -16,6 +17,7 @@ fn frames(name: &str) -> Option<Vec<Frame>> {
     Some(log.frames(
         LogKind::Corrected,
         &mut OdometryNoiser::new(NoiseLevel::Zero, 0),
+        &ClockConfig::default(),
     ))
 }
 

@@ -15,6 +15,7 @@
 //! read NaN or inf are kept: the grid treats them as "no return".
 
 use flate2::read::MultiGzDecoder;
+use prism_topomap::clock::{Clock, ClockConfig};
 use prism_topomap::odometry_noise::OdometryNoiser;
 use prism_topomap::{Frame, LaserScan, Pose2, RangeData};
 use std::collections::BTreeMap;
@@ -222,17 +223,30 @@ impl CarmenLog {
 impl CarmenLog {
     /// The log as mapper frames. For a corrected log the FLASER pose becomes `truth` and the
     /// odometry is synthesized from its increments by `noiser`; for a raw log the FLASER pose
-    /// is the odometry and there is no truth (the noiser is not used).
-    pub fn frames(&self, kind: LogKind, noiser: &mut OdometryNoiser) -> Vec<Frame> {
-        self.scans
+    /// is the odometry and there is no truth (the noiser is not used). Stamps go through a
+    /// [`Clock`] first (all-zero, backward or absurd stamps are replaced by the motion's time),
+    /// so that the noise model and the mapper share one time base.
+    pub fn frames(
+        &self,
+        kind: LogKind,
+        noiser: &mut OdometryNoiser,
+        clock: &ClockConfig,
+    ) -> Vec<Frame> {
+        let mut clock = Clock::new(clock.clone(), "log");
+        let mut previous_pose: Option<Pose2> = None;
+        let frames: Vec<Frame> = self
+            .scans
             .iter()
             .map(|scan| {
+                let step = previous_pose.map_or(Pose2::IDENTITY, |p| p.between(&scan.pose));
+                previous_pose = Some(scan.pose);
+                let stamp = clock.tick(scan.stamp, step);
                 let (odom_from_base, truth) = match kind {
-                    LogKind::Corrected => (noiser.next(scan.stamp, scan.pose), Some(scan.pose)),
+                    LogKind::Corrected => (noiser.next(stamp, scan.pose), Some(scan.pose)),
                     LogKind::Raw => (scan.pose, None),
                 };
                 Frame {
-                    stamp: scan.stamp,
+                    stamp,
                     odom_from_base,
                     range: RangeData::Scan(LaserScan {
                         angle_min: scan.angle_min,
@@ -245,7 +259,16 @@ impl CarmenLog {
                     truth,
                 }
             })
-            .collect()
+            .collect();
+        let defects = clock.defects();
+        if defects.total() > 0 {
+            tracing::info!(
+                "log stamps: {} of {} steps replaced by the motion's time ({defects})",
+                defects.total(),
+                frames.len().saturating_sub(1)
+            );
+        }
+        frames
     }
 }
 

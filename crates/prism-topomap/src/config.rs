@@ -4,6 +4,7 @@
 //! the original can carry their settings across; `localization_frequency` is accepted as an
 //! alias of `localization_period` (the reference's name for what is a period, in seconds).
 
+pub use crate::clock::ClockConfig;
 use crate::grid::GridGeometry;
 use serde::{Deserialize, Serialize};
 
@@ -21,6 +22,8 @@ pub struct Config {
     pub scan_matching_along_edge: MatcherConfig,
     /// Graph maintenance.
     pub topomap: TopoMapConfig,
+    /// Time where the frames' stamps are unusable.
+    pub clock: ClockConfig,
 }
 
 /// Local grid parameters (Sec. IV-C).
@@ -288,6 +291,7 @@ impl Default for Config {
             scan_matching: MatcherConfig::default(),
             scan_matching_along_edge: MatcherConfig::along_edge(),
             topomap: TopoMapConfig::default(),
+            clock: ClockConfig::default(),
         }
     }
 }

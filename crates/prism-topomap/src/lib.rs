@@ -6,6 +6,7 @@
 //! global coordinates, so odometry drift never accumulates across the map.
 #![deny(missing_docs)]
 
+pub mod clock;
 pub mod config;
 pub mod frame;
 pub mod graph;

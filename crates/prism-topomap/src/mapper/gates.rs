@@ -45,7 +45,30 @@ pub enum Verdict {
     /// Far along the graph (or in another component) and plausible: a loop-closure candidate.
     Loop,
     /// Contradicts the graph or odometry.
-    Rejected,
+    Rejected(Rejection),
+}
+
+/// Which gate refused a localized match, with its figures.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Rejection {
+    /// The graph's path estimate disagrees beyond the loop path tolerance.
+    PathDisagrees {
+        /// Path length, metres.
+        path_length: f64,
+        /// Distance between the estimate and the match, metres.
+        off: f64,
+        /// Allowed distance, metres.
+        tolerance: f64,
+    },
+    /// The match lies outside the odometry drift region.
+    OutsideDriftRegion {
+        /// Distance between the odometry prediction and the match, metres.
+        off: f64,
+        /// The region's radius, metres.
+        radius: f64,
+    },
+    /// The location is not in the map.
+    UnknownLocation,
 }
 
 /// Where the robot is, as the gates need it.
@@ -103,11 +126,15 @@ pub fn judge(
             tolerance,
             LOOP_PATH_ANGLE + LOOP_PATH_ANGLE_PER_METRE * path.length,
         ) {
-            return Verdict::Rejected;
+            return Verdict::Rejected(Rejection::PathDisagrees {
+                path_length: path.length,
+                off: predicted.distance_to(&candidate_from_base),
+                tolerance,
+            });
         }
     }
     let Some(location) = map.location(candidate) else {
-        return Verdict::Rejected;
+        return Verdict::Rejected(Rejection::UnknownLocation);
     };
     let region = drift_region(
         location,
@@ -124,7 +151,10 @@ pub fn judge(
     if region.contains(&candidate_from_base) {
         Verdict::Loop
     } else {
-        Verdict::Rejected
+        Verdict::Rejected(Rejection::OutsideDriftRegion {
+            off: region.center.distance_to(&candidate_from_base),
+            radius: region.radius,
+        })
     }
 }
 

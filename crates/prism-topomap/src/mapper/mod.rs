@@ -30,6 +30,7 @@ mod recent_scans;
 mod stay;
 mod switch;
 
+use crate::clock::Clock;
 use crate::config::Config;
 use crate::frame::Frame;
 use crate::graph::{Location, LocationId, TopoMap};
@@ -38,7 +39,7 @@ use crate::map_file::MapContents;
 use crate::matching::{Alignment, Jump, ScanMatcher};
 use crate::place::{FlatIndex, PlaceRecognizer, ScanContext};
 use crate::pose::Pose2;
-use gates::{PendingClosure, RobotState, Verdict};
+use gates::{PendingClosure, Rejection, RobotState, Verdict};
 use localization::{Localization, LocalizedCandidate, Snapshot};
 use location_features::FeatureCache;
 use recent_scans::RecentScans;
@@ -49,8 +50,8 @@ use thiserror::Error;
 /// A frame the mapper could not use (it changes nothing).
 #[derive(Debug, Error, PartialEq)]
 pub enum FrameError {
-    /// Odometry or stamp with NaN or infinity.
-    #[error("frame {0}: non-finite odometry or stamp")]
+    /// Odometry with NaN or infinity.
+    #[error("frame {0}: non-finite odometry")]
     NonFinite(u64),
 }
 
@@ -113,6 +114,37 @@ pub struct UpdateReport {
     pub update_seconds: f64,
     /// Time spent on localization in this update, if one ran, seconds.
     pub localization_seconds: Option<f64>,
+}
+
+/// What stage 3 made of one localized candidate (for diagnostics: which gate refused a
+/// correct match).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CandidateDecision {
+    /// The localized candidate as matched.
+    pub candidate: LocalizedCandidate,
+    /// Its pose carried to this frame (or the pose taken, for a switch).
+    pub location_from_base: Pose2,
+    /// What became of it.
+    pub outcome: Outcome,
+}
+
+/// The fate of a localized candidate in stage 3.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Outcome {
+    /// Refused by the graph or drift gate ([`gates::judge`]).
+    Rejected(Rejection),
+    /// The frame does not overlap the location enough to enter it.
+    DoesNotFit,
+    /// Consistent, but the current location is kept (not left, and nearer).
+    CurrentKept,
+    /// A loop candidate below the loop-closure thresholds.
+    BelowLoopThresholds,
+    /// A loop candidate kept for a later, independent confirmation.
+    AwaitingConfirmation,
+    /// Consistent, but neither a second opinion nor strict agreement backs it.
+    NoSecondOpinion,
+    /// The robot switched to it.
+    Taken,
 }
 
 /// Counters over a run.
@@ -179,7 +211,8 @@ pub struct Mapper {
     cache: FeatureCache,
     tracking: Option<Tracking>,
     previous_odometry: Option<Pose2>,
-    previous_stamp: Option<f64>,
+    /// The mapper's time: the stamps where usable, the motion where not.
+    clock: Clock,
     odometer: f64,
     frame_index: u64,
     last_localization_stamp: Option<f64>,
@@ -200,6 +233,8 @@ pub struct Mapper {
     /// only if no match fixes the pose at this frame ([`Self::run_deferred_scan_odometry`]).
     deferred_scan_odometry: Option<odometry::DeferredIncrement>,
     recent_scans: RecentScans,
+    /// Stage 3's decisions at the latest frame.
+    decisions: Vec<CandidateDecision>,
     /// The last match that fixed the robot pose in a location.
     last_match: LastMatch,
     /// The last frame whose pose a match fixed, kept so that a new location can be created
@@ -282,6 +317,7 @@ impl Mapper {
             index.add(&location.descriptor);
         }
         let first_of_run = map.len();
+        let clock = Clock::new(config.clock.clone(), "mapper");
         Self {
             global_matcher: ScanMatcher::new(config.scan_matching.clone()),
             edge_matcher: ScanMatcher::new(config.scan_matching_along_edge.clone()),
@@ -293,7 +329,7 @@ impl Mapper {
             cache: FeatureCache::default(),
             tracking: None,
             previous_odometry: None,
-            previous_stamp: None,
+            clock,
             odometer: 0.0,
             frame_index: 0,
             last_localization_stamp: None,
@@ -309,6 +345,7 @@ impl Mapper {
             previous_scan: None,
             deferred_scan_odometry: None,
             recent_scans: RecentScans::default(),
+            decisions: Vec::new(),
             last_match: LastMatch::default(),
             last_verified: None,
         }
@@ -389,6 +426,12 @@ impl Mapper {
         &self.edge_origins
     }
 
+    /// What stage 3 made of each localized candidate at the latest frame, in the order they
+    /// were tried (those after a taken one were not tried).
+    pub fn decisions(&self) -> &[CandidateDecision] {
+        &self.decisions
+    }
+
     /// Bytes of derived per-location data held in memory (features).
     pub fn cache_bytes(&self) -> usize {
         self.cache.feature_bytes()
@@ -400,18 +443,22 @@ impl Mapper {
         let frame_index = self.frame_index;
         self.frame_index += 1;
         self.stats.frames += 1;
-        if !frame.odom_from_base.is_finite() || !frame.stamp.is_finite() {
+        if !frame.odom_from_base.is_finite() {
             self.stats.skipped_frames += 1;
             return Err(FrameError::NonFinite(frame_index));
         }
-        let previous_stamp = self.previous_stamp;
-        let stamp = self.monotonic_stamp(frame.stamp, frame_index);
-        let elapsed = previous_stamp.map_or(0.0, |previous| stamp - previous);
+        let previous_time = self.clock.now();
+        let odometry_step = self.previous_odometry.map_or(Pose2::IDENTITY, |previous| {
+            previous.between(&frame.odom_from_base)
+        });
+        let stamp = self.clock.tick(frame.stamp, odometry_step);
+        let elapsed = previous_time.map_or(0.0, |previous| stamp - previous);
         let before = self.tracking.map(|t| t.location_from_base);
         let increment = self.dead_reckon(frame.odom_from_base, frame_index);
 
         let grid = Arc::new(LocalGrid::from_range(&frame.range, &self.config.grid));
         self.deferred_scan_odometry = None;
+        self.decisions.clear();
         if let (Some(before), Some(increment)) = (before, increment) {
             self.refine_increment(&grid, before, increment, stamp, elapsed);
         }
@@ -572,7 +619,7 @@ impl Mapper {
     fn mark_matched(&mut self) {
         self.last_match = LastMatch {
             frame: self.frame_index,
-            stamp: self.previous_stamp.unwrap_or(f64::NEG_INFINITY),
+            stamp: self.clock.now().unwrap_or(f64::NEG_INFINITY),
             odometer: self.odometer,
         };
     }

@@ -1,4 +1,4 @@
-//! Dead reckoning between frames: odometry increments, scan odometry, a monotonic clock.
+//! Dead reckoning between frames: odometry increments and scan odometry.
 
 use super::*;
 use crate::config::TopoMapConfig;
@@ -222,30 +222,13 @@ impl Mapper {
     /// How far a match may move the tracked pose: the configured jump thresholds widened by
     /// the dead-reckoning error since the pose was last fixed ([`drift_jump`]).
     pub(super) fn tracking_jump(&self) -> Jump {
-        let now = self.previous_stamp.unwrap_or(f64::NEG_INFINITY);
+        let now = self.clock.now().unwrap_or(f64::NEG_INFINITY);
         drift_jump(
             Jump::of(&self.config.scan_matching_along_edge),
             &self.config.topomap,
             now - self.last_match.stamp,
             self.odometer - self.last_match.odometer,
         )
-    }
-
-    /// Stamps that go backwards are held at the latest stamp seen (with a warning), so that
-    /// periods and ages stay meaningful on logs with coarse or non-monotonic time.
-    pub(super) fn monotonic_stamp(&mut self, stamp: f64, frame_index: u64) -> f64 {
-        let stamp = match self.previous_stamp {
-            Some(previous) if stamp < previous => {
-                tracing::warn!(
-                    "frame {frame_index}: time went backwards by {:.3} s; holding the clock",
-                    previous - stamp
-                );
-                previous
-            }
-            _ => stamp,
-        };
-        self.previous_stamp = Some(stamp);
-        stamp
     }
 }
 

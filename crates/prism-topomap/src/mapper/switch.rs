@@ -40,102 +40,169 @@ impl Mapper {
             if candidate.location == tracking.current {
                 continue;
             }
-            let verdict = gates::judge(
-                &self.map,
+            let take = self.stage_three_gates(
+                snapshot,
                 &robot,
-                candidate.location,
+                &candidate,
                 candidate_from_base,
-                &self.config.topomap,
+                need_change,
+                localization_stamp,
             );
+            let outcome = match take {
+                Err(refused) => refused,
+                Ok(Verdict::Loop) => {
+                    self.record(&candidate, candidate_from_base, Outcome::Taken);
+                    self.close_loop(tracking, candidate.location, candidate_from_base, events);
+                    return true;
+                }
+                Ok(_) => match self.relocalize(snapshot, tracking, &candidate, candidate_from_base)
+                {
+                    Some(location_from_base) => {
+                        self.record(&candidate, location_from_base, Outcome::Taken);
+                        events.push(Event::Relocalized {
+                            from: tracking.current,
+                            to: candidate.location,
+                        });
+                        self.switch_to(candidate.location, location_from_base);
+                        return true;
+                    }
+                    None => Outcome::NoSecondOpinion,
+                },
+            };
+            self.record(&candidate, candidate_from_base, outcome);
+        }
+        false
+    }
+
+    /// The gates of stage 3 for one localized candidate, in the order they apply: the graph
+    /// and drift gates ([`gates::judge`]), the overlap needed to enter the location, then for
+    /// a consistent candidate that the current location was left or is farther, and for a
+    /// loop candidate the loop-closure acceptance and an independent confirmation.
+    fn stage_three_gates(
+        &mut self,
+        snapshot: &Snapshot,
+        robot: &RobotState,
+        candidate: &LocalizedCandidate,
+        candidate_from_base: Pose2,
+        need_change: bool,
+        localization_stamp: f64,
+    ) -> Result<Verdict, Outcome> {
+        let verdict = gates::judge(
+            &self.map,
+            robot,
+            candidate.location,
+            candidate_from_base,
+            &self.config.topomap,
+        );
+        tracing::debug!(
+            "frame {}: candidate {} at {candidate_from_base:?} (score {:.2}, strict {:.2}, {} inliers, ambiguity {:.2}) from {}: {verdict:?}",
+            self.frame_index - 1,
+            candidate.location,
+            candidate.score,
+            candidate.strict_agreement,
+            candidate.inliers,
+            candidate.ambiguity,
+            robot.current
+        );
+        if let Verdict::Rejected(rejection) = verdict {
+            return Err(Outcome::Rejected(rejection));
+        }
+        let fits = self
+            .cache
+            .grid(&self.map, candidate.location)
+            .is_some_and(|grid| self.can_enter(&grid, &snapshot.grid, candidate_from_base));
+        if !fits {
+            return Err(Outcome::DoesNotFit);
+        }
+        if verdict == Verdict::Consistent {
             // Of two copies of a place, the older one is the map's: prefer it unless it is
             // much farther (see OLDER_NEIGHBOUR_MARGIN for the same rule along edges).
-            let preference = if candidate.location < tracking.current {
+            let preference = if candidate.location < robot.current {
                 -OLDER_PREFERENCE
             } else {
                 0.0
             };
             let nearer = candidate_from_base.translation_norm() + preference
-                < tracking.location_from_base.translation_norm();
-            let fits = self
-                .cache
-                .grid(&self.map, candidate.location)
-                .is_some_and(|grid| self.can_enter(&grid, &snapshot.grid, candidate_from_base));
-            let take = fits
-                && match verdict {
-                    Verdict::Rejected => false,
-                    Verdict::Consistent => need_change || nearer,
-                    // A loop closure is verified by feature-based matching (Sec. IV-B): a
-                    // pose from dense refinement alone (no inliers) of a graph prediction
-                    // stays wherever the drifted prediction put it along a corridor.
-                    Verdict::Loop => {
-                        self.passes_loop_acceptance(&candidate)
-                            && self.loop_confirmed(
-                                candidate.location,
-                                candidate_from_base,
-                                localization_stamp,
-                                snapshot,
-                            )
-                    }
-                };
-            tracing::debug!(
-                "frame {}: candidate {} at {candidate_from_base:?} (score {:.2}, strict {:.2}, {} inliers, ambiguity {:.2}) from {}: {verdict:?}, fits {fits}, take {take}",
-                self.frame_index - 1,
-                candidate.location,
-                candidate.score,
-                candidate.strict_agreement,
-                candidate.inliers,
-                candidate.ambiguity,
-                tracking.current
-            );
-            if !take {
-                continue;
-            }
-            if verdict == Verdict::Loop {
-                self.close_loop(tracking, candidate.location, candidate_from_base, events);
-                return true;
-            }
-            // Without a second opinion (the other matcher often fails on the little overlap
-            // of an opposite-direction revisit) a match that agrees with the graph and has
-            // strict wall agreement still moves the robot, but adds no edge.
-            let second = self.second_opinion(
-                snapshot,
-                candidate.location,
-                candidate_from_base,
-                candidate.along_prediction,
-            );
-            let strict = candidate.strict_agreement >= self.config.topomap.loop_strict_agreement;
-            let (candidate_from_base, verified) = match second {
-                Some(pose) => (pose, true),
-                None if strict => (candidate_from_base, false),
-                None => continue,
+                < robot.location_from_base.translation_norm();
+            return if need_change || nearer {
+                Ok(verdict)
+            } else {
+                Err(Outcome::CurrentKept)
             };
-            let current_from_candidate =
-                tracking.location_from_base * candidate_from_base.inverse();
-            // The edge holds the tracked pose too: one that the last match just turned by
-            // more than the second opinion's tolerance is not known well enough.
-            let settled = self.last_correction_turn <= SECOND_OPINION_ANGLE;
-            let linked = verified
-                && settled
-                && self.mode == Mode::Mapping
-                && self.link(
-                    tracking.current,
-                    candidate.location,
-                    current_from_candidate,
-                    EdgeKind::Shortcut,
-                );
-            tracing::debug!(
-                "switched {} → {} by localization (edge added: {linked})",
-                tracking.current,
-                candidate.location
-            );
-            events.push(Event::Relocalized {
-                from: tracking.current,
-                to: candidate.location,
-            });
-            self.switch_to(candidate.location, candidate_from_base);
-            return true;
         }
-        false
+        // A loop closure is verified by feature-based matching (Sec. IV-B): a pose from dense
+        // refinement alone (no inliers) of a graph prediction stays wherever the drifted
+        // prediction put it along a corridor.
+        if !self.passes_loop_acceptance(candidate) {
+            return Err(Outcome::BelowLoopThresholds);
+        }
+        if !self.loop_confirmed(
+            candidate.location,
+            candidate_from_base,
+            localization_stamp,
+            snapshot,
+        ) {
+            return Err(Outcome::AwaitingConfirmation);
+        }
+        Ok(verdict)
+    }
+
+    /// A switch to a consistent candidate: its pose from a second opinion, or its own when the
+    /// other matcher fails but the match has strict wall agreement (the other matcher often
+    /// fails on the little overlap of an opposite-direction revisit). Only a second opinion,
+    /// with a settled tracked pose, adds a shortcut edge. `None`: no switch.
+    fn relocalize(
+        &mut self,
+        snapshot: &Snapshot,
+        tracking: Tracking,
+        candidate: &LocalizedCandidate,
+        candidate_from_base: Pose2,
+    ) -> Option<Pose2> {
+        let second = self.second_opinion(
+            snapshot,
+            candidate.location,
+            candidate_from_base,
+            candidate.along_prediction,
+        );
+        let strict = candidate.strict_agreement >= self.config.topomap.loop_strict_agreement;
+        let (candidate_from_base, verified) = match second {
+            Some(pose) => (pose, true),
+            None if strict => (candidate_from_base, false),
+            None => return None,
+        };
+        let current_from_candidate = tracking.location_from_base * candidate_from_base.inverse();
+        // The edge holds the tracked pose too: one that the last match just turned by more
+        // than the second opinion's tolerance is not known well enough.
+        let settled = self.last_correction_turn <= SECOND_OPINION_ANGLE;
+        let linked = verified
+            && settled
+            && self.mode == Mode::Mapping
+            && self.link(
+                tracking.current,
+                candidate.location,
+                current_from_candidate,
+                EdgeKind::Shortcut,
+            );
+        tracing::debug!(
+            "switched {} → {} by localization (edge added: {linked})",
+            tracking.current,
+            candidate.location
+        );
+        Some(candidate_from_base)
+    }
+
+    /// Keeps what stage 3 made of a candidate at this frame ([`Mapper::decisions`]).
+    fn record(
+        &mut self,
+        candidate: &LocalizedCandidate,
+        location_from_base: Pose2,
+        outcome: Outcome,
+    ) {
+        self.decisions.push(CandidateDecision {
+            candidate: *candidate,
+            location_from_base,
+            outcome,
+        });
     }
 
     /// Matches a grid against a location starting from a predicted pose, with the along-edge

@@ -1,0 +1,45 @@
+#!/usr/bin/env python3
+"""Summarises `eval-log --json` lines (stdin) as a Markdown table, one row per run, and a line
+with the worst value of each figure and how many runs meet the core mapper issue's targets
+(components 1, false_edges 0, localized_fraction >= 0.95, revisit_reuse >= 0.80 indoors and
+>= 0.60 on freiburg-campus)."""
+import json
+import sys
+
+KEYS = ["components", "false_edges", "edges_over_6_deg", "worst_edge_heading_deg",
+        "localized_fraction", "revisit_reuse", "locations", "update_ms_median",
+        "localization_ms_median", "peak_rss_mb"]
+HIGHEST_IS_WORST = {"components", "false_edges", "edges_over_6_deg", "worst_edge_heading_deg",
+                    "update_ms_median", "localization_ms_median", "peak_rss_mb", "locations"}
+
+
+def name(row):
+    return row["log"].split("/")[-1].split(".")[0].replace("-corrected", "")
+
+
+def meets_targets(row):
+    reuse = 0.6 if "campus" in name(row) else 0.8
+    return (row["components"] == 1 and row["false_edges"] == 0
+            and row["localized_fraction"] >= 0.95 and row["revisit_reuse"] >= reuse)
+
+
+def main():
+    rows = [json.loads(line) for line in sys.stdin if line.strip()]
+    failed = [r for r in rows if r.get("failed")]
+    rows = [r for r in rows if not r.get("failed")]
+    print("| log | seed | " + " | ".join(KEYS) + " |")
+    print("|---|---|" + "---|" * len(KEYS))
+    for r in sorted(rows, key=lambda r: (name(r), r["seed"])):
+        cells = " | ".join(str(round(r[k], 3)) for k in KEYS)
+        print(f"| {name(r)} | {r['seed']} | {cells} |")
+    for r in failed:
+        print(f"FAILED {r['log']} seed {r['seed']}")
+    if rows:
+        worst = {k: (max if k in HIGHEST_IS_WORST else min)(r[k] for r in rows) for k in KEYS}
+        print("worst " + " ".join(f"{k}={round(v, 3)}" for k, v in worst.items()))
+    met = sum(meets_targets(r) for r in rows)
+    print(f"runs meeting every mapping target: {met} of {len(rows) + len(failed)}")
+
+
+if __name__ == "__main__":
+    main()
