@@ -39,6 +39,31 @@ def main():
         print("worst " + " ".join(f"{k}={round(v, 3)}" for k, v in worst.items()))
     met = sum(meets_targets(r) for r in rows)
     print(f"runs meeting every mapping target: {met} of {len(rows) + len(failed)}")
+    if any("diagnosis" in r for r in rows):
+        print_breakdown([r for r in rows if "diagnosis" in r])
+
+
+def print_breakdown(rows):
+    """Per log, over its runs: unreused revisit frames by category, the share of revisit
+    frames with a right old location among the candidates, and the false edges by stage."""
+    logs = sorted({name(r) for r in rows})
+    categories = sorted({c for r in rows for c in r["diagnosis"]["categories"]})
+    print()
+    print("| log | runs | revisits | not reused | retrieved | " + " | ".join(categories)
+          + " | false edges by stage |")
+    print("|---|---|---|---|---|" + "---|" * len(categories) + "---|")
+    for log in logs:
+        runs = [r["diagnosis"] for r in rows if name(r) == log]
+        counts = {c: sum(d["categories"].get(c, 0) for d in runs) for c in categories}
+        stages = {}
+        for d in runs:
+            for edge in d["false_edges"]:
+                stages[edge["kind"]] = stages.get(edge["kind"], 0) + 1
+        retrieved = sum(d["retrieved_share"] for d in runs) / len(runs)
+        print(f"| {log} | {len(runs)} | {sum(d['revisits'] for d in runs)} | "
+              f"{sum(d['not_reused'] for d in runs)} | {retrieved:.2f} | "
+              + " | ".join(str(counts[c]) for c in categories)
+              + f" | {', '.join(f'{k} {v}' for k, v in sorted(stages.items())) or '-'} |")
 
 
 if __name__ == "__main__":

@@ -1,15 +1,89 @@
-//! `prism-topomap bench place|matching|scaling`: the paper's Table III (place recognition),
-//! Table IV (scan matching against two ICP baselines) and the growth of update time and
+//! `prism-topomap bench place|place-logs|matching|scaling`: the paper's Table III (place
+//! recognition, on simulated worlds and frame to frame on real logs), Table IV (scan matching against two ICP baselines) and the growth of update time and
 //! memory with trajectory length (Table VI), as Markdown.
 
+use crate::run_log::OdometrySource;
 use anyhow::{Context, Result};
 use prism_eval::matching::{self, MethodResult};
 use prism_eval::place_recognition::{self, PlaceRecognitionResult};
+use prism_eval::place_recognition_logs;
+use prism_io::LogKind;
 use prism_sim::world::procedural::{ProceduralConfig, generate};
 use prism_sim::{SimConfig, Simulation, Tour};
-use prism_topomap::place::ScanContext;
+use prism_topomap::odometry_noise::NoiseLevel;
+use prism_topomap::place::{PlaceRecognizer, ScanContext};
 use prism_topomap::{Config, Mapper, Pose2};
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// The CARMEN logs of a folder, sorted.
+pub fn shared_logs(folder: &Path) -> Result<Vec<PathBuf>> {
+    let mut logs: Vec<PathBuf> = std::fs::read_dir(folder)
+        .with_context(|| format!("listing {}", folder.display()))?
+        .filter_map(|entry| entry.ok().map(|e| e.path()))
+        .filter(|path| {
+            let name = path.file_name().map(|n| n.to_string_lossy().to_string());
+            name.is_some_and(|n| {
+                [".log", ".log.gz", ".clf", ".clf.gz"]
+                    .iter()
+                    .any(|e| n.ends_with(e))
+            })
+        })
+        .collect();
+    logs.sort();
+    Ok(logs)
+}
+
+/// Frame-to-frame place recognition on real logs ([`place_recognition_logs`]), one row per
+/// log and the pooled figures (every query of every log).
+pub fn place_logs_table(config: &Config, logs: &[PathBuf]) -> Result<String> {
+    let recognizer = ScanContext::new(&config.place_recognition);
+    let source = OdometrySource {
+        kind: LogKind::Corrected,
+        noise: NoiseLevel::Zero,
+        seed: 0,
+    };
+    let mut text = String::from(
+        "| log | recognizer | queries | AR@1 | AR@5 | AR@25 | AR@5 at random | facing away |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    let mut pooled = (0usize, [0.0f64; 3], [0.0f64; 3], 0.0f64);
+    for log in logs {
+        let loaded = crate::run_log::load(log, source, &config.clock)?;
+        let result = place_recognition_logs::evaluate_log(loaded.in_memory(), &recognizer);
+        let name = log
+            .file_name()
+            .map_or_else(String::new, |n| n.to_string_lossy().to_string());
+        eprintln!("place recognition on {name}: {} queries", result.queries);
+        text += &format!(
+            "| {name} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2} |\n",
+            recognizer.name(),
+            result.queries,
+            result.recall[0],
+            result.recall[1],
+            result.recall[2],
+            result.random_recall[1],
+            result.facing_away
+        );
+        let n = result.queries as f64;
+        pooled.0 += result.queries;
+        for k in 0..3 {
+            pooled.1[k] += n * result.recall[k];
+            pooled.2[k] += n * result.random_recall[k];
+        }
+        pooled.3 += n * result.facing_away;
+    }
+    let n = pooled.0.max(1) as f64;
+    text += &format!(
+        "| **pooled** | {} | {} | **{:.3}** | **{:.3}** | {:.3} | {:.3} | {:.2} |\n",
+        recognizer.name(),
+        pooled.0,
+        pooled.1[0] / n,
+        pooled.1[1] / n,
+        pooled.1[2] / n,
+        pooled.2[1] / n,
+        pooled.3 / n
+    );
+    Ok(text)
+}
 
 /// Table III for every world, then the mean.
 pub fn place_table(

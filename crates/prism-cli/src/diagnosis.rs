@@ -52,7 +52,7 @@ impl FrameTrace {
     /// What the mapper holds after its update of a frame with odometry `odom_from_base`.
     pub fn of(mapper: &Mapper, odom_from_base: Pose2) -> Self {
         let decisions = mapper.decisions().to_vec();
-        let localization = mapper.last_localization();
+        let localization = mapper.frame_localization();
         let mut retrieved = localization.map(|l| l.retrieved.clone());
         let mut matched: Vec<(LocationId, Pose2)> = localization
             .map(|l| {

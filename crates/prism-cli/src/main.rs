@@ -208,6 +208,9 @@ enum Command {
         /// `matching`: also write the pairs (grids as PNG and pairs.csv) into this folder.
         #[arg(long)]
         export: Option<PathBuf>,
+        /// `place-logs`: the CARMEN logs (default: every log in ../shared/data/carmen).
+        #[arg(long, value_delimiter = ',')]
+        logs: Vec<PathBuf>,
         /// `scaling`: where to draw the plot.
         #[arg(long, default_value = "scaling.png")]
         plot: PathBuf,
@@ -234,6 +237,9 @@ enum BenchTarget {
     Sim,
     /// Place recognition (Table III): AR@1 / AR@5 on a 1 m grid of poses, 4 yaws.
     Place,
+    /// Place recognition on real logs, frame to frame: each frame queries the frames more
+    /// than 10 m of travel back; a hit lies within 5 m (AR@1/5/25 beside chance).
+    PlaceLogs,
     /// Scan matching (Table IV): ORB, the along-edge matcher and two ICP baselines on pairs
     /// sampled as during mapping.
     Matching,
@@ -373,6 +379,7 @@ fn run(cli: Cli) -> Result<()> {
             frames,
             worlds,
             export,
+            logs,
             plot,
         } => {
             let worlds = if worlds.is_empty() {
@@ -384,6 +391,15 @@ fn run(cli: Cli) -> Result<()> {
                 BenchTarget::Sim => bench_sim(&world, frames),
                 BenchTarget::Place => {
                     println!("{}", benchmarks::place_table(&config, &worlds)?.0);
+                    Ok(())
+                }
+                BenchTarget::PlaceLogs => {
+                    let logs = if logs.is_empty() {
+                        benchmarks::shared_logs(Path::new("../shared/data/carmen"))?
+                    } else {
+                        logs
+                    };
+                    println!("{}", benchmarks::place_logs_table(&config, &logs)?);
                     Ok(())
                 }
                 BenchTarget::Matching => {

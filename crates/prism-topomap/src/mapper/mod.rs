@@ -235,6 +235,8 @@ pub struct Mapper {
     recent_scans: RecentScans,
     /// Stage 3's decisions at the latest frame.
     decisions: Vec<CandidateDecision>,
+    /// The localization that a move at the latest frame used up (for diagnostics).
+    consumed_localization: Option<Localization>,
     /// The last match that fixed the robot pose in a location.
     last_match: LastMatch,
     /// The last frame whose pose a match fixed, kept so that a new location can be created
@@ -346,6 +348,7 @@ impl Mapper {
             deferred_scan_odometry: None,
             recent_scans: RecentScans::default(),
             decisions: Vec::new(),
+            consumed_localization: None,
             last_match: LastMatch::default(),
             last_verified: None,
         }
@@ -416,6 +419,14 @@ impl Mapper {
         self.last_localization.as_ref()
     }
 
+    /// The localization the latest frame saw: the one held, or the one that a move to
+    /// another location (which drops it) used up at that frame.
+    pub fn frame_localization(&self) -> Option<&Localization> {
+        self.last_localization
+            .as_ref()
+            .or(self.consumed_localization.as_ref())
+    }
+
     /// The mode the mapper runs in.
     pub fn mode(&self) -> Mode {
         self.mode
@@ -459,6 +470,7 @@ impl Mapper {
         let grid = Arc::new(LocalGrid::from_range(&frame.range, &self.config.grid));
         self.deferred_scan_odometry = None;
         self.decisions.clear();
+        self.consumed_localization = None;
         if let (Some(before), Some(increment)) = (before, increment) {
             self.refine_increment(&grid, before, increment, stamp, elapsed);
         }

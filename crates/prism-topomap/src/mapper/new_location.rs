@@ -124,7 +124,7 @@ impl Mapper {
         });
         self.last_correction_stamp = snapshot.stamp;
         self.last_correction_turn = 0.0;
-        self.last_localization = None;
+        self.consumed_localization = self.last_localization.take();
         self.mark_matched();
     }
 
@@ -227,7 +227,7 @@ impl Mapper {
         self.last_verified = None;
         self.last_correction_stamp = snapshot.stamp;
         self.last_correction_turn = 0.0;
-        self.last_localization = None;
+        self.consumed_localization = self.last_localization.take();
         // The pose in the new location is dead reckoning, not a match: the frame does not
         // count as matched (so it is not a verified frame, and the next step runs scan
         // odometry), but the unverified clock restarts with the new location.

@@ -35,16 +35,36 @@ fn weight(prior_variance: f64, measurement_std: f64) -> f64 {
     }
 }
 
+/// One standard deviation of the dead-reckoning error after `elapsed` seconds and `travelled`
+/// metres (see [`drift_jump`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Spread {
+    /// Heading, radians.
+    heading: f64,
+    /// Position, metres.
+    position: f64,
+}
+
+/// The dead-reckoning error model of the wheel odometry: a heading random walk
+/// `σ_θ = odometry_heading_std · √t` and, from it and the speed noise,
+/// `σ_p = σ_θ · d + odometry_speed_std · t`. Negative or NaN inputs count as none.
+fn dead_reckoning_spread(topomap: &TopoMapConfig, elapsed: f64, travelled: f64) -> Spread {
+    let positive = |value: f64| if value > 0.0 { value } else { 0.0 };
+    let (elapsed, travelled) = (positive(elapsed), positive(travelled));
+    let heading = topomap.odometry_heading_std * elapsed.sqrt();
+    Spread {
+        heading,
+        position: heading * travelled + topomap.odometry_speed_std * elapsed,
+    }
+}
+
 /// `base` widened by three standard deviations of the dead-reckoning error after `elapsed`
-/// seconds and `travelled` metres: a heading random walk `σ_θ = odometry_heading_std · √t`
-/// and, from it and the speed noise, `σ_p = σ_θ · d + odometry_speed_std · t`. Capped at
+/// seconds and `travelled` metres ([`dead_reckoning_spread`]). Capped at
 /// [`MAX_TRACKING_JUMP`] and [`MAX_TRACKING_TURN`]; negative or non-finite inputs give `base`
 /// or the caps, never NaN.
 fn drift_jump(base: Jump, topomap: &TopoMapConfig, elapsed: f64, travelled: f64) -> Jump {
-    let positive = |value: f64| if value > 0.0 { value } else { 0.0 };
-    let (elapsed, travelled) = (positive(elapsed), positive(travelled));
-    let heading_std = topomap.odometry_heading_std * elapsed.sqrt();
-    let position_std = heading_std * travelled + topomap.odometry_speed_std * elapsed;
+    let spread = dead_reckoning_spread(topomap, elapsed, travelled);
+    let (heading_std, position_std) = (spread.heading, spread.position);
     let finite_or = |value: f64, cap: f64| {
         if value.is_finite() {
             value.min(cap)
@@ -170,11 +190,16 @@ impl Mapper {
         ) {
             Ok(alignment) => alignment,
             Err(failure) => {
+                let global = self.global_scan_odometry(grid, previous_grid, increment, dt);
                 tracing::trace!(
-                    "frame {}: scan odometry failed: {failure:?}",
-                    self.frame_index - 1
+                    "frame {}: scan odometry along the increment failed: {failure:?}; global match {}",
+                    self.frame_index - 1,
+                    if global.is_some() { "found" } else { "failed" }
                 );
-                return;
+                let Some(alignment) = global else {
+                    return;
+                };
+                alignment
             }
         };
         let topomap = &self.config.topomap;
@@ -217,6 +242,46 @@ impl Mapper {
         {
             tracking.location_from_base = before * fused;
         }
+    }
+
+    /// Scan odometry by global (ORB, rotation-invariant) matching, for a step whose heading
+    /// may have drifted beyond what matching along the increment recovers (its corner
+    /// features are gated around the guess): after a pause of minutes a keyframe log's
+    /// increment can be tens of degrees off. The match is searched within three standard
+    /// deviations of the step's position drift and must turn the increment by at most three
+    /// standard deviations of its heading drift, the same model as [`drift_jump`] but not
+    /// capped: the region is what the model allows, however large. `None` when the step is
+    /// short enough for the along-increment match to have been trusted alone.
+    fn global_scan_odometry(
+        &self,
+        grid: &LocalGrid,
+        previous_grid: &LocalGrid,
+        increment: Pose2,
+        dt: f64,
+    ) -> Option<Alignment> {
+        let base = Jump::of(&self.config.scan_matching_along_edge);
+        let spread = dead_reckoning_spread(&self.config.topomap, dt, increment.translation_norm());
+        if 3.0 * spread.heading <= base.angle {
+            return None;
+        }
+        let region = crate::matching::PoseRegion {
+            center: increment,
+            radius: base.distance + 3.0 * spread.position,
+        };
+        let grid_features = self.global_matcher.features(grid);
+        let previous_features = self.global_matcher.features(previous_grid);
+        let alignment = self
+            .global_matcher
+            .align_features_in(
+                grid,
+                &grid_features,
+                previous_grid,
+                &previous_features,
+                Some(region),
+            )
+            .ok()?;
+        let turn = alignment.candidate_from_reference.angle_to(&increment);
+        (turn <= base.angle + 3.0 * spread.heading).then_some(alignment)
     }
 
     /// How far a match may move the tracked pose: the configured jump thresholds widened by

@@ -340,7 +340,7 @@ impl Mapper {
             location_from_base,
         });
         self.pending_closures.clear();
-        self.last_localization = None;
+        self.consumed_localization = self.last_localization.take();
     }
 
     /// Confirms the newest loop candidate proposed at an earlier frame by matching the current

@@ -1,0 +1,113 @@
+//! Place recognition on a real log, frame to frame: every frame's descriptor queries the
+//! descriptors of the frames more than [`MIN_TRAVEL_BACK`] metres of travel before it (what a
+//! mapper could recognise as an old place), and a retrieved frame is a hit when its reference
+//! position lies within [`MATCH_DISTANCE`] of the query's. Only queries with at least one such
+//! frame in their database count (the revisits). Reports AR@1, AR@5 and AR@25, the same at
+//! random (the expected share of hits of k frames drawn without replacement from the
+//! database, the floor a descriptor has to beat) and the share of queries that face more
+//! than 90° away from every matching frame (which one 180° scan cannot match).
+
+use prism_topomap::place::PlaceRecognizer;
+use prism_topomap::{Frame, Pose2};
+use serde::Serialize;
+
+/// Frames at least this far back along the travelled path form a query's database, metres.
+pub const MIN_TRAVEL_BACK: f64 = 10.0;
+/// A retrieved frame within this distance of the query is a hit, metres.
+pub const MATCH_DISTANCE: f64 = 5.0;
+/// The recalls reported, at these numbers of retrieved frames.
+const RANKS: [usize; 3] = [1, 5, 25];
+
+/// The figures of one recognizer on one log.
+#[derive(Clone, Debug, Serialize)]
+pub struct LogPlaceRecognition {
+    /// Queries with at least one matching frame in their database.
+    pub queries: usize,
+    /// Average recall at 1, 5 and 25.
+    pub recall: [f64; 3],
+    /// The same for a random choice of frames from the database.
+    pub random_recall: [f64; 3],
+    /// Share of queries turned more than 90° from every matching frame.
+    pub facing_away: f64,
+}
+
+/// Runs the protocol over `frames` (which need reference poses; frames without one are
+/// skipped) with `recognizer`.
+pub fn evaluate_log(frames: &[Frame], recognizer: &dyn PlaceRecognizer) -> LogPlaceRecognition {
+    let frames: Vec<(&Frame, Pose2)> = frames
+        .iter()
+        .filter_map(|frame| frame.truth.map(|truth| (frame, truth)))
+        .collect();
+    let descriptors: Vec<Vec<f32>> = frames
+        .iter()
+        .map(|(frame, _)| recognizer.describe(&frame.range, &frame.images))
+        .collect();
+    let mut path = vec![0.0; frames.len()];
+    for k in 1..frames.len() {
+        path[k] = path[k - 1] + frames[k].1.distance_to(&frames[k - 1].1);
+    }
+    let mut hits = [0usize; 3];
+    let mut random = [0.0f64; 3];
+    let (mut queries, mut facing_away) = (0usize, 0usize);
+    for query in 0..frames.len() {
+        let pose = frames[query].1;
+        let database = (0..query).take_while(|k| path[query] - path[*k] > MIN_TRAVEL_BACK);
+        let mut ranked: Vec<(f32, usize)> = database
+            .map(|k| (squared_distance(&descriptors[query], &descriptors[k]), k))
+            .collect();
+        let near = |k: usize| frames[k].1.distance_to(&pose) <= MATCH_DISTANCE;
+        let positives = ranked.iter().filter(|(_, k)| near(*k)).count();
+        if positives == 0 {
+            continue;
+        }
+        queries += 1;
+        let turned_away = ranked
+            .iter()
+            .filter(|(_, k)| near(*k))
+            .all(|(_, k)| frames[*k].1.angle_to(&pose) > std::f64::consts::FRAC_PI_2);
+        facing_away += usize::from(turned_away);
+        ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for (slot, rank) in RANKS.iter().enumerate() {
+            hits[slot] += usize::from(ranked.iter().take(*rank).any(|(_, k)| near(*k)));
+            random[slot] += chance_of_a_hit(ranked.len(), positives, *rank);
+        }
+    }
+    let share = |count: f64| count / queries.max(1) as f64;
+    LogPlaceRecognition {
+        queries,
+        recall: hits.map(|h| share(h as f64)),
+        random_recall: random.map(share),
+        facing_away: share(facing_away as f64),
+    }
+}
+
+fn squared_distance(a: &[f32], b: &[f32]) -> f32 {
+    a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum()
+}
+
+/// The probability that `drawn` frames taken at random from `total`, of which `positives`
+/// match, include a match: `1 − C(total − positives, drawn) / C(total, drawn)`.
+fn chance_of_a_hit(total: usize, positives: usize, drawn: usize) -> f64 {
+    let drawn = drawn.min(total);
+    let mut miss = 1.0;
+    for i in 0..drawn {
+        let left = (total - i) as f64;
+        miss *= (left - positives as f64).max(0.0) / left;
+    }
+    1.0 - miss
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn chance_follows_the_hypergeometric_law() {
+        assert_eq!(chance_of_a_hit(10, 0, 5), 0.0);
+        assert_eq!(chance_of_a_hit(10, 10, 1), 1.0);
+        assert!((chance_of_a_hit(10, 1, 1) - 0.1).abs() < 1e-12);
+        // One of 10 in 5 draws: 1 − (9·8·7·6·5)/(10·9·8·7·6) = 0.5.
+        assert!((chance_of_a_hit(10, 1, 5) - 0.5).abs() < 1e-12);
+        assert_eq!(chance_of_a_hit(3, 1, 25), 1.0);
+    }
+}
