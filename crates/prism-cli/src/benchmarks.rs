@@ -11,7 +11,7 @@ use prism_io::LogKind;
 use prism_sim::world::procedural::{ProceduralConfig, generate};
 use prism_sim::{SimConfig, Simulation, Tour};
 use prism_topomap::odometry_noise::NoiseLevel;
-use prism_topomap::place::{PlaceRecognizer, ScanContext};
+use prism_topomap::place::ScanContext;
 use prism_topomap::{Config, Mapper, Pose2};
 use std::path::{Path, PathBuf};
 
@@ -34,12 +34,13 @@ pub fn shared_logs(folder: &Path) -> Result<Vec<PathBuf>> {
 }
 
 /// Frame-to-frame place recognition on real logs ([`place_recognition_logs`]), one row per
-/// log and the pooled figures (every query of every log).
-pub fn place_logs_table(config: &Config, logs: &[PathBuf]) -> Result<String> {
-    let recognizer = ScanContext::new(&config.place_recognition);
+/// log and the pooled figures (every query of every log); `fusion_path` > 0 describes each
+/// frame fused with the scans of that many metres before it (large odometry noise, seed 0).
+pub fn place_logs_table(config: &Config, logs: &[PathBuf], fusion_path: f64) -> Result<String> {
+    let recognizer = prism_topomap::place::recognizer(&config.place_recognition);
     let source = OdometrySource {
         kind: LogKind::Corrected,
-        noise: NoiseLevel::Zero,
+        noise: NoiseLevel::Large,
         seed: 0,
     };
     let mut text = String::from(
@@ -48,7 +49,11 @@ pub fn place_logs_table(config: &Config, logs: &[PathBuf]) -> Result<String> {
     let mut pooled = (0usize, [0.0f64; 3], [0.0f64; 3], 0.0f64);
     for log in logs {
         let loaded = crate::run_log::load(log, source, &config.clock)?;
-        let result = place_recognition_logs::evaluate_log(loaded.in_memory(), &recognizer);
+        let result = place_recognition_logs::evaluate_log(
+            loaded.in_memory(),
+            recognizer.as_ref(),
+            fusion_path,
+        );
         let name = log
             .file_name()
             .map_or_else(String::new, |n| n.to_string_lossy().to_string());

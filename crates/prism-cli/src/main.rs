@@ -211,6 +211,10 @@ enum Command {
         /// `place-logs`: the CARMEN logs (default: every log in ../shared/data/carmen).
         #[arg(long, value_delimiter = ',')]
         logs: Vec<PathBuf>,
+        /// `place-logs`: describe each frame fused with the scans of this many metres of
+        /// travel before it (0: the frame's own scan, as the mapper does).
+        #[arg(long, default_value_t = 0.0)]
+        fusion_path: f64,
         /// `scaling`: where to draw the plot.
         #[arg(long, default_value = "scaling.png")]
         plot: PathBuf,
@@ -380,6 +384,7 @@ fn run(cli: Cli) -> Result<()> {
             worlds,
             export,
             logs,
+            fusion_path,
             plot,
         } => {
             let worlds = if worlds.is_empty() {
@@ -399,7 +404,10 @@ fn run(cli: Cli) -> Result<()> {
                     } else {
                         logs
                     };
-                    println!("{}", benchmarks::place_logs_table(&config, &logs)?);
+                    println!(
+                        "{}",
+                        benchmarks::place_logs_table(&config, &logs, fusion_path)?
+                    );
                     Ok(())
                 }
                 BenchTarget::Matching => {

@@ -8,7 +8,7 @@
 //! than 90° away from every matching frame (which one 180° scan cannot match).
 
 use prism_topomap::place::PlaceRecognizer;
-use prism_topomap::{Frame, Pose2};
+use prism_topomap::{Frame, PointCloud, Pose2, RangeData};
 use serde::Serialize;
 
 /// Frames at least this far back along the travelled path form a query's database, metres.
@@ -32,15 +32,38 @@ pub struct LogPlaceRecognition {
 }
 
 /// Runs the protocol over `frames` (which need reference poses; frames without one are
-/// skipped) with `recognizer`.
-pub fn evaluate_log(frames: &[Frame], recognizer: &dyn PlaceRecognizer) -> LogPlaceRecognition {
+/// skipped) with `recognizer`. With `fusion_path` > 0 each frame is described by its scan
+/// fused with the scans of the last `fusion_path` metres of odometry travel, placed by the
+/// frames' odometry ([`fused_returns`]), as a mapper sees a place after driving into it.
+pub fn evaluate_log(
+    frames: &[Frame],
+    recognizer: &dyn PlaceRecognizer,
+    fusion_path: f64,
+) -> LogPlaceRecognition {
     let frames: Vec<(&Frame, Pose2)> = frames
         .iter()
         .filter_map(|frame| frame.truth.map(|truth| (frame, truth)))
         .collect();
-    let descriptors: Vec<Vec<f32>> = frames
-        .iter()
-        .map(|(frame, _)| recognizer.describe(&frame.range, &frame.images))
+    let mut odometer = vec![0.0; frames.len()];
+    for k in 1..frames.len() {
+        odometer[k] = odometer[k - 1]
+            + frames[k - 1]
+                .0
+                .odom_from_base
+                .distance_to(&frames[k].0.odom_from_base);
+    }
+    let descriptors: Vec<Vec<f32>> = (0..frames.len())
+        .map(|k| {
+            let (frame, _) = frames[k];
+            if fusion_path <= 0.0 {
+                return recognizer.describe(&frame.range, &frame.images);
+            }
+            let first = (0..=k)
+                .find(|j| odometer[k] - odometer[*j] <= fusion_path)
+                .unwrap_or(k);
+            let recent: Vec<&Frame> = frames[first..=k].iter().map(|(f, _)| *f).collect();
+            recognizer.describe(&fused_returns(&recent), &frame.images)
+        })
         .collect();
     let mut path = vec![0.0; frames.len()];
     for k in 1..frames.len() {
@@ -79,6 +102,35 @@ pub fn evaluate_log(frames: &[Frame], recognizer: &dyn PlaceRecognizer) -> LogPl
         random_recall: random.map(share),
         facing_away: share(facing_away as f64),
     }
+}
+
+/// The returns of `recent` frames (the last is the current one) in the current frame, by
+/// odometry, as a point cloud at height 0.
+pub fn fused_returns(recent: &[&Frame]) -> RangeData {
+    let mut cloud = PointCloud::default();
+    let Some(current) = recent.last() else {
+        return RangeData::Cloud(cloud);
+    };
+    for frame in recent {
+        let current_from_frame = current.odom_from_base.between(&frame.odom_from_base);
+        let RangeData::Scan(scan) = &frame.range else {
+            continue;
+        };
+        for (index, range) in scan.ranges.iter().enumerate() {
+            let range = f64::from(*range);
+            if !(range.is_finite() && range > 0.0 && range < f64::from(scan.range_max)) {
+                continue;
+            }
+            let angle = scan.beam_angle(index) + scan.base_from_laser.theta;
+            let in_base = [
+                scan.base_from_laser.x + range * angle.cos(),
+                scan.base_from_laser.y + range * angle.sin(),
+            ];
+            let p = current_from_frame.transform_point(in_base);
+            cloud.points.push([p[0] as f32, p[1] as f32, 0.0]);
+        }
+    }
+    RangeData::Cloud(cloud)
 }
 
 fn squared_distance(a: &[f32], b: &[f32]) -> f32 {

@@ -67,6 +67,8 @@ impl GridConfig {
 pub enum PlaceRecognitionModel {
     /// Scan Context-style polar height/occupancy descriptor (training-free).
     ScanContext,
+    /// Histograms of pair distances and ranges of the returns (training-free).
+    ShapeDistribution,
 }
 
 /// Place recognition parameters (Sec. IV-B).
@@ -226,6 +228,10 @@ pub struct TopoMapConfig {
     /// Only rivals inside the drift region count (the search is confined to it); 1.0 turns
     /// the gate off.
     pub loop_max_ambiguity: f64,
+    /// Later frames whose own matches must agree with a loop candidate (carried forward by
+    /// odometry) before it closes the loop: each is an independent scan, so an aliased place
+    /// that fits one scan must keep fitting as the robot moves.
+    pub loop_confirmations: u32,
     /// Locations that the graph's own path estimate places near the robot, verified at each
     /// localization besides the `top_k` retrieved ones (0: place recognition only).
     pub nearby_candidates: usize,
@@ -270,6 +276,7 @@ impl Default for TopoMapConfig {
             loop_score_threshold: 0.65,
             loop_strict_agreement: 0.91,
             loop_max_ambiguity: 0.85,
+            loop_confirmations: 1,
             nearby_candidates: 5,
             scan_odometry: true,
             odometry_heading_std: 0.025,

@@ -18,8 +18,9 @@
 //!   ([`drift_tolerance`]). The localizer searches the global match of a location of this run
 //!   in that region already ([`drift_region`]), so a wrong twin outside it does not compete.
 //!
-//! A loop candidate closes a loop only after a second, independent localization agrees with it
-//! ([`PendingClosure`]): one lucky match in a repetitive corridor is not enough.
+//! A loop candidate closes a loop only after `loop_confirmations` later frames, each an
+//! independent scan, have agreed with it ([`PendingClosure`]): one lucky match in a repetitive
+//! corridor, or of an aliased facade, is not enough.
 
 use crate::config::TopoMapConfig;
 use crate::graph::{Location, LocationId, TopoMap};
@@ -241,9 +242,29 @@ pub struct PendingClosure {
     pub frame: u64,
     /// Confirmation attempts so far.
     pub attempts: u32,
+    /// Independent later frames that agreed with it so far.
+    pub confirmations: u32,
 }
 
 impl PendingClosure {
+    /// Records a confirming match at a later frame: the candidate now holds that match (so
+    /// that the next confirmation is checked against the latest evidence) and the attempts
+    /// start again.
+    pub fn confirm(
+        &mut self,
+        location_from_base: Pose2,
+        odom_from_base: Pose2,
+        stamp: f64,
+        frame: u64,
+    ) {
+        self.location_from_base = location_from_base;
+        self.odom_from_base = odom_from_base;
+        self.stamp = stamp;
+        self.frame = frame;
+        self.attempts = 0;
+        self.confirmations += 1;
+    }
+
     /// The pending match carried forward to the odometry pose `odom_from_base`.
     pub fn location_from_base_at(&self, odom_from_base: Pose2) -> Pose2 {
         self.location_from_base * self.odom_from_base.between(&odom_from_base)

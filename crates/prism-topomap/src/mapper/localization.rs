@@ -45,6 +45,8 @@ pub struct LocalizedCandidate {
     pub strict_agreement: f64,
     /// How nearly a distinctly different pose fits as well (`Alignment::ambiguity`).
     pub ambiguity: f64,
+    /// How evenly the walls constrain the translation (`Alignment::constraint`).
+    pub constraint: f64,
     /// Found by matching along a pose predicted by the graph (the along-edge matcher) rather
     /// than by place recognition and global (ORB) matching.
     pub along_prediction: bool,
@@ -114,6 +116,7 @@ pub fn localize(
                     inliers: alignment.inliers,
                     strict_agreement: alignment.strict_agreement,
                     ambiguity: alignment.ambiguity,
+                    constraint: alignment.constraint,
                     along_prediction: false,
                 }),
                 Err(failure) => tracing::trace!("candidate {location} rejected: {failure:?}"),

@@ -42,6 +42,7 @@ impl Mapper {
                     inliers: alignment.inliers,
                     strict_agreement: alignment.strict_agreement,
                     ambiguity: alignment.ambiguity,
+                    constraint: alignment.constraint,
                     along_prediction: true,
                 });
             }

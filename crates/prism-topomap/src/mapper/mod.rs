@@ -37,7 +37,7 @@ use crate::graph::{Location, LocationId, TopoMap};
 use crate::grid::{LocalGrid, PackedGrid};
 use crate::map_file::MapContents;
 use crate::matching::{Alignment, Jump, ScanMatcher};
-use crate::place::{FlatIndex, PlaceRecognizer, ScanContext};
+use crate::place::{FlatIndex, PlaceRecognizer};
 use crate::pose::Pose2;
 use gates::{PendingClosure, Rejection, RobotState, Verdict};
 use localization::{Localization, LocalizedCandidate, Snapshot};
@@ -312,8 +312,7 @@ impl Mapper {
     /// A mapper over a loaded map: `Mapping` continues it, `Localization` keeps it frozen.
     /// Either way the robot is first placed in the map by global localization.
     pub fn with_map(config: Config, map: TopoMap, mode: Mode) -> Self {
-        let recognizer: Box<dyn PlaceRecognizer> =
-            Box::new(ScanContext::new(&config.place_recognition));
+        let recognizer = crate::place::recognizer(&config.place_recognition);
         let mut index = FlatIndex::new(recognizer.dimension());
         for location in map.locations() {
             index.add(&location.descriptor);
@@ -381,7 +380,7 @@ impl Mapper {
         contents: MapContents,
         mode: Mode,
     ) -> Result<Self, String> {
-        let recognizer = ScanContext::new(&config.place_recognition);
+        let recognizer = crate::place::recognizer(&config.place_recognition);
         if contents.recognizer != recognizer.name()
             || contents.descriptor_dimension != recognizer.dimension()
         {

@@ -95,13 +95,14 @@ impl Mapper {
             &self.config.topomap,
         );
         tracing::debug!(
-            "frame {}: candidate {} at {candidate_from_base:?} (score {:.2}, strict {:.2}, {} inliers, ambiguity {:.2}) from {}: {verdict:?}",
+            "frame {}: candidate {} at {candidate_from_base:?} (score {:.2}, strict {:.2}, {} inliers, ambiguity {:.2}, constraint {:.3}) from {}: {verdict:?}",
             self.frame_index - 1,
             candidate.location,
             candidate.score,
             candidate.strict_agreement,
             candidate.inliers,
             candidate.ambiguity,
+            candidate.constraint,
             robot.current
         );
         if let Verdict::Rejected(rejection) = verdict {
@@ -350,19 +351,33 @@ impl Mapper {
         snapshot: &Snapshot,
     ) -> Option<(LocationId, Pose2)> {
         let frame = self.frame_index.saturating_sub(1);
-        let pending = self
+        let index = self
             .pending_closures
-            .iter_mut()
-            .filter(|p| p.frame < frame && p.attempts < LOOP_CONFIRMATION_ATTEMPTS)
-            .max_by_key(|p| p.frame)?;
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| p.frame < frame && p.attempts < LOOP_CONFIRMATION_ATTEMPTS)
+            .max_by_key(|(_, p)| p.frame)
+            .map(|(index, _)| index)?;
+        let pending = &mut self.pending_closures[index];
         pending.attempts += 1;
         let (location, guess) = (
             pending.location,
             pending.location_from_base_at(snapshot.odom_from_base),
         );
         let alignment = self.match_along(&snapshot.grid, location, guess)?;
-        (alignment.strict_agreement >= self.config.topomap.loop_strict_agreement)
-            .then_some((location, alignment.candidate_from_reference))
+        if alignment.strict_agreement < self.config.topomap.loop_strict_agreement {
+            return None;
+        }
+        let location_from_base = alignment.candidate_from_reference;
+        let pending = &mut self.pending_closures[index];
+        pending.confirm(
+            location_from_base,
+            snapshot.odom_from_base,
+            snapshot.stamp,
+            frame,
+        );
+        (pending.confirmations >= self.config.topomap.loop_confirmations)
+            .then_some((location, location_from_base))
     }
 
     /// The loop-closure acceptance of a localization match ([`gates::passes_loop_thresholds`]).
@@ -376,9 +391,10 @@ impl Mapper {
         )
     }
 
-    /// True when an independent match confirms the loop candidate: a match from another
-    /// localization, or of another location (the same one or one close along the graph to it)
-    /// in the same localization. Otherwise the candidate is remembered for later.
+    /// True when independent matches have confirmed the loop candidate `loop_confirmations`
+    /// times: each a match from another frame's localization, of the same location or one
+    /// close along the graph to it, that agrees with the pending match carried forward by
+    /// odometry. Otherwise the candidate is remembered for later.
     pub(super) fn loop_confirmed(
         &mut self,
         location: LocationId,
@@ -389,26 +405,43 @@ impl Mapper {
         let max_age = self.config.topomap.localization_max_age;
         self.pending_closures
             .retain(|p| snapshot.stamp - p.stamp <= max_age);
-        let independent =
-            |p: &PendingClosure| p.stamp != localization_stamp || p.location != location;
-        let confirmed = self.pending_closures.iter().any(|p| {
-            independent(p)
+        // Only another frame's scan is independent evidence: the same scan matched against
+        // two neighbouring old locations agrees with itself, right or wrong (an aliased place
+        // matches both the same way).
+        let (map, max_path) = (&self.map, self.config.topomap.max_path_estimate_length);
+        let frame = self.frame_index.saturating_sub(1);
+        let agreeing = self.pending_closures.iter_mut().find(|p| {
+            p.stamp != localization_stamp
                 && p.confirmed_by(
-                    &self.map,
+                    map,
                     location,
                     location_from_base,
                     snapshot.odom_from_base,
-                    self.config.topomap.max_path_estimate_length,
+                    max_path,
                 )
         });
-        if !confirmed && !self.pending_closures.iter().any(|p| !independent(p)) {
+        let confirmed = match agreeing {
+            Some(pending) => {
+                pending.confirm(
+                    pending.location_from_base_at(snapshot.odom_from_base),
+                    snapshot.odom_from_base,
+                    localization_stamp,
+                    frame,
+                );
+                pending.confirmations >= self.config.topomap.loop_confirmations
+            }
+            None => false,
+        };
+        let pending = |p: &PendingClosure| p.stamp == localization_stamp && p.location == location;
+        if !confirmed && !self.pending_closures.iter().any(pending) {
             self.pending_closures.push(PendingClosure {
                 location,
                 location_from_base,
                 odom_from_base: snapshot.odom_from_base,
                 stamp: localization_stamp,
-                frame: self.frame_index.saturating_sub(1),
+                frame,
                 attempts: 0,
+                confirmations: 0,
             });
         }
         confirmed

@@ -47,6 +47,9 @@ pub struct Alignment {
     /// winner's, in `[0, 1]` ([`hypotheses`]): near 1 the grids fit two ways, as along a
     /// corridor. 0 for matches from a guess, which have no rival hypotheses.
     pub ambiguity: f64,
+    /// How evenly the walls constrain the translation, in `[0, 1]`
+    /// ([`refine::Refinement::constraint`]): near 0 along a corridor or a straight facade.
+    pub constraint: f64,
 }
 
 /// Where a pose may lie: within `radius` metres of `center`. For a loop closure it is the
@@ -208,8 +211,10 @@ impl ScanMatcher {
             .map(|fit| (fit, 0.0)),
         }
         .ok_or(MatchFailure::TooFewMatches)?;
-        let candidate_from_reference =
-            refine::refine(reference, candidate, fit.candidate_from_reference);
+        let refine::Refinement {
+            candidate_from_reference,
+            constraint,
+        } = refine::refine_with_constraint(reference, candidate, fit.candidate_from_reference);
         let Fitness {
             score,
             iou,
@@ -223,6 +228,7 @@ impl ScanMatcher {
             inliers: fit.inliers.len(),
             strict_agreement,
             ambiguity,
+            constraint,
         };
         if score >= self.config.score_threshold {
             Ok(alignment)
@@ -307,11 +313,22 @@ impl ScanMatcher {
                 candidate_from_reference: correction.candidate_from_reference * guess,
                 ..correction
             });
-        let alignment = match by_features {
-            Ok(alignment) => alignment,
+        let (alignment, jump) = match by_features {
+            Ok(alignment) => (alignment, jump),
             // Too few distinctive corners (a corridor, a turn of a 180° scanner): the guess is
-            // good enough for dense refinement alone, which the fitness then judges.
-            Err(_) => self.refine_guess(reference, candidate, guess)?,
+            // good enough for dense refinement alone, which the fitness then judges. Without
+            // a feature correspondence to support it, a local descent only polishes its guess:
+            // it may move it by the configured jump thresholds, not by the wider drift that a
+            // guess known less well allows a feature match (on a nearly flat fitness it would
+            // slide along a corridor or turn by whatever barely scores higher).
+            Err(_) => {
+                let polish = Jump::of(&self.config);
+                let jump = Jump {
+                    distance: jump.distance.min(polish.distance),
+                    angle: jump.angle.min(polish.angle),
+                };
+                (self.refine_guess(reference, candidate, guess)?, jump)
+            }
         };
         if !jump.admits(guess, alignment.candidate_from_reference) {
             return Err(MatchFailure::LowScore(0.0));
@@ -326,7 +343,10 @@ impl ScanMatcher {
         candidate: &LocalGrid,
         guess: Pose2,
     ) -> Result<Alignment, MatchFailure> {
-        let candidate_from_reference = refine::refine(reference, candidate, guess);
+        let refine::Refinement {
+            candidate_from_reference,
+            constraint,
+        } = refine::refine_with_constraint(reference, candidate, guess);
         let Fitness {
             score,
             iou,
@@ -341,6 +361,7 @@ impl ScanMatcher {
                 inliers: 0,
                 strict_agreement,
                 ambiguity: 0.0,
+                constraint,
             })
         } else {
             Err(MatchFailure::LowScore(score))

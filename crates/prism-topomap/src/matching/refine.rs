@@ -29,14 +29,41 @@ const NORMAL_WINDOW: usize = 2;
 /// The smaller principal variance must be below this share of the larger one for a line.
 const LINE_ANISOTROPY: f64 = 0.2;
 
+/// The outcome of a refinement.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Refinement {
+    /// The refined `candidate_from_reference`, or the guess when refinement is not possible.
+    pub candidate_from_reference: Pose2,
+    /// How evenly the walls constrain the translation: the smaller eigenvalue of the
+    /// translation information over the larger ([`TranslationInformation`]), at the last
+    /// iteration, in `[0, 1]`. Near 0 the walls leave one direction free (a corridor, a
+    /// straight facade): a pose along it rests on a few corners or clutter. 0 when there
+    /// were too few wall pairs to tell.
+    pub constraint: f64,
+}
+
 /// The refined `candidate_from_reference`, or the guess when refinement is not possible.
 pub fn refine(reference: &LocalGrid, candidate: &LocalGrid, guess: Pose2) -> Pose2 {
+    refine_with_constraint(reference, candidate, guess).candidate_from_reference
+}
+
+/// [`refine`], with how well the walls constrain the result ([`Refinement::constraint`]).
+pub fn refine_with_constraint(
+    reference: &LocalGrid,
+    candidate: &LocalGrid,
+    guess: Pose2,
+) -> Refinement {
+    let unrefined = Refinement {
+        candidate_from_reference: guess,
+        constraint: 0.0,
+    };
     let walls = reference.wall_points();
     if walls.len() < MIN_PAIRS {
-        return guess;
+        return unrefined;
     }
     let mut normals = NormalCache::new(candidate);
     let mut estimate = guess;
+    let mut constraint = 0.0;
     for gate in GATES {
         let mut normal_equations = NormalEquations::default();
         let (sin, cos) = estimate.theta.sin_cos();
@@ -66,10 +93,16 @@ pub fn refine(reference: &LocalGrid, candidate: &LocalGrid, guess: Pose2) -> Pos
             }
         }
         if normal_equations.count < MIN_PAIRS {
-            return guess;
+            return unrefined;
         }
+        constraint = normal_equations
+            .translation_information()
+            .map_or(0.0, |info| info.weak / info.strong);
         let Some(step) = normal_equations.solve() else {
-            return guess;
+            return Refinement {
+                constraint,
+                ..unrefined
+            };
         };
         estimate = Pose2::new(
             estimate.x + step[0],
@@ -78,9 +111,15 @@ pub fn refine(reference: &LocalGrid, candidate: &LocalGrid, guess: Pose2) -> Pos
         );
     }
     if !estimate.is_finite() || estimate.distance_to(&guess) > MAX_SHIFT {
-        return guess;
+        return Refinement {
+            constraint,
+            ..unrefined
+        };
     }
-    estimate
+    Refinement {
+        candidate_from_reference: estimate,
+        constraint,
+    }
 }
 
 /// Accumulated `JᵀJ` and `Jᵀr` of a linear least-squares problem in `(t_x, t_y, θ)`.
@@ -91,7 +130,33 @@ struct NormalEquations {
     count: usize,
 }
 
+/// The translation information left once the heading is solved for: the eigenvalues of the
+/// Schur complement `S = A − b bᵀ / c` of `JᵀJ = [[A, b], [bᵀ, c]]` (`A` the 2×2 translation
+/// block, `c` the heading entry). `S⁻¹` is the translation covariance up to the residual
+/// variance; its smaller eigenvalue belongs to the direction the walls constrain least.
+#[derive(Clone, Copy, Debug)]
+struct TranslationInformation {
+    strong: f64,
+    weak: f64,
+}
+
 impl NormalEquations {
+    fn translation_information(&self) -> Option<TranslationInformation> {
+        let m = &self.jtj;
+        if m[2][2] <= 0.0 {
+            return None;
+        }
+        let s = |a: usize, b: usize| m[a][b] - m[a][2] * m[b][2] / m[2][2];
+        let (sxx, syy, sxy) = (s(0, 0), s(1, 1), s(0, 1));
+        let half_trace = (sxx + syy) / 2.0;
+        let spread = ((sxx - syy).powi(2) / 4.0 + sxy * sxy).sqrt();
+        let strong = half_trace + spread;
+        (strong.is_finite() && strong > 0.0).then_some(TranslationInformation {
+            strong,
+            weak: (half_trace - spread).max(0.0),
+        })
+    }
+
     fn add(&mut self, jacobian: [f64; 3], residual: f64) {
         for a in 0..3 {
             for b in 0..3 {
