@@ -6,7 +6,7 @@ Reads the CSVs that `cargo run --release -p prism-eval --example orb_pairs WORLD
 maximum ambiguity and minimum inliers, counts the accepted matches, the wrong ones among them
 (farther than 0.5 m from the truth, as in Table IV) and the recall of the pairs with IoU > 0.5.
 Every match must also pass the mapper's odometry drift gate (`mapper/gates.rs`): within
-`drift_offset + heading_drift * travelled * sqrt(elapsed)` metres of the pair's odometry guess.
+`drift_offset + heading_drift * travelled * sqrt(elapsed)` metres (the mapper: heading_drift = odometry_heading_std / sqrt(3)) of the pair's odometry guess.
 Prints the Pareto front: each row is the best recall at a precision above the row before.
 
 Usage: scripts/acceptance_sweep.py [--drift-offset M] [--heading-drift K] pairs-*.csv

@@ -194,14 +194,7 @@ pub struct TopoMapConfig {
     pub localization_period: f64,
     /// A localization result older than this is not used, seconds.
     pub localization_max_age: f64,
-    /// Odometry heading drift that the drift gate allows for, radians per √second: a loop
-    /// closure may disagree with odometry by `drift_offset + heading_drift · d · √t` metres,
-    /// `d` metres and `t` seconds after the location was created (`mapper::gates::drift_tolerance`).
-    /// The default, 0.015, is `σ/√3` for the heading random walk of the paper's large noise
-    /// (`σ` = 0.025 rad/√s): the one-sigma end error of a straight run. Raise it for worse
-    /// odometry.
-    pub heading_drift: f64,
-    /// Base of the odometry drift gate, metres.
+    /// Base of the loop-closure drift gate (`mapper::drift::drift_tolerance`), metres.
     pub drift_offset: f64,
     /// A localized edge must agree with the graph's own path estimate within this, metres,
     /// plus `path_agreement_per_metre` per metre of that path.
@@ -237,11 +230,12 @@ pub struct TopoMapConfig {
     pub nearby_candidates: usize,
     /// Refine each odometry increment by matching the frame against the previous one.
     pub scan_odometry: bool,
-    /// Heading noise of the wheel odometry, a random walk, radians per √second (how much
-    /// scan odometry may correct the heading of an increment).
+    /// Heading noise of the wheel odometry, a random walk, radians per √second: the
+    /// dead-reckoning model of every drift gate (`mapper::drift`): how far a loop closure may
+    /// lie from odometry, how much a match or scan odometry may correct the tracked pose. The
+    /// default is the paper's large noise; raise it for worse odometry.
     pub odometry_heading_std: f64,
-    /// Speed noise of the wheel odometry, metres per second (how much scan odometry may
-    /// correct the position of an increment).
+    /// Speed noise of the wheel odometry, metres per second (`mapper::drift`).
     pub odometry_speed_std: f64,
     /// Seconds between two corrections of the pose in the current location by scan matching.
     pub pose_correction_period: f64,
@@ -266,7 +260,6 @@ impl Default for TopoMapConfig {
             inside_margin: 0.5,
             localization_period: 0.5,
             localization_max_age: 5.0,
-            heading_drift: 0.015,
             drift_offset: 2.0,
             path_agreement: 1.0,
             path_agreement_per_metre: 0.05,

@@ -14,7 +14,7 @@
 //!   refused every time the robot comes back;
 //! - the odometry drift gate for loops: the odometry poses at which `v` was created and at
 //!   which the robot is now predict `v_from_base` up to the drift accumulated since, allowed to
-//!   grow as `drift_offset + heading_drift · distance travelled · √time elapsed`
+//!   grow as `drift_offset + σ_h · d · √t / √3` for `d` metres and `t` seconds of odometry
 //!   ([`drift_tolerance`]). The localizer searches the global match of a location of this run
 //!   in that region already ([`drift_region`]), so a wrong twin outside it does not compete.
 //!
@@ -22,6 +22,7 @@
 //! independent scan, have agreed with it ([`PendingClosure`]): one lucky match in a repetitive
 //! corridor, or of an aliased facade, is not enough.
 
+pub use super::drift::{Drift, drift_tolerance};
 use crate::config::TopoMapConfig;
 use crate::graph::{Location, LocationId, TopoMap};
 use crate::matching::PoseRegion;
@@ -207,26 +208,6 @@ pub fn passes_loop_thresholds(
         && ambiguity <= config.loop_max_ambiguity
 }
 
-/// What odometry has run since a location was made: the drift gate's input.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Drift {
-    /// Distance travelled by odometry, metres.
-    pub travelled: f64,
-    /// Time elapsed, seconds.
-    pub elapsed: f64,
-}
-
-/// How far odometry may have drifted: `drift_offset + heading_drift · travelled · √elapsed`
-/// metres. The odometry heading error random-walks (by `σ` per √s in the paper's noise model,
-/// Sec. V-C), so after `t` seconds it is about `σ·√t`, and a run of `d` metres ends up to
-/// `d·σ·√t` off: a slow robot drifts more per metre than a fast one. A negative or
-/// non-finite distance or time counts as none.
-pub fn drift_tolerance(since: Drift, config: &TopoMapConfig) -> f64 {
-    let valid = |x: f64| if x.is_finite() { x.max(0.0) } else { 0.0 };
-    config.drift_offset
-        + config.heading_drift * valid(since.travelled) * valid(since.elapsed).sqrt()
-}
-
 /// A loop candidate waiting for an independent match to confirm it.
 #[derive(Clone, Copy, Debug)]
 pub struct PendingClosure {
@@ -302,7 +283,7 @@ mod tests {
     fn drift_gate_grows_with_distance_and_time() {
         let config = TopoMapConfig {
             drift_offset: 2.0,
-            heading_drift: 0.01,
+            odometry_heading_std: 0.01 * 3f64.sqrt(),
             ..TopoMapConfig::default()
         };
         let since = |travelled, elapsed| Drift { travelled, elapsed };

@@ -14,12 +14,13 @@
 //! 4. `new_location.rs`: otherwise, when `v_cur` was left, a new location at the robot pose,
 //!    linked to the previous one and to the consistently localized ones.
 //!
-//! `odometry.rs` advances the pose between frames, `localizing.rs` schedules localization
+//! `odometry.rs` advances the pose between frames (`drift.rs` models its error), `localizing.rs` schedules localization
 //! (`localization.rs` runs it) and `location_features.rs` caches per-location features.
 //!
 //! There is no global optimisation and no global pose: drift never accumulates across the map.
 
 mod along_edge;
+pub mod drift;
 pub mod gates;
 pub mod localization;
 mod localizing;

@@ -1,5 +1,6 @@
 //! Dead reckoning between frames: odometry increments and scan odometry.
 
+use super::drift::{self, Drift};
 use super::*;
 use crate::config::TopoMapConfig;
 
@@ -35,35 +36,12 @@ fn weight(prior_variance: f64, measurement_std: f64) -> f64 {
     }
 }
 
-/// One standard deviation of the dead-reckoning error after `elapsed` seconds and `travelled`
-/// metres (see [`drift_jump`]).
-#[derive(Clone, Copy, Debug, PartialEq)]
-struct Spread {
-    /// Heading, radians.
-    heading: f64,
-    /// Position, metres.
-    position: f64,
-}
-
-/// The dead-reckoning error model of the wheel odometry: a heading random walk
-/// `σ_θ = odometry_heading_std · √t` and, from it and the speed noise,
-/// `σ_p = σ_θ · d + odometry_speed_std · t`. Negative or NaN inputs count as none.
-fn dead_reckoning_spread(topomap: &TopoMapConfig, elapsed: f64, travelled: f64) -> Spread {
-    let positive = |value: f64| if value > 0.0 { value } else { 0.0 };
-    let (elapsed, travelled) = (positive(elapsed), positive(travelled));
-    let heading = topomap.odometry_heading_std * elapsed.sqrt();
-    Spread {
-        heading,
-        position: heading * travelled + topomap.odometry_speed_std * elapsed,
-    }
-}
-
 /// `base` widened by three standard deviations of the dead-reckoning error after `elapsed`
-/// seconds and `travelled` metres ([`dead_reckoning_spread`]). Capped at
+/// seconds and `travelled` metres (the end-point bound of [`drift::spread`]). Capped at
 /// [`MAX_TRACKING_JUMP`] and [`MAX_TRACKING_TURN`]; negative or non-finite inputs give `base`
 /// or the caps, never NaN.
 fn drift_jump(base: Jump, topomap: &TopoMapConfig, elapsed: f64, travelled: f64) -> Jump {
-    let spread = dead_reckoning_spread(topomap, elapsed, travelled);
+    let spread = drift::spread(Drift { travelled, elapsed }, topomap);
     let (heading_std, position_std) = (spread.heading, spread.position);
     let finite_or = |value: f64, cap: f64| {
         if value.is_finite() {
@@ -260,7 +238,13 @@ impl Mapper {
         dt: f64,
     ) -> Option<Alignment> {
         let base = Jump::of(&self.config.scan_matching_along_edge);
-        let spread = dead_reckoning_spread(&self.config.topomap, dt, increment.translation_norm());
+        let spread = drift::spread(
+            Drift {
+                travelled: increment.translation_norm(),
+                elapsed: dt,
+            },
+            &self.config.topomap,
+        );
         if 3.0 * spread.heading <= base.angle {
             return None;
         }

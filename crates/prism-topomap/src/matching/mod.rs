@@ -53,7 +53,7 @@ pub struct Alignment {
 }
 
 /// Where a pose may lie: within `radius` metres of `center`. For a loop closure it is the
-/// odometry prediction and its drift tolerance (`mapper::gates::drift_tolerance`).
+/// odometry prediction and its drift tolerance (`mapper::drift::drift_tolerance`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PoseRegion {
     /// The predicted pose.
