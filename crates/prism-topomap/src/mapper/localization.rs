@@ -78,7 +78,9 @@ impl Localization {
 
 /// Retrieves `top_k` locations for the snapshot and verifies each by global scan matching,
 /// searched within `region_of(location)` where that gives a region (the drift region of a
-/// location of this run: [`super::gates::drift_region`]).
+/// location of this run: [`super::gates::drift_region`]); the locations of `also` are
+/// verified the same way (those near where a lost robot was last placed).
+#[allow(clippy::too_many_arguments)]
 pub fn localize(
     snapshot: &Snapshot,
     map: &TopoMap,
@@ -86,14 +88,20 @@ pub fn localize(
     matcher: &ScanMatcher,
     cache: &mut FeatureCache,
     top_k: usize,
+    also: &[LocationId],
     region_of: &dyn Fn(LocationId) -> Option<PoseRegion>,
 ) -> Localization {
-    let retrieved: Vec<LocationId> = index
+    let mut retrieved: Vec<LocationId> = index
         .search(&snapshot.descriptor, top_k)
         .into_iter()
         .map(|n| n.row)
         .filter(|row| *row < map.len())
         .collect();
+    for location in also {
+        if !retrieved.contains(location) && *location < map.len() {
+            retrieved.push(*location);
+        }
+    }
     let mut matched = Vec::new();
     if !retrieved.is_empty() {
         let snapshot_features = matcher.features(&snapshot.grid);

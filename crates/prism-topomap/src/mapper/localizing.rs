@@ -18,6 +18,16 @@ impl Mapper {
                 topomap,
             ))
         };
+        // A lost robot is most likely still near where it was last placed.
+        let near_last_place: Vec<LocationId> = match (self.tracking, self.lost_in) {
+            (None, Some(last)) => map
+                .reachable(last, NEARBY_SEARCH_PATH)
+                .into_iter()
+                .take(topomap.nearby_candidates)
+                .map(|r| r.location)
+                .collect(),
+            _ => Vec::new(),
+        };
         let mut localization = localization::localize(
             snapshot,
             map,
@@ -25,6 +35,7 @@ impl Mapper {
             &self.global_matcher,
             &mut self.cache,
             self.config.place_recognition.top_k,
+            &near_last_place,
             &region_of,
         );
         // Locations the graph places near the robot are verified along their predicted pose:

@@ -238,6 +238,8 @@ pub struct Mapper {
     decisions: Vec<CandidateDecision>,
     /// The localization that a move at the latest frame used up (for diagnostics).
     consumed_localization: Option<Localization>,
+    /// Where a robot that got lost (localization only) was last placed.
+    lost_in: Option<LocationId>,
     /// The last match that fixed the robot pose in a location.
     last_match: LastMatch,
     /// The last frame whose pose a match fixed, kept so that a new location can be created
@@ -349,6 +351,7 @@ impl Mapper {
             recent_scans: RecentScans::default(),
             decisions: Vec::new(),
             consumed_localization: None,
+            lost_in: None,
             last_match: LastMatch::default(),
             last_verified: None,
         }
@@ -550,9 +553,7 @@ impl Mapper {
         if need_change {
             match self.mode {
                 Mode::Mapping => self.add_location(snapshot, frame, frame_index, events),
-                Mode::Localization => {
-                    tracing::debug!("frame {frame_index}: outside every location, dead reckoning")
-                }
+                Mode::Localization => self.dead_reckon_or_get_lost(snapshot, frame_index),
             }
         }
     }
@@ -615,6 +616,26 @@ impl Mapper {
             );
             self.add_location(snapshot, frame, frame_index, events);
         }
+    }
+
+    /// Localization only, outside every location: dead reckoning, until no match has fixed
+    /// the pose for `max_unverified_time`. Then the tracked pose is only as good as odometry
+    /// after a pause or a stretch the map does not cover, and every gate that judges a match
+    /// against it would judge by a wrong pose: the robot is lost and is placed again by
+    /// global relocalization, as at the start ([`Self::initialize`]).
+    fn dead_reckon_or_get_lost(&mut self, snapshot: &Snapshot, frame_index: u64) {
+        let unverified = snapshot.stamp - self.last_match.stamp;
+        if unverified <= self.config.topomap.max_unverified_time {
+            tracing::debug!("frame {frame_index}: outside every location, dead reckoning");
+            return;
+        }
+        tracing::info!(
+            "frame {frame_index}: lost (no match for {unverified:.1} s); relocalizing globally"
+        );
+        self.lost_in = self.tracking.map(|t| t.current);
+        self.tracking = None;
+        self.failed_relocalizations = 0;
+        self.pending_closures.clear();
     }
 
     fn robot_state(&self, snapshot: &Snapshot, tracking: Tracking) -> RobotState {
