@@ -28,7 +28,7 @@ if [[ -z "$logs" ]]; then
   echo "no CARMEN logs in $data" >&2
   exit 1
 fi
-cargo build --release -q
+[[ -n "${PRISM_BIN:-}" ]] || cargo build --release -q
 for seed in $seeds; do
   for log in $logs; do
     echo "$log $seed"

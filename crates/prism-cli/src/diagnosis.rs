@@ -21,7 +21,7 @@
 //! - `d_current_kept`: a correct match that stage 3 passed over for the current (newer)
 //!   location, or did not reach because it took another one first.
 
-use crate::metrics::FrameRecord;
+use crate::metrics::{FrameRecord, REVISIT_PATH, is_revisit, travelled_path};
 use prism_topomap::graph::{LocationId, TopoMap};
 use prism_topomap::mapper::gates::Rejection;
 use prism_topomap::mapper::{CandidateDecision, EdgeOrigin, Outcome};
@@ -29,8 +29,6 @@ use prism_topomap::{Mapper, Pose2};
 use serde::Serialize;
 use std::collections::BTreeMap;
 
-const REVISIT_DISTANCE: f64 = 1.0;
-const REVISIT_PATH: f64 = 10.0;
 const CORRECT_DISTANCE: f64 = 1.0;
 const CORRECT_ANGLE_DEGREES: f64 = 10.0;
 /// A robot turned more than this from a location's creation heading faces away from what a
@@ -124,17 +122,11 @@ pub fn diagnose(
     max_edge_length: f64,
 ) -> Diagnosis {
     let creation = |id: LocationId| map.location(id).map(|l| l.created_at_frame as usize);
-    let mut path = vec![0.0; reference.len()];
-    for k in 1..reference.len() {
-        path[k] = path[k - 1] + reference[k].distance_to(&reference[k - 1]);
-    }
+    let path = travelled_path(reference);
     let mut diagnosis = Diagnosis::default();
     let (mut with_candidates, mut retrieved_right) = (0usize, 0usize);
     for (index, record) in frames.iter().enumerate() {
-        let is_revisit = (0..index)
-            .take_while(|k| path[index] - path[*k] >= REVISIT_PATH)
-            .any(|k| reference[k].distance_to(&reference[index]) <= REVISIT_DISTANCE);
-        if !is_revisit {
+        if !is_revisit(&path, reference, index) {
             continue;
         }
         diagnosis.revisits += 1;

@@ -20,7 +20,8 @@ const FALSE_EDGE_ANGLE_DEGREES: f64 = 10.0;
 const TAIL_EDGE_ANGLE_DEGREES: f64 = 6.0;
 const LOCALIZED_DISTANCE: f64 = 1.0;
 const REVISIT_DISTANCE: f64 = 1.0;
-const REVISIT_PATH: f64 = 10.0;
+/// Travel after which a return to a place counts as a revisit, metres.
+pub const REVISIT_PATH: f64 = 10.0;
 
 /// One frame of a run as exported to `frames.csv`.
 #[derive(Clone, Copy, Debug)]
@@ -60,6 +61,22 @@ pub struct LogMetrics {
     pub revisits: usize,
 }
 
+/// The reference path travelled up to each frame, metres.
+pub fn travelled_path(reference: &[Pose2]) -> Vec<f64> {
+    let mut path = vec![0.0; reference.len()];
+    for k in 1..reference.len() {
+        path[k] = path[k - 1] + reference[k].distance_to(&reference[k - 1]);
+    }
+    path
+}
+
+/// True when frame `index` lies within 1 m of a frame at least 10 m of `path` before it.
+pub fn is_revisit(path: &[f64], reference: &[Pose2], index: usize) -> bool {
+    (0..index)
+        .take_while(|k| path[index] - path[*k] >= REVISIT_PATH)
+        .any(|k| reference[k].distance_to(&reference[index]) <= REVISIT_DISTANCE)
+}
+
 /// Computes the figures; `reference[k]` is the reference pose of frame `k`.
 pub fn log_metrics(map: &TopoMap, frames: &[FrameRecord], reference: &[Pose2]) -> LogMetrics {
     let creation = |id: usize| map.location(id).map(|l| l.created_at_frame as usize);
@@ -92,16 +109,10 @@ pub fn log_metrics(map: &TopoMap, frames: &[FrameRecord], reference: &[Pose2]) -
             localized += 1;
         }
     }
-    let mut path = vec![0.0; reference.len()];
-    for k in 1..reference.len() {
-        path[k] = path[k - 1] + reference[k].distance_to(&reference[k - 1]);
-    }
+    let path = travelled_path(reference);
     let (mut revisits, mut reused) = (0, 0);
     for (index, record) in frames.iter().enumerate() {
-        let is_revisit = (0..index)
-            .take_while(|k| path[index] - path[*k] >= REVISIT_PATH)
-            .any(|k| reference[k].distance_to(&reference[index]) <= REVISIT_DISTANCE);
-        if !is_revisit {
+        if !is_revisit(&path, reference, index) {
             continue;
         }
         revisits += 1;

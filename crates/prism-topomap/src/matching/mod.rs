@@ -313,22 +313,11 @@ impl ScanMatcher {
                 candidate_from_reference: correction.candidate_from_reference * guess,
                 ..correction
             });
-        let (alignment, jump) = match by_features {
-            Ok(alignment) => (alignment, jump),
+        let alignment = match by_features {
+            Ok(alignment) => alignment,
             // Too few distinctive corners (a corridor, a turn of a 180° scanner): the guess is
-            // good enough for dense refinement alone, which the fitness then judges. Without
-            // a feature correspondence to support it, a local descent only polishes its guess:
-            // it may move it by the configured jump thresholds, not by the wider drift that a
-            // guess known less well allows a feature match (on a nearly flat fitness it would
-            // slide along a corridor or turn by whatever barely scores higher).
-            Err(_) => {
-                let polish = Jump::of(&self.config);
-                let jump = Jump {
-                    distance: jump.distance.min(polish.distance),
-                    angle: jump.angle.min(polish.angle),
-                };
-                (self.refine_guess(reference, candidate, guess)?, jump)
-            }
+            // good enough for dense refinement alone, which the fitness then judges.
+            Err(_) => self.refine_guess(reference, candidate, guess)?,
         };
         if !jump.admits(guess, alignment.candidate_from_reference) {
             return Err(MatchFailure::LowScore(0.0));
