@@ -89,8 +89,12 @@ fn intel_lab_large_noise_maps_saves_and_relocalizes() {
         .position(|f| f.location.is_some())
         .expect("relocalized");
     let mut close = 0;
+    // A frame at which the robot is lost (and relocalizing) has no location: a miss.
     for (k, frame) in record.frames.iter().enumerate().skip(first) {
-        let location = localizer.map().location(frame.location.unwrap()).unwrap();
+        let Some(id) = frame.location else {
+            continue;
+        };
+        let location = localizer.map().location(id).unwrap();
         let estimate = location.truth.unwrap() * frame.location_from_base;
         if estimate.distance_to(&reference[half + k]) <= 1.0 {
             close += 1;
