@@ -70,14 +70,14 @@ impl Mapper {
                 tracking.current,
                 alignment.score
             );
-            self.tracking = Some(Tracking {
-                current: neighbour,
-                location_from_base: alignment.candidate_from_reference,
-            });
-            self.last_correction_stamp = snapshot.stamp;
-            self.last_correction_turn = alignment.candidate_from_reference.angle_to(&guess);
+            let turn = alignment.candidate_from_reference.angle_to(&guess);
+            self.place_robot(
+                neighbour,
+                alignment.candidate_from_reference,
+                snapshot.stamp,
+                Arrival::AlongEdge { turn },
+            );
             self.stats.edge_moves += 1;
-            self.mark_matched();
             events.push(Event::MovedAlongEdge {
                 from: tracking.current,
                 to: neighbour,

@@ -30,6 +30,7 @@ mod odometry;
 mod recent_scans;
 mod stay;
 mod switch;
+mod tracked;
 
 use crate::clock::Clock;
 use crate::config::Config;
@@ -47,6 +48,7 @@ use recent_scans::RecentScans;
 use std::sync::Arc;
 use std::time::Instant;
 use thiserror::Error;
+use tracked::Arrival;
 
 /// A frame the mapper could not use (it changes nothing).
 #[derive(Debug, Error, PartialEq)]
@@ -602,10 +604,12 @@ impl Mapper {
             });
         if let Some((location, location_from_base)) = best {
             tracing::info!("frame {frame_index}: relocalized in location {location}");
-            self.tracking = Some(Tracking {
-                current: location,
+            self.place_robot(
+                location,
                 location_from_base,
-            });
+                snapshot.stamp,
+                Arrival::Localized,
+            );
             events.push(Event::Initialized(location));
             return;
         }
@@ -632,10 +636,7 @@ impl Mapper {
         tracing::info!(
             "frame {frame_index}: lost (no match for {unverified:.1} s); relocalizing globally"
         );
-        self.lost_in = self.tracking.map(|t| t.current);
-        self.tracking = None;
-        self.failed_relocalizations = 0;
-        self.pending_closures.clear();
+        self.lose_track();
     }
 
     fn robot_state(&self, snapshot: &Snapshot, tracking: Tracking) -> RobotState {
@@ -645,21 +646,6 @@ impl Mapper {
             odom_from_base: snapshot.odom_from_base,
             odometer: self.odometer,
             stamp: snapshot.stamp,
-        }
-    }
-
-    /// Records that the robot pose was just fixed by a match (or a new location).
-    fn mark_matched(&mut self) {
-        self.last_match = LastMatch {
-            frame: self.frame_index,
-            stamp: self.clock.now().unwrap_or(f64::NEG_INFINITY),
-            odometer: self.odometer,
-        };
-    }
-
-    fn set_pose(&mut self, location_from_base: Pose2) {
-        if let Some(tracking) = &mut self.tracking {
-            tracking.location_from_base = location_from_base;
         }
     }
 }

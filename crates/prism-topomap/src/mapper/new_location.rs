@@ -118,14 +118,7 @@ impl Mapper {
             location: id,
             linked,
         });
-        self.tracking = Some(Tracking {
-            current: id,
-            location_from_base: Pose2::IDENTITY,
-        });
-        self.last_correction_stamp = snapshot.stamp;
-        self.last_correction_turn = 0.0;
-        self.consumed_localization = self.last_localization.take();
-        self.mark_matched();
+        self.place_robot(id, Pose2::IDENTITY, snapshot.stamp, Arrival::NewLocation);
     }
 
     /// The new location's grid: the creation scan completed by the recent scans
@@ -220,22 +213,14 @@ impl Mapper {
             location: id,
             linked: vec![tracking.current],
         });
-        self.tracking = Some(Tracking {
-            current: id,
-            location_from_base: current_from_new.inverse() * tracking.location_from_base,
-        });
-        self.last_verified = None;
-        self.last_correction_stamp = snapshot.stamp;
-        self.last_correction_turn = 0.0;
-        self.consumed_localization = self.last_localization.take();
-        // The pose in the new location is dead reckoning, not a match: the frame does not
-        // count as matched (so it is not a verified frame, and the next step runs scan
-        // odometry), but the unverified clock restarts with the new location.
-        self.last_match = LastMatch {
-            frame: self.frame_index.saturating_sub(1),
-            stamp: snapshot.stamp,
-            odometer: verified.odometer,
-        };
+        self.place_robot(
+            id,
+            current_from_new.inverse() * tracking.location_from_base,
+            snapshot.stamp,
+            Arrival::NewAtVerifiedFrame {
+                odometer: verified.odometer,
+            },
+        );
     }
 
     pub(super) fn link(

@@ -334,14 +334,8 @@ impl Mapper {
     }
 
     pub(super) fn switch_to(&mut self, location: LocationId, location_from_base: Pose2) {
-        self.mark_matched();
-        self.last_correction_turn = 0.0;
-        self.tracking = Some(Tracking {
-            current: location,
-            location_from_base,
-        });
-        self.pending_closures.clear();
-        self.consumed_localization = self.last_localization.take();
+        let stamp = self.clock.now().unwrap_or(f64::NEG_INFINITY);
+        self.place_robot(location, location_from_base, stamp, Arrival::Localized);
     }
 
     /// Confirms the newest loop candidate proposed at an earlier frame by matching the current

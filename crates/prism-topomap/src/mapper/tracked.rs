@@ -1,0 +1,100 @@
+//! The tracked pose's state: where the robot is (`tracking`) and what last fixed its pose
+//! (`last_match`, `last_correction_stamp`, `last_correction_turn`). Every change of the
+//! current location goes through [`Mapper::place_robot`] and every loss of it through
+//! [`Mapper::lose_track`], so that the bookkeeping of a move is written once.
+
+use super::*;
+
+/// How the robot came to be in a location, which decides what the move resets.
+#[derive(Clone, Copy, Debug)]
+pub(super) enum Arrival {
+    /// Moved to a neighbour along an edge, its pose matched; `turn` is how far the match
+    /// turned the edge's prediction (a shortcut edge waits until the pose settles).
+    AlongEdge {
+        /// Radians.
+        turn: f64,
+    },
+    /// Switched to a localized location (loop closure, shortcut, relocalization): the pose
+    /// is a verified match, and the loop candidates and the localization are used up.
+    Localized,
+    /// A new location at the robot pose, which is its origin.
+    NewLocation,
+    /// A new location at the last verified frame: the pose in it since is dead reckoning, so
+    /// the frame does not count as matched (it is no verified frame and the next step runs
+    /// scan odometry), but the unverified clock restarts with the location.
+    NewAtVerifiedFrame {
+        /// Odometer at the verified frame, metres.
+        odometer: f64,
+    },
+}
+
+impl Mapper {
+    /// Puts the robot in `location` at `location_from_base` at the frame of `stamp`.
+    pub(super) fn place_robot(
+        &mut self,
+        location: LocationId,
+        location_from_base: Pose2,
+        stamp: f64,
+        arrival: Arrival,
+    ) {
+        self.tracking = Some(Tracking {
+            current: location,
+            location_from_base,
+        });
+        self.lost_in = None;
+        match arrival {
+            Arrival::AlongEdge { turn } => {
+                self.last_correction_stamp = stamp;
+                self.last_correction_turn = turn;
+                self.mark_matched();
+            }
+            Arrival::Localized => {
+                self.last_correction_turn = 0.0;
+                self.pending_closures.clear();
+                self.consumed_localization = self.last_localization.take();
+                self.mark_matched();
+            }
+            Arrival::NewLocation => {
+                self.last_correction_stamp = stamp;
+                self.last_correction_turn = 0.0;
+                self.consumed_localization = self.last_localization.take();
+                self.mark_matched();
+            }
+            Arrival::NewAtVerifiedFrame { odometer } => {
+                self.last_verified = None;
+                self.last_correction_stamp = stamp;
+                self.last_correction_turn = 0.0;
+                self.consumed_localization = self.last_localization.take();
+                self.last_match = LastMatch {
+                    frame: self.frame_index.saturating_sub(1),
+                    stamp,
+                    odometer,
+                };
+            }
+        }
+    }
+
+    /// The robot is no longer known to be anywhere: it is placed again by global
+    /// relocalization, which also verifies the locations near `tracking.current`.
+    pub(super) fn lose_track(&mut self) {
+        self.lost_in = self.tracking.map(|t| t.current);
+        self.tracking = None;
+        self.failed_relocalizations = 0;
+        self.pending_closures.clear();
+    }
+
+    /// Records that the robot pose was just fixed by a match (or a new location).
+    pub(super) fn mark_matched(&mut self) {
+        self.last_match = LastMatch {
+            frame: self.frame_index,
+            stamp: self.clock.now().unwrap_or(f64::NEG_INFINITY),
+            odometer: self.odometer,
+        };
+    }
+
+    pub(super) fn set_pose(&mut self, location_from_base: Pose2) {
+        if let Some(tracking) = &mut self.tracking {
+            tracking.location_from_base = location_from_base;
+        }
+    }
+}
