@@ -235,7 +235,10 @@ impl Mapper {
         guess: Pose2,
     ) -> Option<Alignment> {
         let jump = self.tracking_jump();
-        let alignment = self.match_within(grid, location, guess, jump)?;
+        let alignment = match self.match_within(grid, location, guess, jump) {
+            Some(alignment) => alignment,
+            None => self.global_match_within(grid, location, guess, jump)?,
+        };
         let location_grid = self.cache.grid(&self.map, location)?;
         let at_guess = crate::matching::fitness::fitness(grid, &location_grid, guess);
         if at_guess.score < alignment.score
@@ -254,6 +257,41 @@ impl Mapper {
             strict_agreement: at_guess.strict_agreement,
             ..alignment
         })
+    }
+
+    /// Global (ORB, rotation-invariant) matching of a grid against a location within `jump`
+    /// of `guess`, tried when matching along the guess failed and the dead reckoning since
+    /// the last match may have turned the pose beyond the corner matcher's reach (`jump`
+    /// wider than the configured thresholds), as scan odometry does after a pause.
+    fn global_match_within(
+        &mut self,
+        grid: &LocalGrid,
+        location: LocationId,
+        guess: Pose2,
+        jump: Jump,
+    ) -> Option<Alignment> {
+        if jump.angle <= Jump::of(self.edge_matcher.config()).angle {
+            return None;
+        }
+        let location_grid = self.cache.grid(&self.map, location)?;
+        let features = self.cache.orb(&self.map, location, &self.global_matcher);
+        let grid_features = self.global_matcher.features(grid);
+        let region = crate::matching::PoseRegion {
+            center: guess,
+            radius: jump.distance,
+        };
+        let alignment = self
+            .global_matcher
+            .align_features_in(
+                grid,
+                &grid_features,
+                &location_grid,
+                &features,
+                Some(region),
+            )
+            .ok()?;
+        jump.admits(guess, alignment.candidate_from_reference)
+            .then_some(alignment)
     }
 
     fn match_within(
