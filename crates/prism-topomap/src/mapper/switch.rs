@@ -55,8 +55,12 @@ impl Mapper {
                     self.close_loop(tracking, candidate.location, candidate_from_base, events);
                     return true;
                 }
-                Ok(_) => match self.relocalize(snapshot, tracking, &candidate, candidate_from_base)
-                {
+                Ok(_) => match self.consistent_switch(
+                    snapshot,
+                    tracking,
+                    &candidate,
+                    candidate_from_base,
+                ) {
                     Some(location_from_base) => {
                         self.record(&candidate, location_from_base, Outcome::Taken);
                         events.push(Event::Relocalized {
@@ -152,7 +156,7 @@ impl Mapper {
     /// other matcher fails but the match has strict wall agreement (the other matcher often
     /// fails on the little overlap of an opposite-direction revisit). Only a second opinion,
     /// with a settled tracked pose, adds a shortcut edge. `None`: no switch.
-    fn relocalize(
+    fn consistent_switch(
         &mut self,
         snapshot: &Snapshot,
         tracking: Tracking,
@@ -273,25 +277,29 @@ impl Mapper {
         if jump.angle <= Jump::of(self.edge_matcher.config()).angle {
             return None;
         }
-        let location_grid = self.cache.grid(&self.map, location)?;
-        let features = self.cache.orb(&self.map, location, &self.global_matcher);
-        let grid_features = self.global_matcher.features(grid);
         let region = crate::matching::PoseRegion {
             center: guess,
             radius: jump.distance,
         };
-        let alignment = self
-            .global_matcher
-            .align_features_in(
-                grid,
-                &grid_features,
-                &location_grid,
-                &features,
-                Some(region),
-            )
-            .ok()?;
+        let alignment = self.match_globally(grid, location, Some(region))?;
         jump.admits(guess, alignment.candidate_from_reference)
             .then_some(alignment)
+    }
+
+    /// Global (ORB) matching of a grid against a location, within `region` when one is
+    /// given, with the location's cached features.
+    fn match_globally(
+        &mut self,
+        grid: &LocalGrid,
+        location: LocationId,
+        region: Option<crate::matching::PoseRegion>,
+    ) -> Option<Alignment> {
+        let location_grid = self.cache.grid(&self.map, location)?;
+        let features = self.cache.orb(&self.map, location, &self.global_matcher);
+        let grid_features = self.global_matcher.features(grid);
+        self.global_matcher
+            .align_features_in(grid, &grid_features, &location_grid, &features, region)
+            .ok()
     }
 
     fn match_within(
@@ -321,12 +329,7 @@ impl Mapper {
         along_prediction: bool,
     ) -> Option<Pose2> {
         let other = if along_prediction {
-            let grid = self.cache.grid(&self.map, location)?;
-            let features = self.cache.orb(&self.map, location, &self.global_matcher);
-            let snapshot_features = self.global_matcher.features(&snapshot.grid);
-            self.global_matcher
-                .align_features(&snapshot.grid, &snapshot_features, &grid, &features)
-                .ok()?
+            self.match_globally(&snapshot.grid, location, None)?
                 .candidate_from_reference
         } else {
             self.match_along(&snapshot.grid, location, location_from_base)?
