@@ -26,6 +26,8 @@ struct EdgeJson {
     u: usize,
     v: usize,
     u_from_v: [f64; 3],
+    /// Row-major 3×3 covariance of `u_from_v` over `(x, y, θ)`, in u's frame.
+    covariance: [[f64; 3]; 3],
 }
 
 /// Writes `graph.json`.
@@ -48,6 +50,7 @@ pub fn write_graph_json(map: &TopoMap, path: &Path) -> Result<()> {
                 u: e.u,
                 v: e.v,
                 u_from_v: e.u_from_v.to_array(),
+                covariance: e.covariance.0,
             })
             .collect(),
     };

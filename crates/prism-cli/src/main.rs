@@ -825,6 +825,8 @@ fn eval_log(config: Config, args: &LogArgs, json: bool, diagnose: bool) -> Resul
         "localized_fraction": figures.localized_fraction,
         "revisit_reuse": figures.revisit_reuse,
         "revisits": figures.revisits,
+        "edge_nees_median": figures.edge_nees_median,
+        "edges_within_chi_square_99": figures.edges_within_chi_square_99,
         "loop_closures": stats.loop_closures,
         "edge_moves": stats.edge_moves,
         "pose_corrections": stats.pose_corrections,

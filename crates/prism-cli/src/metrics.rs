@@ -9,10 +9,17 @@
 //! - `localized_fraction`: frames whose estimate (reference pose of the current location's
 //!   creation frame ∘ `location_from_base`) lies within 1.0 m of the frame's reference pose;
 //! - `revisit_reuse`: of the frames within 1 m of an earlier frame at least 10 m of path
-//!   before, the share whose current location was created at least 10 m of path before.
+//!   before, the share whose current location was created at least 10 m of path before;
+//! - `edge_nees_median` and `edges_within_chi_square_99`: how well the edges' covariances
+//!   describe their errors. The normalised estimation error squared of an edge,
+//!   `eᵀ Σ⁻¹ e` with `e` its error against the reference, follows a chi-square distribution
+//!   of 3 degrees of freedom when `Σ` is right: median 2.37, and 99 % of the edges within
+//!   11.34. Much larger figures mean overconfident covariances (the cycle test would refuse
+//!   correct loops), much smaller ones loose covariances (it would admit wrong ones).
 
 use prism_topomap::graph::TopoMap;
-use prism_topomap::pose::Pose2;
+use prism_topomap::pose::{Pose2, wrap_angle};
+use prism_topomap::uncertainty::CHI_SQUARE_3_99;
 use serde::Serialize;
 
 const FALSE_EDGE_DISTANCE: f64 = 1.0;
@@ -59,6 +66,10 @@ pub struct LogMetrics {
     pub revisit_reuse: f64,
     /// Number of revisiting frames.
     pub revisits: usize,
+    /// Median normalised estimation error squared of the edges (module doc).
+    pub edge_nees_median: f64,
+    /// Share of edges whose NEES lies within the 99 % chi-square bound.
+    pub edges_within_chi_square_99: f64,
 }
 
 /// The reference path travelled up to each frame, metres.
@@ -85,6 +96,7 @@ pub fn log_metrics(map: &TopoMap, frames: &[FrameRecord], reference: &[Pose2]) -
     let mut worst_heading = 0.0f64;
     let mut edges_over_6_deg = 0;
     let edges = map.edges();
+    let mut nees = Vec::with_capacity(edges.len());
     for edge in &edges {
         let (Some(fu), Some(fv)) = (creation(edge.u), creation(edge.v)) else {
             continue;
@@ -92,6 +104,11 @@ pub fn log_metrics(map: &TopoMap, frames: &[FrameRecord], reference: &[Pose2]) -
         let truth = reference[fu].between(&reference[fv]);
         let error = truth.distance_to(&edge.u_from_v);
         let angle = truth.angle_to(&edge.u_from_v);
+        nees.push(edge.covariance.mahalanobis_squared([
+            edge.u_from_v.x - truth.x,
+            edge.u_from_v.y - truth.y,
+            wrap_angle(edge.u_from_v.theta - truth.theta),
+        ]));
         worst = worst.max(error);
         worst_heading = worst_heading.max(angle.to_degrees());
         edges_over_6_deg += usize::from(angle > TAIL_EDGE_ANGLE_DEGREES.to_radians());
@@ -134,7 +151,19 @@ pub fn log_metrics(map: &TopoMap, frames: &[FrameRecord], reference: &[Pose2]) -
         localized_fraction: localized as f64 / frames.len().max(1) as f64,
         revisit_reuse: reused as f64 / revisits.max(1) as f64,
         revisits,
+        edge_nees_median: median(&mut nees),
+        edges_within_chi_square_99: nees.iter().filter(|n| **n <= CHI_SQUARE_3_99).count() as f64
+            / nees.len().max(1) as f64,
     }
+}
+
+/// The median of `values` (0 when empty); infinite values sort last.
+fn median(values: &mut [f64]) -> f64 {
+    if values.is_empty() {
+        return 0.0;
+    }
+    values.sort_by(|a, b| a.total_cmp(b));
+    values[values.len() / 2]
 }
 
 #[cfg(test)]

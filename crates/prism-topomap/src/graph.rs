@@ -5,9 +5,14 @@
 //! stores `u_from_v`, the pose of v's frame in u's frame; the reverse direction stores its
 //! exact inverse. There are no global coordinates: a location's pose relative to another is
 //! known only through a path of edges.
+//!
+//! Every edge carries the covariance of `u_from_v` (in u's frame; the reverse direction holds
+//! its first-order inverse, [`crate::uncertainty`]), so a path's composition comes with its
+//! accumulated uncertainty: the loop-closure gate tests a match against it.
 
 use crate::grid::PackedGrid;
 use crate::pose::Pose2;
+use crate::uncertainty::{Covariance, UncertainPose};
 use serde::{Deserialize, Serialize};
 use std::cmp::Ordering;
 use std::collections::{BinaryHeap, VecDeque};
@@ -45,6 +50,15 @@ pub struct Edge {
     pub v: LocationId,
     /// Pose of v's frame in u's frame.
     pub u_from_v: Pose2,
+    /// Covariance of `u_from_v`, in u's frame.
+    pub covariance: Covariance,
+}
+
+/// Covariance of an edge whose uncertainty was not recorded (maps of format version 1): a
+/// scan match's (0.1 m, 1°) per metre of edge length plus that of one match.
+pub fn default_edge_covariance(u_from_v: &Pose2) -> Covariance {
+    let scale = 1.0 + u_from_v.translation_norm();
+    Covariance::isotropic(0.1, 1f64.to_radians()).scaled(scale)
 }
 
 /// A path through the graph.
@@ -56,6 +70,8 @@ pub struct GraphPath {
     pub length: f64,
     /// Composition of the edges along the path: `start_from_goal`.
     pub start_from_goal: Pose2,
+    /// Covariance of `start_from_goal`, the edges' covariances composed along the path.
+    pub covariance: Covariance,
 }
 
 /// The topological map: locations and edges.
@@ -63,6 +79,8 @@ pub struct GraphPath {
 pub struct TopoMap {
     locations: Vec<Location>,
     adjacency: Vec<Vec<(LocationId, Pose2)>>,
+    /// Covariance of each adjacency entry's `u_from_neighbour`, in the same order.
+    covariances: Vec<Vec<Covariance>>,
 }
 
 impl TopoMap {
@@ -75,24 +93,51 @@ impl TopoMap {
     pub fn add_location(&mut self, location: Location) -> LocationId {
         self.locations.push(location);
         self.adjacency.push(Vec::new());
+        self.covariances.push(Vec::new());
         self.locations.len() - 1
     }
 
-    /// Adds the edge `(u, v)` with `u_from_v` and its inverse. Returns false (and changes
-    /// nothing) for a self-loop, an unknown id, a non-finite pose or an existing edge: the
-    /// first edge between two locations is kept.
+    /// Adds the edge `(u, v)` with `u_from_v` and its inverse, with the
+    /// [`default_edge_covariance`]. Returns false (and changes nothing) for a self-loop, an
+    /// unknown id, a non-finite pose or an existing edge: the first edge between two
+    /// locations is kept.
     pub fn add_edge(&mut self, u: LocationId, v: LocationId, u_from_v: Pose2) -> bool {
+        let covariance = default_edge_covariance(&u_from_v);
+        self.add_uncertain_edge(u, v, UncertainPose::new(u_from_v, covariance))
+    }
+
+    /// [`Self::add_edge`] with the covariance of `u_from_v`; a non-finite covariance is
+    /// refused too.
+    pub fn add_uncertain_edge(
+        &mut self,
+        u: LocationId,
+        v: LocationId,
+        u_from_v: UncertainPose,
+    ) -> bool {
         if u == v
             || u >= self.len()
             || v >= self.len()
-            || !u_from_v.is_finite()
+            || !u_from_v.pose.is_finite()
+            || !u_from_v.covariance.is_finite()
             || self.edge(u, v).is_some()
         {
             return false;
         }
-        self.adjacency[u].push((v, u_from_v));
-        self.adjacency[v].push((u, u_from_v.inverse()));
+        let v_from_u = u_from_v.inverse();
+        self.adjacency[u].push((v, u_from_v.pose));
+        self.covariances[u].push(u_from_v.covariance);
+        self.adjacency[v].push((u, v_from_u.pose));
+        self.covariances[v].push(v_from_u.covariance);
         true
+    }
+
+    /// `u_from_v` with its covariance when the edge exists.
+    pub fn uncertain_edge(&self, u: LocationId, v: LocationId) -> Option<UncertainPose> {
+        let index = self.adjacency.get(u)?.iter().position(|(w, _)| *w == v)?;
+        Some(UncertainPose::new(
+            self.adjacency[u][index].1,
+            self.covariances[u][index],
+        ))
     }
 
     /// Number of locations.
@@ -132,13 +177,14 @@ impl TopoMap {
     /// Every edge once, with `u < v`.
     pub fn edges(&self) -> Vec<Edge> {
         let mut edges = Vec::new();
-        for (u, list) in self.adjacency.iter().enumerate() {
-            for (v, u_from_v) in list {
+        for (u, (list, covariances)) in self.adjacency.iter().zip(&self.covariances).enumerate() {
+            for ((v, u_from_v), covariance) in list.iter().zip(covariances) {
                 if u < *v {
                     edges.push(Edge {
                         u,
                         v: *v,
                         u_from_v: *u_from_v,
+                        covariance: *covariance,
                     });
                 }
             }
@@ -224,14 +270,15 @@ impl TopoMap {
             locations.push(before);
         }
         locations.reverse();
-        let mut start_from_goal = Pose2::IDENTITY;
+        let mut start_from_goal = UncertainPose::exact(Pose2::IDENTITY);
         for pair in locations.windows(2) {
-            start_from_goal = start_from_goal * self.edge(pair[0], pair[1])?;
+            start_from_goal = start_from_goal.compose(&self.uncertain_edge(pair[0], pair[1])?);
         }
         Some(GraphPath {
             locations,
             length: distance[goal],
-            start_from_goal,
+            start_from_goal: start_from_goal.pose,
+            covariance: start_from_goal.covariance,
         })
     }
 }

@@ -17,6 +17,7 @@ pub mod matching;
 pub mod odometry_noise;
 pub mod place;
 pub mod pose;
+pub mod uncertainty;
 
 pub use config::Config;
 pub use frame::{CameraImage, Frame, LaserScan, PointCloud, RangeData};

@@ -7,8 +7,10 @@
 //! intact. Loading checks magic, version, length, checksum and the graph's consistency, and
 //! says which check failed.
 
-use crate::graph::{Edge, Location, TopoMap};
+use crate::graph::{Edge, Location, TopoMap, default_edge_covariance};
 use crate::grid::GridGeometry;
+use crate::pose::Pose2;
+use crate::uncertainty::UncertainPose;
 use flate2::Compression;
 use flate2::read::DeflateDecoder;
 use flate2::write::DeflateEncoder;
@@ -19,8 +21,11 @@ use thiserror::Error;
 
 /// First bytes of every map file.
 pub const MAGIC: [u8; 8] = *b"PRISMTM\0";
-/// The format written by this version.
-pub const FORMAT_VERSION: u32 = 1;
+/// The format written by this version: 2 adds each edge's covariance. Version 1 files are
+/// still read; their edges get [`crate::graph::default_edge_covariance`].
+pub const FORMAT_VERSION: u32 = 2;
+/// The oldest format this version reads.
+pub const OLDEST_FORMAT_VERSION: u32 = 1;
 const HEADER_LEN: usize = 8 + 4 + 4 + 8;
 /// Refuse payloads larger than this (a corrupt length field must not allocate gigabytes).
 const MAX_PAYLOAD: u64 = 4 << 30;
@@ -40,7 +45,9 @@ pub enum MapFileError {
     #[error("{0}: not a prism-topomap map file")]
     NotAMap(PathBuf),
     /// Written by an incompatible version.
-    #[error("{path}: map format version {found}, this build reads version {FORMAT_VERSION}")]
+    #[error(
+        "{path}: map format version {found}, this build reads versions {OLDEST_FORMAT_VERSION} to {FORMAT_VERSION}"
+    )]
     UnsupportedVersion {
         /// The file.
         path: PathBuf,
@@ -107,7 +114,8 @@ impl MapContents {
             map.add_location(location);
         }
         for edge in self.edges {
-            if !map.add_edge(edge.u, edge.v, edge.u_from_v) {
+            let u_from_v = UncertainPose::new(edge.u_from_v, edge.covariance);
+            if !map.add_uncertain_edge(edge.u, edge.v, u_from_v) {
                 return Err(format!("invalid edge {}-{}", edge.u, edge.v));
             }
         }
@@ -189,6 +197,44 @@ pub fn load(path: &Path) -> Result<MapContents, MapFileError> {
     })
 }
 
+/// [`MapContents`] as format version 1 wrote it: edges without covariance.
+#[derive(Deserialize)]
+struct MapContentsV1 {
+    recognizer: String,
+    descriptor_dimension: usize,
+    grid_geometry: GridGeometry,
+    locations: Vec<Location>,
+    edges: Vec<EdgeV1>,
+}
+
+#[derive(Deserialize)]
+struct EdgeV1 {
+    u: usize,
+    v: usize,
+    u_from_v: Pose2,
+}
+
+impl From<MapContentsV1> for MapContents {
+    fn from(old: MapContentsV1) -> Self {
+        Self {
+            recognizer: old.recognizer,
+            descriptor_dimension: old.descriptor_dimension,
+            grid_geometry: old.grid_geometry,
+            locations: old.locations,
+            edges: old
+                .edges
+                .into_iter()
+                .map(|e| Edge {
+                    u: e.u,
+                    v: e.v,
+                    u_from_v: e.u_from_v,
+                    covariance: default_edge_covariance(&e.u_from_v),
+                })
+                .collect(),
+        }
+    }
+}
+
 enum DecodeFailure {
     NotAMap,
     Version(u32),
@@ -206,7 +252,7 @@ fn decode(bytes: &[u8]) -> Result<MapContents, DecodeFailure> {
     let word =
         |at: usize| u32::from_le_bytes([bytes[at], bytes[at + 1], bytes[at + 2], bytes[at + 3]]);
     let version = word(8);
-    if version != FORMAT_VERSION {
+    if !(OLDEST_FORMAT_VERSION..=FORMAT_VERSION).contains(&version) {
         return Err(DecodeFailure::Version(version));
     }
     let checksum = word(12);
@@ -230,8 +276,12 @@ fn decode(bytes: &[u8]) -> Result<MapContents, DecodeFailure> {
     DeflateDecoder::new(payload)
         .read_to_end(&mut encoded)
         .map_err(|e| DecodeFailure::Corrupt(format!("decompression failed: {e}")))?;
-    postcard::from_bytes(&encoded)
-        .map_err(|e| DecodeFailure::Corrupt(format!("decoding failed: {e}")))
+    let decoded = if version == 1 {
+        postcard::from_bytes::<MapContentsV1>(&encoded).map(MapContents::from)
+    } else {
+        postcard::from_bytes(&encoded)
+    };
+    decoded.map_err(|e| DecodeFailure::Corrupt(format!("decoding failed: {e}")))
 }
 
 #[cfg(test)]
@@ -315,5 +365,54 @@ mod tests {
         assert!(save(&missing, &sample()).is_err());
         std::fs::write(&path, &good).unwrap();
         assert!(load(&path).is_ok());
+    }
+
+    #[test]
+    fn version_one_files_load_with_default_edge_covariances() {
+        #[derive(Serialize)]
+        struct OldEdge {
+            u: usize,
+            v: usize,
+            u_from_v: Pose2,
+        }
+        #[derive(Serialize)]
+        struct OldContents {
+            recognizer: String,
+            descriptor_dimension: usize,
+            grid_geometry: GridGeometry,
+            locations: Vec<Location>,
+            edges: Vec<OldEdge>,
+        }
+        let contents = sample();
+        let old = OldContents {
+            recognizer: contents.recognizer.clone(),
+            descriptor_dimension: contents.descriptor_dimension,
+            grid_geometry: contents.grid_geometry,
+            locations: contents.locations.clone(),
+            edges: contents
+                .edges
+                .iter()
+                .map(|e| OldEdge {
+                    u: e.u,
+                    v: e.v,
+                    u_from_v: e.u_from_v,
+                })
+                .collect(),
+        };
+        let mut encoder = DeflateEncoder::new(Vec::new(), Compression::default());
+        encoder
+            .write_all(&postcard::to_allocvec(&old).unwrap())
+            .unwrap();
+        let payload = encoder.finish().unwrap();
+        let mut bytes = MAGIC.to_vec();
+        bytes.extend_from_slice(&1u32.to_le_bytes());
+        bytes.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
+        bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+        bytes.extend_from_slice(&payload);
+        let path = temporary("version-one");
+        std::fs::write(&path, &bytes).unwrap();
+        let loaded = load(&path).unwrap();
+        assert_eq!(loaded.edges, contents.edges);
+        assert_eq!(loaded.into_map().unwrap(), contents.into_map().unwrap());
     }
 }

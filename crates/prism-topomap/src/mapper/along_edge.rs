@@ -75,7 +75,10 @@ impl Mapper {
                 neighbour,
                 alignment.candidate_from_reference,
                 snapshot.stamp,
-                Arrival::AlongEdge { turn },
+                Arrival::AlongEdge {
+                    turn,
+                    covariance: alignment.uncertain_pose().covariance,
+                },
             );
             self.stats.edge_moves += 1;
             events.push(Event::MovedAlongEdge {

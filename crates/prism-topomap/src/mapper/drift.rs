@@ -15,6 +15,7 @@
 //! tracked pose may move it by three standard deviations of the bound (`odometry.rs`).
 
 use crate::config::TopoMapConfig;
+use crate::uncertainty::Covariance;
 
 /// What odometry has run since a reference moment (a location's creation, the last match).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -47,6 +48,15 @@ pub fn spread(since: Drift, config: &TopoMapConfig) -> Spread {
         position: heading * travelled + config.odometry_speed_std * elapsed,
         lateral: heading * travelled / 3f64.sqrt(),
     }
+}
+
+/// The covariance of the dead-reckoning error after `since`: the end-point bound `σ_p` in
+/// every direction and the heading spread `σ_θ` ([`spread`]), independent (a bound: the
+/// correlation of heading and sideways error is left out). Non-finite spreads count as none.
+pub fn covariance(since: Drift, config: &TopoMapConfig) -> Covariance {
+    let spread = spread(since, config);
+    let finite = |x: f64| if x.is_finite() { x } else { 0.0 };
+    Covariance::isotropic(finite(spread.position), finite(spread.heading))
 }
 
 /// How far a loop closure may lie from the odometry prediction, metres:

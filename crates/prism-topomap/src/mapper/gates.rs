@@ -7,11 +7,14 @@
 //!   `v_from_base ≈ (c_from_v)⁻¹ · c_from_base`. Short paths (≤ `max_path_estimate_length`)
 //!   must agree within `path_agreement + path_agreement_per_metre · length` and
 //!   `path_agreement_angle` (plus `path_agreement_angle_per_metre · length`): the match is
-//!   then a *consistent* link. Longer paths accumulate edge errors, so they only bound the
-//!   match loosely: the match is a *loop* candidate. A match that disagrees with a short path
-//!   is judged as a loop candidate too, not rejected: the path may be what holds the error
-//!   (one edge with a few degrees of heading error), and a correct match would otherwise be
-//!   refused every time the robot comes back;
+//!   then a *consistent* link. Otherwise the match is a *loop* candidate if it passes the
+//!   cycle test: the path's composition and the match must agree within the 99 % chi-square
+//!   bound of their covariances (the edges' covariances composed along the path, the
+//!   tracked pose's and the match's, [`crate::uncertainty`]), so that a long path bounds the
+//!   match only as loosely as its accumulated uncertainty allows. A match that disagrees with
+//!   a short path beyond the tolerances is judged by the cycle test too, not rejected: the
+//!   path may be what holds the error (one edge with a few degrees of heading error), and a
+//!   correct match would otherwise be refused every time the robot comes back;
 //! - the odometry drift gate for loops: the odometry poses at which `v` was created and at
 //!   which the robot is now predict `v_from_base` up to the drift accumulated since, allowed to
 //!   grow as `drift_offset + σ_h · d · √t / √3` for `d` metres and `t` seconds of odometry
@@ -24,15 +27,11 @@
 
 pub use super::drift::{Drift, drift_tolerance};
 use crate::config::TopoMapConfig;
-use crate::graph::{Location, LocationId, TopoMap};
+use crate::graph::{GraphPath, Location, LocationId, TopoMap};
 use crate::matching::PoseRegion;
-use crate::pose::{Pose2, wrap_angle};
+use crate::pose::Pose2;
+use crate::uncertainty::{CHI_SQUARE_3_99, Covariance, UncertainPose};
 
-/// Loop candidates must agree with a long path within this share of its length, metres/metre.
-const LOOP_PATH_AGREEMENT_PER_METRE: f64 = 0.15;
-/// Angular slack of the loop path gate, radians, plus this per metre of path.
-const LOOP_PATH_ANGLE: f64 = 0.35;
-const LOOP_PATH_ANGLE_PER_METRE: f64 = 0.01;
 /// Two localizations of one loop agree when within these, metres and radians.
 const CONFIRMATION_DISTANCE: f64 = 1.0;
 const CONFIRMATION_ANGLE: f64 = 0.15;
@@ -53,14 +52,15 @@ pub enum Verdict {
 /// Which gate refused a localized match, with its figures.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Rejection {
-    /// The graph's path estimate disagrees beyond the loop path tolerance.
+    /// The graph's path estimate and the match fail the cycle test ([`judge`]).
     PathDisagrees {
         /// Path length, metres.
         path_length: f64,
         /// Distance between the estimate and the match, metres.
         off: f64,
-        /// Allowed distance, metres.
-        tolerance: f64,
+        /// Squared Mahalanobis distance of the match from the estimate, under both
+        /// covariances (the cycle test's statistic).
+        chi_square: f64,
     },
     /// The match lies outside the odometry drift region.
     OutsideDriftRegion {
@@ -80,6 +80,8 @@ pub struct RobotState {
     pub current: LocationId,
     /// Robot pose in it.
     pub location_from_base: Pose2,
+    /// Covariance of `location_from_base`.
+    pub tracked_covariance: Covariance,
     /// Odometry pose now.
     pub odom_from_base: Pose2,
     /// Odometer now, metres.
@@ -93,51 +95,19 @@ pub fn judge(
     map: &TopoMap,
     robot: &RobotState,
     candidate: LocationId,
-    candidate_from_base: Pose2,
+    candidate_from_base: UncertainPose,
     config: &TopoMapConfig,
 ) -> Verdict {
-    let agrees = |predicted: Pose2, distance: f64, angle: f64| {
-        predicted.distance_to(&candidate_from_base) <= distance
-            && predicted.angle_to(&candidate_from_base) <= angle
-    };
     if let Some(path) = map.shortest_path(robot.current, candidate, PATH_SEARCH_LIMIT) {
-        let predicted = path.start_from_goal.inverse() * robot.location_from_base;
-        if path.length <= config.max_path_estimate_length {
-            let tolerance = config.path_agreement + config.path_agreement_per_metre * path.length;
-            tracing::trace!(
-                "GATE short path {:.1} m: off by {:.2} m, {:.3} rad",
-                path.length,
-                predicted.distance_to(&candidate_from_base),
-                wrap_angle(predicted.theta - candidate_from_base.theta)
-            );
-            let angle =
-                config.path_agreement_angle + config.path_agreement_angle_per_metre * path.length;
-            if agrees(predicted, tolerance, angle) {
-                return Verdict::Consistent;
-            }
-        }
-        let tolerance = config.path_agreement + LOOP_PATH_AGREEMENT_PER_METRE * path.length;
-        tracing::trace!(
-            "GATE loop path {:.1} m: off by {:.2} m (tolerance {tolerance:.2}), {:.3} rad",
-            path.length,
-            predicted.distance_to(&candidate_from_base),
-            wrap_angle(predicted.theta - candidate_from_base.theta)
-        );
-        if !agrees(
-            predicted,
-            tolerance,
-            LOOP_PATH_ANGLE + LOOP_PATH_ANGLE_PER_METRE * path.length,
-        ) {
-            return Verdict::Rejected(Rejection::PathDisagrees {
-                path_length: path.length,
-                off: predicted.distance_to(&candidate_from_base),
-                tolerance,
-            });
+        match judge_path(&path, robot, candidate_from_base, config) {
+            Some(Verdict::Loop) | None => {}
+            Some(verdict) => return verdict,
         }
     }
     let Some(location) = map.location(candidate) else {
         return Verdict::Rejected(Rejection::UnknownLocation);
     };
+    let candidate_from_base = candidate_from_base.pose;
     let region = drift_region(
         location,
         robot.odom_from_base,
@@ -158,6 +128,49 @@ pub fn judge(
             radius: region.radius,
         })
     }
+}
+
+/// The graph's verdict on a match from the shortest path between the current location and
+/// the candidate: `Consistent` when a short path agrees within the configured tolerances,
+/// `Rejected` when the match fails the cycle test, `Loop` otherwise (the drift gate decides).
+///
+/// The cycle test (pairwise consistency, Mangelson et al., ICRA 2018): the path predicts
+/// `candidate_from_base ≈ (current_from_candidate)⁻¹ · current_from_base`, with the
+/// covariance of the edges composed along the path and of the tracked pose; the match must
+/// lie within the 99 % chi-square bound of that prediction and its own covariance.
+fn judge_path(
+    path: &GraphPath,
+    robot: &RobotState,
+    candidate_from_base: UncertainPose,
+    config: &TopoMapConfig,
+) -> Option<Verdict> {
+    let current_from_base = UncertainPose::new(robot.location_from_base, robot.tracked_covariance);
+    let path_pose = UncertainPose::new(path.start_from_goal, path.covariance);
+    let predicted = path_pose.inverse().compose(&current_from_base);
+    let off = predicted.pose.distance_to(&candidate_from_base.pose);
+    let turn = predicted.pose.angle_to(&candidate_from_base.pose);
+    if path.length <= config.max_path_estimate_length {
+        let tolerance = config.path_agreement + config.path_agreement_per_metre * path.length;
+        let angle =
+            config.path_agreement_angle + config.path_agreement_angle_per_metre * path.length;
+        tracing::trace!(
+            "GATE short path {:.1} m: off by {off:.2} m, {turn:.3} rad",
+            path.length
+        );
+        if off <= tolerance && turn <= angle {
+            return Some(Verdict::Consistent);
+        }
+    }
+    let chi_square = predicted.disagreement(&candidate_from_base);
+    tracing::trace!(
+        "GATE loop path {:.1} m: off by {off:.2} m, {turn:.3} rad, chi-square {chi_square:.1}",
+        path.length
+    );
+    (chi_square > CHI_SQUARE_3_99).then_some(Verdict::Rejected(Rejection::PathDisagrees {
+        path_length: path.length,
+        off,
+        chi_square,
+    }))
 }
 
 /// Where odometry allows the robot to be in `location`'s frame, with odometry now at
@@ -300,5 +313,75 @@ mod tests {
         assert!(region_around(predicted, since(60.0, 400.0), &config).contains(&alias));
         let close = Pose2::new(11.5, 1.0, 0.3);
         assert!(region_around(predicted, since(0.0, 0.0), &config).contains(&close));
+    }
+
+    /// A corridor of `n` 5 m edges along x, each edge known to `edge_std` metres and
+    /// `edge_heading_std` radians; the robot at the far end, exactly.
+    fn corridor(n: usize, edge_std: f64, edge_heading_std: f64) -> (TopoMap, RobotState) {
+        use crate::grid::{GridGeometry, LocalGrid, PackedGrid};
+        let mut map = TopoMap::new();
+        for k in 0..=n {
+            map.add_location(Location {
+                grid: PackedGrid::pack(&LocalGrid::unknown(GridGeometry::new(0.1, 1.0))),
+                descriptor: vec![0.0; 4],
+                odom_from_location: Pose2::new(5.0 * k as f64, 0.0, 0.0),
+                odometer_at_creation: 5.0 * k as f64,
+                created_at_frame: k as u64,
+                created_at_stamp: 10.0 * k as f64,
+                truth: None,
+            });
+        }
+        let edge = UncertainPose::new(
+            Pose2::new(5.0, 0.0, 0.0),
+            Covariance::isotropic(edge_std, edge_heading_std),
+        );
+        for k in 0..n {
+            assert!(map.add_uncertain_edge(k, k + 1, edge));
+        }
+        let robot = RobotState {
+            current: n,
+            location_from_base: Pose2::IDENTITY,
+            tracked_covariance: Covariance::isotropic(0.05, 0.01),
+            odom_from_base: Pose2::new(5.0 * n as f64, 0.0, 0.0),
+            odometer: 5.0 * n as f64,
+            stamp: 10.0 * n as f64,
+        };
+        (map, robot)
+    }
+
+    #[test]
+    fn cycle_test_allows_what_the_path_uncertainty_allows() {
+        let config = TopoMapConfig::default();
+        let matched = |x: f64, y: f64| {
+            UncertainPose::new(Pose2::new(x, y, 0.0), Covariance::isotropic(0.05, 0.01))
+        };
+        // 20 edges, 100 m: each edge 0.1 m and 1° uncertain. The path predicts the robot
+        // 100 m along x of location 0; the heading errors spread the prediction sideways by
+        // about σ = 1° · √20 · 100 m / √3 ≈ 4.5 m, and along the path by only 0.1 · √20 m.
+        let (map, robot) = corridor(20, 0.1, 1f64.to_radians());
+        let verdict = |x, y| judge(&map, &robot, 0, matched(x, y), &config);
+        assert_eq!(verdict(100.0, 0.0), Verdict::Loop);
+        assert_eq!(verdict(100.0, 6.0), Verdict::Loop);
+        assert!(matches!(
+            verdict(100.0, 20.0),
+            Verdict::Rejected(Rejection::PathDisagrees { .. })
+        ));
+        // 3 m along the path is many of its along-path sigmas: an aliased corridor twin.
+        assert!(matches!(
+            verdict(103.0, 0.0),
+            Verdict::Rejected(Rejection::PathDisagrees { .. })
+        ));
+        // The same offsets after a path of ten times less certain edges pass.
+        let (loose, robot) = corridor(20, 1.0, 5f64.to_radians());
+        assert_eq!(
+            judge(&loose, &robot, 0, matched(103.0, 20.0), &config),
+            Verdict::Loop
+        );
+        // A short path that agrees is a consistent link.
+        let (map, robot) = corridor(2, 0.1, 1f64.to_radians());
+        assert_eq!(
+            judge(&map, &robot, 0, matched(10.2, 0.1), &config),
+            Verdict::Consistent
+        );
     }
 }

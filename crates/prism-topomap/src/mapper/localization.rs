@@ -13,6 +13,7 @@ use crate::grid::LocalGrid;
 use crate::matching::{PoseRegion, ScanMatcher};
 use crate::place::FlatIndex;
 use crate::pose::Pose2;
+use crate::uncertainty::Covariance;
 use std::sync::Arc;
 
 /// What the localizer sees of one frame.
@@ -47,6 +48,8 @@ pub struct LocalizedCandidate {
     pub ambiguity: f64,
     /// How evenly the walls constrain the translation (`Alignment::constraint`).
     pub constraint: f64,
+    /// Covariance of `location_from_snapshot` (`Alignment::uncertain_pose`).
+    pub covariance: Covariance,
     /// Found by matching along a pose predicted by the graph (the along-edge matcher) rather
     /// than by place recognition and global (ORB) matching.
     pub along_prediction: bool,
@@ -125,6 +128,7 @@ pub fn localize(
                     strict_agreement: alignment.strict_agreement,
                     ambiguity: alignment.ambiguity,
                     constraint: alignment.constraint,
+                    covariance: alignment.uncertain_pose().covariance,
                     along_prediction: false,
                 }),
                 Err(failure) => tracing::trace!("candidate {location} rejected: {failure:?}"),

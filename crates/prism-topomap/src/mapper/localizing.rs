@@ -54,6 +54,7 @@ impl Mapper {
                     strict_agreement: alignment.strict_agreement,
                     ambiguity: alignment.ambiguity,
                     constraint: alignment.constraint,
+                    covariance: alignment.uncertain_pose().covariance,
                     along_prediction: true,
                 });
             }

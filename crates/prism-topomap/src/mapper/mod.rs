@@ -38,9 +38,10 @@ use crate::frame::Frame;
 use crate::graph::{Location, LocationId, TopoMap};
 use crate::grid::{LocalGrid, PackedGrid};
 use crate::map_file::MapContents;
-use crate::matching::{Alignment, Jump, ScanMatcher};
+use crate::matching::{Alignment, Jump, MATCH_COVARIANCE_FLOOR, ScanMatcher};
 use crate::place::{FlatIndex, PlaceRecognizer};
 use crate::pose::Pose2;
+use crate::uncertainty::{Covariance, UncertainPose};
 use gates::{PendingClosure, Rejection, RobotState, Verdict};
 use localization::{Localization, LocalizedCandidate, Snapshot};
 use location_features::FeatureCache;
@@ -258,6 +259,8 @@ struct VerifiedFrame {
     snapshot: Snapshot,
     location: LocationId,
     location_from_base: Pose2,
+    /// Covariance of `location_from_base` (the match's).
+    covariance: Covariance,
     frame_index: u64,
     odometer: f64,
     truth: Option<Pose2>,
@@ -270,6 +273,8 @@ struct LastMatch {
     frame: u64,
     stamp: f64,
     odometer: f64,
+    /// Covariance of the pose that the match gave.
+    covariance: Covariance,
 }
 
 impl Default for LastMatch {
@@ -278,6 +283,7 @@ impl Default for LastMatch {
             frame: u64::MAX,
             stamp: f64::NEG_INFINITY,
             odometer: f64::NEG_INFINITY,
+            covariance: Covariance::ZERO,
         }
     }
 }
@@ -513,6 +519,7 @@ impl Mapper {
                         snapshot,
                         location: tracking.current,
                         location_from_base: tracking.location_from_base,
+                        covariance: self.last_match.covariance,
                         frame_index,
                         odometer: self.odometer,
                         truth: frame.truth,
@@ -586,29 +593,30 @@ impl Mapper {
         // loop-closure acceptance and a second localization that confirms it. The Intel lab
         // has rooms that match each other turned by about 85°; from the first acceptable match
         // alone, the end-to-end test once relocalized 9.6 m off and tracked the wrong place.
-        let (stamp, acceptable): (f64, Vec<(LocationId, Pose2)>) = match &self.last_localization {
-            Some(l) => (
-                l.stamp,
-                l.matched
-                    .iter()
-                    .filter(|c| self.passes_loop_acceptance(c))
-                    .map(|c| (c.location, l.location_from_base(c, snapshot.odom_from_base)))
-                    .collect(),
-            ),
-            None => (snapshot.stamp, Vec::new()),
-        };
+        let (stamp, acceptable): (f64, Vec<(LocationId, UncertainPose)>) =
+            match &self.last_localization {
+                Some(l) => (
+                    l.stamp,
+                    l.matched
+                        .iter()
+                        .filter(|c| self.passes_loop_acceptance(c))
+                        .map(|c| (c.location, self.carried_forward(l, c, snapshot)))
+                        .collect(),
+                ),
+                None => (snapshot.stamp, Vec::new()),
+            };
         let best = acceptable
             .into_iter()
             .find(|(location, location_from_base)| {
-                self.loop_confirmed(*location, *location_from_base, stamp, snapshot)
+                self.loop_confirmed(*location, location_from_base.pose, stamp, snapshot)
             });
         if let Some((location, location_from_base)) = best {
             tracing::info!("frame {frame_index}: relocalized in location {location}");
             self.place_robot(
                 location,
-                location_from_base,
+                location_from_base.pose,
                 snapshot.stamp,
-                Arrival::Localized,
+                Arrival::Localized(location_from_base.covariance),
             );
             events.push(Event::Initialized(location));
             return;
@@ -639,10 +647,33 @@ impl Mapper {
         self.lose_track();
     }
 
+    /// A localized candidate's pose carried forward by odometry to `snapshot`, with the
+    /// match's covariance and the dead reckoning's since the localization.
+    fn carried_forward(
+        &self,
+        localization: &Localization,
+        candidate: &LocalizedCandidate,
+        snapshot: &Snapshot,
+    ) -> UncertainPose {
+        let since = drift::Drift {
+            travelled: localization
+                .odom_from_snapshot
+                .distance_to(&snapshot.odom_from_base),
+            elapsed: snapshot.stamp - localization.stamp,
+        };
+        UncertainPose::new(
+            localization.location_from_base(candidate, snapshot.odom_from_base),
+            candidate
+                .covariance
+                .plus(&drift::covariance(since, &self.config.topomap)),
+        )
+    }
+
     fn robot_state(&self, snapshot: &Snapshot, tracking: Tracking) -> RobotState {
         RobotState {
             current: tracking.current,
             location_from_base: tracking.location_from_base,
+            tracked_covariance: self.tracked_covariance(),
             odom_from_base: snapshot.odom_from_base,
             odometer: self.odometer,
             stamp: snapshot.stamp,

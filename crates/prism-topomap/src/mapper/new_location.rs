@@ -24,7 +24,7 @@ impl Mapper {
         }
         let previous = self.tracking;
         let robot = previous.map(|tracking| self.robot_state(snapshot, tracking));
-        let consistent: Vec<(LocationId, Pose2, bool)> =
+        let consistent: Vec<(LocationId, UncertainPose, bool)> =
             match (self.fresh_localization(snapshot.stamp), robot) {
                 (Some(localization), Some(robot)) => localization
                     .matched
@@ -32,7 +32,7 @@ impl Mapper {
                     .map(|c| {
                         (
                             c.location,
-                            localization.location_from_base(c, snapshot.odom_from_base),
+                            self.carried_forward(localization, c, snapshot),
                             c.along_prediction,
                         )
                     })
@@ -48,15 +48,29 @@ impl Mapper {
                     .collect(),
                 _ => Vec::new(),
             };
-        let consistent: Vec<(LocationId, Pose2)> = consistent
+        let consistent: Vec<(LocationId, UncertainPose)> = consistent
             .into_iter()
             .filter_map(|(location, location_from_base, along_prediction)| {
-                self.second_opinion(snapshot, location, location_from_base, along_prediction)
-                    .map(|pose| (location, pose))
+                self.second_opinion(
+                    snapshot,
+                    location,
+                    location_from_base.pose,
+                    along_prediction,
+                )
+                .map(|pose| {
+                    (
+                        location,
+                        UncertainPose {
+                            pose,
+                            ..location_from_base
+                        },
+                    )
+                })
             })
             .collect();
         // The odometry link is only as good as the pose in the current location: correct it
         // against that location once more.
+        let mut previous_covariance = self.tracked_covariance();
         let previous = previous.map(|tracking| {
             let corrected = self
                 .match_tracked(
@@ -65,6 +79,7 @@ impl Mapper {
                     tracking.location_from_base,
                 )
                 .map_or(tracking.location_from_base, |alignment| {
+                    previous_covariance = alignment.uncertain_pose().covariance;
                     alignment.candidate_from_reference
                 });
             Tracking {
@@ -95,7 +110,7 @@ impl Mapper {
             self.link(
                 tracking.current,
                 id,
-                tracking.location_from_base,
+                UncertainPose::new(tracking.location_from_base, previous_covariance),
                 EdgeKind::Odometry,
             );
             linked.push(tracking.current);
@@ -203,7 +218,13 @@ impl Mapper {
             truth: verified.truth,
         });
         self.index.add(&origin.descriptor);
-        self.link(tracking.current, id, current_from_new, EdgeKind::Odometry);
+        let current_from_new_uncertain = UncertainPose::new(current_from_new, verified.covariance);
+        self.link(
+            tracking.current,
+            id,
+            current_from_new_uncertain,
+            EdgeKind::Odometry,
+        );
         tracing::debug!(
             "frame {frame_index}: new location {id} at frame {} linked to [{}]",
             verified.frame_index,
@@ -227,14 +248,22 @@ impl Mapper {
         &mut self,
         u: LocationId,
         v: LocationId,
-        u_from_v: Pose2,
+        u_from_v: UncertainPose,
         kind: EdgeKind,
     ) -> bool {
-        let added = self.map.add_edge(u, v, u_from_v);
+        // The two grids' origins are each known only to a match's precision.
+        let u_from_v = UncertainPose {
+            covariance: u_from_v.covariance.plus(&MATCH_COVARIANCE_FLOOR),
+            ..u_from_v
+        };
+        let added = self.map.add_uncertain_edge(u, v, u_from_v);
         if added {
             tracing::debug!(
-                "frame {}: edge {u}–{v} ({kind:?}), u_from_v {u_from_v:?}",
-                self.frame_index.saturating_sub(1)
+                "frame {}: edge {u}–{v} ({kind:?}), u_from_v {:?} (σ {:.2} m, {:.3} rad)",
+                self.frame_index.saturating_sub(1),
+                u_from_v.pose,
+                u_from_v.covariance.position_std_max(),
+                u_from_v.covariance.heading_std(),
             );
             self.edge_origins.push(EdgeOrigin {
                 u,

@@ -31,7 +31,7 @@ impl Mapper {
                     alignment.score,
                     alignment.inliers
                 );
-                self.mark_matched();
+                self.mark_matched(alignment.uncertain_pose().covariance);
                 self.last_correction_turn = alignment
                     .candidate_from_reference
                     .angle_to(&tracking.location_from_base);

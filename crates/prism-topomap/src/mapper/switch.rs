@@ -28,12 +28,7 @@ impl Mapper {
         let candidates: Vec<_> = localization
             .matched
             .iter()
-            .map(|c| {
-                (
-                    *c,
-                    localization.location_from_base(c, snapshot.odom_from_base),
-                )
-            })
+            .map(|c| (*c, self.carried_forward(localization, c, snapshot)))
             .collect();
         let robot = self.robot_state(snapshot, tracking);
         for (candidate, candidate_from_base) in candidates {
@@ -51,7 +46,7 @@ impl Mapper {
             let outcome = match take {
                 Err(refused) => refused,
                 Ok(Verdict::Loop) => {
-                    self.record(&candidate, candidate_from_base, Outcome::Taken);
+                    self.record(&candidate, candidate_from_base.pose, Outcome::Taken);
                     self.close_loop(tracking, candidate.location, candidate_from_base, events);
                     return true;
                 }
@@ -62,7 +57,7 @@ impl Mapper {
                     candidate_from_base,
                 ) {
                     Some(location_from_base) => {
-                        self.record(&candidate, location_from_base, Outcome::Taken);
+                        self.record(&candidate, location_from_base.pose, Outcome::Taken);
                         events.push(Event::Relocalized {
                             from: tracking.current,
                             to: candidate.location,
@@ -73,7 +68,7 @@ impl Mapper {
                     None => Outcome::NoSecondOpinion,
                 },
             };
-            self.record(&candidate, candidate_from_base, outcome);
+            self.record(&candidate, candidate_from_base.pose, outcome);
         }
         false
     }
@@ -87,7 +82,7 @@ impl Mapper {
         snapshot: &Snapshot,
         robot: &RobotState,
         candidate: &LocalizedCandidate,
-        candidate_from_base: Pose2,
+        candidate_from_base: UncertainPose,
         need_change: bool,
         localization_stamp: f64,
     ) -> Result<Verdict, Outcome> {
@@ -98,6 +93,7 @@ impl Mapper {
             candidate_from_base,
             &self.config.topomap,
         );
+        let candidate_from_base = candidate_from_base.pose;
         tracing::debug!(
             "frame {}: candidate {} at {candidate_from_base:?} (score {:.2}, strict {:.2}, {} inliers, ambiguity {:.2}, constraint {:.3}) from {}: {verdict:?}",
             self.frame_index - 1,
@@ -161,21 +157,27 @@ impl Mapper {
         snapshot: &Snapshot,
         tracking: Tracking,
         candidate: &LocalizedCandidate,
-        candidate_from_base: Pose2,
-    ) -> Option<Pose2> {
+        candidate_from_base: UncertainPose,
+    ) -> Option<UncertainPose> {
         let second = self.second_opinion(
             snapshot,
             candidate.location,
-            candidate_from_base,
+            candidate_from_base.pose,
             candidate.along_prediction,
         );
         let strict = candidate.strict_agreement >= self.config.topomap.loop_strict_agreement;
         let (candidate_from_base, verified) = match second {
-            Some(pose) => (pose, true),
+            Some(pose) => (
+                UncertainPose {
+                    pose,
+                    ..candidate_from_base
+                },
+                true,
+            ),
             None if strict => (candidate_from_base, false),
             None => return None,
         };
-        let current_from_candidate = tracking.location_from_base * candidate_from_base.inverse();
+        let current_from_candidate = self.tracked_pose()?.compose(&candidate_from_base.inverse());
         // The edge holds the tracked pose too: one that the last match just turned by more
         // than the second opinion's tolerance is not known well enough.
         let settled = self.last_correction_turn <= SECOND_OPINION_ANGLE;
@@ -353,10 +355,12 @@ impl Mapper {
         &mut self,
         tracking: Tracking,
         location: LocationId,
-        location_from_base: Pose2,
+        location_from_base: UncertainPose,
         events: &mut Vec<Event>,
     ) {
-        let current_from_location = tracking.location_from_base * location_from_base.inverse();
+        let current_from_base =
+            UncertainPose::new(tracking.location_from_base, self.tracked_covariance());
+        let current_from_location = current_from_base.compose(&location_from_base.inverse());
         if self.mode == Mode::Mapping {
             self.link(
                 tracking.current,
@@ -374,9 +378,14 @@ impl Mapper {
         self.switch_to(location, location_from_base);
     }
 
-    pub(super) fn switch_to(&mut self, location: LocationId, location_from_base: Pose2) {
+    pub(super) fn switch_to(&mut self, location: LocationId, location_from_base: UncertainPose) {
         let stamp = self.clock.now().unwrap_or(f64::NEG_INFINITY);
-        self.place_robot(location, location_from_base, stamp, Arrival::Localized);
+        self.place_robot(
+            location,
+            location_from_base.pose,
+            stamp,
+            Arrival::Localized(location_from_base.covariance),
+        );
     }
 
     /// Confirms the newest loop candidate proposed at an earlier frame by matching the current
@@ -384,7 +393,7 @@ impl Mapper {
     pub(super) fn confirm_pending_loop(
         &mut self,
         snapshot: &Snapshot,
-    ) -> Option<(LocationId, Pose2)> {
+    ) -> Option<(LocationId, UncertainPose)> {
         let frame = self.frame_index.saturating_sub(1);
         let index = self
             .pending_closures
@@ -412,7 +421,7 @@ impl Mapper {
             frame,
         );
         (pending.confirmations >= self.config.topomap.loop_confirmations)
-            .then_some((location, location_from_base))
+            .then_some((location, alignment.uncertain_pose()))
     }
 
     /// The loop-closure acceptance of a localization match ([`gates::passes_loop_thresholds`]).

@@ -2,6 +2,9 @@
 //! (`last_match`, `last_correction_stamp`, `last_correction_turn`). Every change of the
 //! current location goes through [`Mapper::place_robot`] and every loss of it through
 //! [`Mapper::lose_track`], so that the bookkeeping of a move is written once.
+//!
+//! The tracked pose's covariance is that of the last match plus the dead reckoning since
+//! (`drift::covariance`): a match resets it, odometry widens it.
 
 use super::*;
 
@@ -13,10 +16,13 @@ pub(super) enum Arrival {
     AlongEdge {
         /// Radians.
         turn: f64,
+        /// Covariance of the matched pose.
+        covariance: Covariance,
     },
     /// Switched to a localized location (loop closure, shortcut, relocalization): the pose
-    /// is a verified match, and the loop candidates and the localization are used up.
-    Localized,
+    /// is a verified match (of this covariance), and the loop candidates and the
+    /// localization are used up.
+    Localized(Covariance),
     /// A new location at the robot pose, which is its origin.
     NewLocation,
     /// A new location at the last verified frame: the pose in it since is dead reckoning, so
@@ -43,22 +49,22 @@ impl Mapper {
         });
         self.lost_in = None;
         match arrival {
-            Arrival::AlongEdge { turn } => {
+            Arrival::AlongEdge { turn, covariance } => {
                 self.last_correction_stamp = stamp;
                 self.last_correction_turn = turn;
-                self.mark_matched();
+                self.mark_matched(covariance);
             }
-            Arrival::Localized => {
+            Arrival::Localized(covariance) => {
                 self.last_correction_turn = 0.0;
                 self.pending_closures.clear();
                 self.consumed_localization = self.last_localization.take();
-                self.mark_matched();
+                self.mark_matched(covariance);
             }
             Arrival::NewLocation => {
                 self.last_correction_stamp = stamp;
                 self.last_correction_turn = 0.0;
                 self.consumed_localization = self.last_localization.take();
-                self.mark_matched();
+                self.mark_matched(Covariance::ZERO);
             }
             Arrival::NewAtVerifiedFrame { odometer } => {
                 self.last_verified = None;
@@ -69,6 +75,7 @@ impl Mapper {
                     frame: self.frame_index.saturating_sub(1),
                     stamp,
                     odometer,
+                    covariance: Covariance::ZERO,
                 };
             }
         }
@@ -83,13 +90,33 @@ impl Mapper {
         self.pending_closures.clear();
     }
 
-    /// Records that the robot pose was just fixed by a match (or a new location).
-    pub(super) fn mark_matched(&mut self) {
+    /// Records that the robot pose was just fixed by a match of `covariance` (or by a new
+    /// location, exactly).
+    pub(super) fn mark_matched(&mut self, covariance: Covariance) {
         self.last_match = LastMatch {
             frame: self.frame_index,
             stamp: self.clock.now().unwrap_or(f64::NEG_INFINITY),
             odometer: self.odometer,
+            covariance,
         };
+    }
+
+    /// Covariance of the tracked pose: the last match's plus the dead reckoning since.
+    pub(super) fn tracked_covariance(&self) -> Covariance {
+        let now = self.clock.now().unwrap_or(f64::NEG_INFINITY);
+        let since = drift::Drift {
+            travelled: self.odometer - self.last_match.odometer,
+            elapsed: now - self.last_match.stamp,
+        };
+        self.last_match
+            .covariance
+            .plus(&drift::covariance(since, &self.config.topomap))
+    }
+
+    /// The tracked pose with its covariance.
+    pub(super) fn tracked_pose(&self) -> Option<UncertainPose> {
+        self.tracking
+            .map(|t| UncertainPose::new(t.location_from_base, self.tracked_covariance()))
     }
 
     pub(super) fn set_pose(&mut self, location_from_base: Pose2) {

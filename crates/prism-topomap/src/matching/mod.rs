@@ -24,6 +24,7 @@ pub mod wall_image;
 use crate::config::{DetectorType, MatcherConfig};
 use crate::grid::LocalGrid;
 use crate::pose::Pose2;
+use crate::uncertainty::{Covariance, UncertainPose};
 use features::Features;
 use fitness::Fitness;
 
@@ -50,7 +51,34 @@ pub struct Alignment {
     /// How evenly the walls constrain the translation, in `[0, 1]`
     /// ([`refine::Refinement::constraint`]): near 0 along a corridor or a straight facade.
     pub constraint: f64,
+    /// Covariance of `candidate_from_reference` in the candidate's frame: the dense
+    /// refinement's Gauss–Newton covariance ([`refine`]), or [`UNREFINED_COVARIANCE`] when the
+    /// pose could not be refined.
+    pub covariance: Covariance,
 }
+
+/// Added to every match's covariance (0.05 m, 0.02 rad): the Gauss–Newton covariance
+/// describes the wall fit alone, not the errors of the grids themselves (scans fused with
+/// drifting poses, a heading bias of a few tenths of a degree per grid). Chosen on Intel and
+/// FR079, the smallest round values with which 95 % of the edges of each kind lie within the
+/// cycle test's 99 % bound (`eval-log`'s `edges_within_chi_square_99`, `docs/experiments.md`).
+pub const MATCH_COVARIANCE_FLOOR: Covariance =
+    Covariance([[0.0025, 0.0, 0.0], [0.0, 0.0025, 0.0], [0.0, 0.0, 0.0004]]);
+
+impl Alignment {
+    /// `candidate_from_reference` with its covariance and [`MATCH_COVARIANCE_FLOOR`].
+    pub fn uncertain_pose(&self) -> UncertainPose {
+        UncertainPose::new(
+            self.candidate_from_reference,
+            self.covariance.plus(&MATCH_COVARIANCE_FLOOR),
+        )
+    }
+}
+
+/// Covariance of a pose that dense refinement could not improve: Algorithm 1 on features of
+/// a 0.1 m raster is accurate to a few cells and about two degrees.
+pub const UNREFINED_COVARIANCE: Covariance =
+    Covariance([[0.04, 0.0, 0.0], [0.0, 0.04, 0.0], [0.0, 0.0, 0.0012]]);
 
 /// Where a pose may lie: within `radius` metres of `center`. For a loop closure it is the
 /// odometry prediction and its drift tolerance (`mapper::drift::drift_tolerance`).
@@ -214,6 +242,7 @@ impl ScanMatcher {
         let refine::Refinement {
             candidate_from_reference,
             constraint,
+            covariance,
         } = refine::refine_with_constraint(reference, candidate, fit.candidate_from_reference);
         let Fitness {
             score,
@@ -229,6 +258,7 @@ impl ScanMatcher {
             strict_agreement,
             ambiguity,
             constraint,
+            covariance: covariance.unwrap_or(UNREFINED_COVARIANCE),
         };
         if score >= self.config.score_threshold {
             Ok(alignment)
@@ -335,6 +365,7 @@ impl ScanMatcher {
         let refine::Refinement {
             candidate_from_reference,
             constraint,
+            covariance,
         } = refine::refine_with_constraint(reference, candidate, guess);
         let Fitness {
             score,
@@ -351,6 +382,7 @@ impl ScanMatcher {
                 strict_agreement,
                 ambiguity: 0.0,
                 constraint,
+                covariance: covariance.unwrap_or(UNREFINED_COVARIANCE),
             })
         } else {
             Err(MatchFailure::LowScore(score))

@@ -10,9 +10,17 @@
 //! coordinates of `q − c` are residuals. One Gauss–Newton step on `(t_x, t_y, θ)` solves
 //! `(JᵀJ) δ = −Jᵀr` with `∂q/∂θ = (−(q_y − t_y), q_x − t_x)`. The estimate stays
 //! `candidate_from_reference`.
+//!
+//! The result's covariance is the Gauss–Newton one, `Σ = κ · s² · (JᵀJ)⁻¹`, with `s²` the
+//! residual variance of the last iteration (`rᵀr / (n − 3)`) and `κ` =
+//! [`WALL_CORRELATION_CELLS`]: the residuals of neighbouring cells of one wall are not
+//! independent (they share the raster and the scan's error), so `n` residuals carry about
+//! `n / κ` independent ones. Along a corridor `JᵀJ` is nearly singular in the direction of
+//! the walls, and `Σ` is long in that direction: the match says little about it.
 
 use crate::grid::{Cell, LocalGrid};
 use crate::pose::Pose2;
+use crate::uncertainty::{Covariance, invert};
 
 /// Correspondence gates of the ICP iterations, metres.
 const GATES: [f64; 12] = [
@@ -28,6 +36,9 @@ const SEEN_STEP: f64 = 0.25;
 const NORMAL_WINDOW: usize = 2;
 /// The smaller principal variance must be below this share of the larger one for a line.
 const LINE_ANISOTROPY: f64 = 0.2;
+/// Wall cells whose residuals count as one independent measurement (the `κ` of the module
+/// doc): the cells of about a metre of wall at 0.1 m resolution.
+pub const WALL_CORRELATION_CELLS: f64 = 10.0;
 
 /// The outcome of a refinement.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -40,6 +51,9 @@ pub struct Refinement {
     /// straight facade): a pose along it rests on a few corners or clutter. 0 when there
     /// were too few wall pairs to tell.
     pub constraint: f64,
+    /// Covariance of the refined pose (the module doc's `Σ`); `None` when the estimate is
+    /// the unrefined guess.
+    pub covariance: Option<Covariance>,
 }
 
 /// The refined `candidate_from_reference`, or the guess when refinement is not possible.
@@ -56,6 +70,7 @@ pub fn refine_with_constraint(
     let unrefined = Refinement {
         candidate_from_reference: guess,
         constraint: 0.0,
+        covariance: None,
     };
     let walls = reference.wall_points();
     if walls.len() < MIN_PAIRS {
@@ -64,6 +79,7 @@ pub fn refine_with_constraint(
     let mut normals = NormalCache::new(candidate);
     let mut estimate = guess;
     let mut constraint = 0.0;
+    let mut covariance = None;
     for gate in GATES {
         let mut normal_equations = NormalEquations::default();
         let (sin, cos) = estimate.theta.sin_cos();
@@ -98,6 +114,7 @@ pub fn refine_with_constraint(
         constraint = normal_equations
             .translation_information()
             .map_or(0.0, |info| info.weak / info.strong);
+        covariance = normal_equations.covariance();
         let Some(step) = normal_equations.solve() else {
             return Refinement {
                 constraint,
@@ -119,6 +136,7 @@ pub fn refine_with_constraint(
     Refinement {
         candidate_from_reference: estimate,
         constraint,
+        covariance,
     }
 }
 
@@ -127,6 +145,7 @@ pub fn refine_with_constraint(
 struct NormalEquations {
     jtj: [[f64; 3]; 3],
     jtr: [f64; 3],
+    rtr: f64,
     count: usize,
 }
 
@@ -164,7 +183,16 @@ impl NormalEquations {
             }
             self.jtr[a] += jacobian[a] * residual;
         }
+        self.rtr += residual * residual;
         self.count += 1;
+    }
+
+    /// `κ · s² · (JᵀJ)⁻¹` (the module doc), `None` when `JᵀJ` is singular.
+    fn covariance(&self) -> Option<Covariance> {
+        let dof = self.count.saturating_sub(3).max(1) as f64;
+        let information = invert(&self.jtj)?;
+        let covariance = Covariance(information).scaled(WALL_CORRELATION_CELLS * self.rtr / dof);
+        covariance.is_finite().then_some(covariance)
     }
 
     /// `δ = −(JᵀJ)⁻¹ Jᵀr` by Cramer's rule; `None` when the problem is degenerate (a single
