@@ -197,6 +197,38 @@ impl UncertainPose {
         UncertainPose::new(inverse, Covariance(sandwich(&jacobian, &self.covariance.0)))
     }
 
+    /// This estimate (the prior) updated by an independent measurement of the same pose:
+    /// the Kalman update `K = P (P + R)⁻¹`, `x = x_p + K (x_m − x_p)`, `Σ = (I − K) P`, on
+    /// `(x, y, θ)` with the heading difference wrapped. Where the measurement is uncertain
+    /// in one direction (a match along a corridor), the prior keeps that direction. `None`
+    /// when `P + R` is singular.
+    pub fn fused_with(&self, measurement: &UncertainPose) -> Option<UncertainPose> {
+        let total = self.covariance.plus(&measurement.covariance);
+        let gain = product(&self.covariance.0, &invert(&total.0)?);
+        let innovation = [
+            measurement.pose.x - self.pose.x,
+            measurement.pose.y - self.pose.y,
+            wrap_angle(measurement.pose.theta - self.pose.theta),
+        ];
+        let step: Vec<f64> = gain
+            .iter()
+            .map(|row| row.iter().zip(&innovation).map(|(k, e)| k * e).sum())
+            .collect();
+        let mut remaining = [[0.0; 3]; 3];
+        for (r, row) in remaining.iter_mut().enumerate() {
+            for (c, value) in row.iter_mut().enumerate() {
+                *value = f64::from(u8::from(r == c)) - gain[r][c];
+            }
+        }
+        let covariance = Covariance(product(&remaining, &self.covariance.0));
+        let pose = Pose2::new(
+            self.pose.x + step[0],
+            self.pose.y + step[1],
+            self.pose.theta + step[2],
+        );
+        (pose.is_finite() && covariance.is_finite()).then_some(UncertainPose::new(pose, covariance))
+    }
+
     /// The squared Mahalanobis distance of `other` from this estimate, under the sum of both
     /// covariances (two independent estimates of the same pose).
     pub fn disagreement(&self, other: &UncertainPose) -> f64 {
@@ -291,6 +323,30 @@ mod tests {
         let cycle = a.compose(&a.inverse());
         assert!(cycle.pose.translation_norm() < 1e-12);
         assert!(cycle.covariance.heading_std() > a.covariance.heading_std());
+    }
+
+    #[test]
+    fn fusion_keeps_the_prior_where_the_measurement_is_free() {
+        let prior = UncertainPose::new(Pose2::new(2.0, 0.0, 0.0), Covariance::isotropic(0.3, 0.05));
+        // A corridor along x: the match pins y and the heading, not x.
+        let corridor = UncertainPose::new(
+            Pose2::new(3.0, 0.2, 0.02),
+            Covariance::diagonal(30.0, 0.01, 0.001),
+        );
+        let fused = prior.fused_with(&corridor).unwrap();
+        assert!((fused.pose.x - 2.0).abs() < 0.01, "{fused:?}");
+        assert!((fused.pose.y - 0.2).abs() < 0.01, "{fused:?}");
+        assert!((fused.pose.theta - 0.02).abs() < 0.001, "{fused:?}");
+        assert!(fused.covariance.0[1][1] < 0.01 * 0.01 * 1.01);
+        assert!((fused.covariance.0[0][0] - 0.09).abs() < 0.001);
+        // Equal covariances meet halfway.
+        let other = UncertainPose {
+            pose: Pose2::new(3.0, 1.0, 0.1),
+            ..prior
+        };
+        let half = prior.fused_with(&other).unwrap();
+        assert!(half.pose.distance_to(&Pose2::new(2.5, 0.5, 0.05)) < 1e-9);
+        assert!((half.pose.theta - 0.05).abs() < 1e-9);
     }
 
     #[test]

@@ -18,29 +18,8 @@ impl Mapper {
         };
         let location_from_base = tracking.location_from_base;
         let own_distance = location_from_base.translation_norm();
-        // Hysteresis keeps the robot from flipping between two locations that lie close
-        // together, and favours the older of two copies of a place.
-        let margin_for = |neighbour: LocationId| {
-            if neighbour < tracking.current {
-                OLDER_NEIGHBOUR_MARGIN
-            } else {
-                NEWER_NEIGHBOUR_MARGIN
-            }
-        };
-        let mut candidates: Vec<(f64, LocationId, Pose2)> = self
-            .map
-            .neighbours(tracking.current)
-            .iter()
-            .map(|(neighbour, current_from_neighbour)| {
-                let distance = current_from_neighbour.distance_to(&location_from_base);
-                (distance, *neighbour, *current_from_neighbour)
-            })
-            .filter(|(distance, neighbour, _)| {
-                *distance + margin_for(*neighbour) < own_distance
-                    || (need_change && *distance <= self.config.topomap.max_edge_length)
-            })
-            .collect();
-        candidates.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let margin_for = |neighbour| neighbour_margin(neighbour, tracking.current);
+        let candidates = self.neighbours_to_try(tracking, need_change);
         for (distance, neighbour, current_from_neighbour) in
             candidates.into_iter().take(EDGE_MOVES_PER_FRAME)
         {
@@ -88,5 +67,45 @@ impl Mapper {
             return true;
         }
         false
+    }
+}
+
+impl Mapper {
+    /// The neighbours of the current location that the robot is nearer to than to its
+    /// origin (by a margin, [`neighbour_margin`]), or within `max_edge_length` when the
+    /// current location must be left; nearest first, with `current_from_neighbour`.
+    fn neighbours_to_try(
+        &self,
+        tracking: Tracking,
+        need_change: bool,
+    ) -> Vec<(f64, LocationId, Pose2)> {
+        let location_from_base = tracking.location_from_base;
+        let own_distance = location_from_base.translation_norm();
+        let mut candidates: Vec<(f64, LocationId, Pose2)> = self
+            .map
+            .neighbours(tracking.current)
+            .iter()
+            .map(|(neighbour, current_from_neighbour)| {
+                let distance = current_from_neighbour.distance_to(&location_from_base);
+                (distance, *neighbour, *current_from_neighbour)
+            })
+            .filter(|(distance, neighbour, _)| {
+                *distance + neighbour_margin(*neighbour, tracking.current) < own_distance
+                    || (need_change && *distance <= self.config.topomap.max_edge_length)
+            })
+            .collect();
+        candidates.sort_by(|a, b| a.0.total_cmp(&b.0));
+        candidates
+    }
+}
+
+/// How much nearer to a neighbour's origin than to the current one's the robot must be to
+/// move there: hysteresis keeps the robot from flipping between two locations that lie close
+/// together, and favours the older of two copies of a place.
+fn neighbour_margin(neighbour: LocationId, current: LocationId) -> f64 {
+    if neighbour < current {
+        OLDER_NEIGHBOUR_MARGIN
+    } else {
+        NEWER_NEIGHBOUR_MARGIN
     }
 }

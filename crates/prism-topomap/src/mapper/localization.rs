@@ -10,7 +10,7 @@
 use super::location_features::FeatureCache;
 use crate::graph::{LocationId, TopoMap};
 use crate::grid::LocalGrid;
-use crate::matching::{PoseRegion, ScanMatcher};
+use crate::matching::{Alignment, PoseRegion, ScanMatcher};
 use crate::place::FlatIndex;
 use crate::pose::Pose2;
 use crate::uncertainty::Covariance;
@@ -53,6 +53,23 @@ pub struct LocalizedCandidate {
     /// Found by matching along a pose predicted by the graph (the along-edge matcher) rather
     /// than by place recognition and global (ORB) matching.
     pub along_prediction: bool,
+}
+
+impl LocalizedCandidate {
+    /// The candidate that `alignment` (of the snapshot's grid against `location`) gives.
+    pub fn of(location: LocationId, alignment: &Alignment, along_prediction: bool) -> Self {
+        Self {
+            location,
+            location_from_snapshot: alignment.candidate_from_reference,
+            score: alignment.score,
+            inliers: alignment.inliers,
+            strict_agreement: alignment.strict_agreement,
+            ambiguity: alignment.ambiguity,
+            constraint: alignment.constraint,
+            covariance: alignment.uncertain_pose().covariance,
+            along_prediction,
+        }
+    }
 }
 
 /// The result of one localization.
@@ -120,17 +137,7 @@ pub fn localize(
                 &features,
                 region_of(*location),
             ) {
-                Ok(alignment) => matched.push(LocalizedCandidate {
-                    location: *location,
-                    location_from_snapshot: alignment.candidate_from_reference,
-                    score: alignment.score,
-                    inliers: alignment.inliers,
-                    strict_agreement: alignment.strict_agreement,
-                    ambiguity: alignment.ambiguity,
-                    constraint: alignment.constraint,
-                    covariance: alignment.uncertain_pose().covariance,
-                    along_prediction: false,
-                }),
+                Ok(alignment) => matched.push(LocalizedCandidate::of(*location, &alignment, false)),
                 Err(failure) => tracing::trace!("candidate {location} rejected: {failure:?}"),
             }
         }

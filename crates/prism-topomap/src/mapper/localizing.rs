@@ -38,27 +38,7 @@ impl Mapper {
             &near_last_place,
             &region_of,
         );
-        // Locations the graph places near the robot are verified along their predicted pose:
-        // the along-edge matcher cannot slide far from it, so corridor aliasing cannot enter.
-        for (location, predicted) in self.nearby_by_graph() {
-            if localization.matched.iter().any(|c| c.location == location) {
-                continue;
-            }
-            localization.retrieved.push(location);
-            if let Some(alignment) = self.match_along(&snapshot.grid, location, predicted) {
-                localization.matched.push(localization::LocalizedCandidate {
-                    location,
-                    location_from_snapshot: alignment.candidate_from_reference,
-                    score: alignment.score,
-                    inliers: alignment.inliers,
-                    strict_agreement: alignment.strict_agreement,
-                    ambiguity: alignment.ambiguity,
-                    constraint: alignment.constraint,
-                    covariance: alignment.uncertain_pose().covariance,
-                    along_prediction: true,
-                });
-            }
-        }
+        self.verify_nearby_by_graph(snapshot, &mut localization);
         localization
             .matched
             .sort_by(|a, b| b.score.total_cmp(&a.score));
@@ -77,6 +57,22 @@ impl Mapper {
             self.stats.successful_localizations += 1;
         }
         self.last_localization = Some(localization);
+    }
+
+    /// Adds to `localization` the locations that the graph places near the robot, verified
+    /// along their predicted pose: the along-edge matcher cannot slide far from it, so
+    /// corridor aliasing cannot enter.
+    fn verify_nearby_by_graph(&mut self, snapshot: &Snapshot, localization: &mut Localization) {
+        for (location, predicted) in self.nearby_by_graph() {
+            if localization.matched.iter().any(|c| c.location == location) {
+                continue;
+            }
+            localization.retrieved.push(location);
+            if let Some(alignment) = self.match_along(&snapshot.grid, location, predicted) {
+                let candidate = LocalizedCandidate::of(location, &alignment, true);
+                localization.matched.push(candidate);
+            }
+        }
     }
 
     /// Locations that the graph's own estimate places near the robot but that are not the

@@ -506,26 +506,7 @@ impl Mapper {
                 localization_seconds = Some(localization_started.elapsed().as_secs_f64());
             }
             self.maintain_graph(&snapshot, frame, frame_index, &mut events);
-            if let Some(tracking) = self.tracking {
-                self.recent_scans.record(
-                    &snapshot.grid,
-                    (tracking.current, tracking.location_from_base),
-                    frame.odom_from_base,
-                    self.odometer,
-                    self.config.topomap.fusion_path,
-                );
-                if self.last_match.frame == self.frame_index {
-                    self.last_verified = Some(VerifiedFrame {
-                        snapshot,
-                        location: tracking.current,
-                        location_from_base: tracking.location_from_base,
-                        covariance: self.last_match.covariance,
-                        frame_index,
-                        odometer: self.odometer,
-                        truth: frame.truth,
-                    });
-                }
-            }
+            self.remember_frame(snapshot, frame, frame_index);
         }
         let total = started.elapsed().as_secs_f64();
         Ok(UpdateReport {
@@ -538,6 +519,32 @@ impl Mapper {
             update_seconds: total - localization_seconds.unwrap_or(0.0),
             localization_seconds,
         })
+    }
+
+    /// Keeps the frame for later stages: among the recent scans that complete a new
+    /// location's grid, and as the last verified frame when a match fixed its pose.
+    fn remember_frame(&mut self, snapshot: Snapshot, frame: &Frame, frame_index: u64) {
+        let Some(tracking) = self.tracking else {
+            return;
+        };
+        self.recent_scans.record(
+            &snapshot.grid,
+            (tracking.current, tracking.location_from_base),
+            frame.odom_from_base,
+            self.odometer,
+            self.config.topomap.fusion_path,
+        );
+        if self.last_match.frame == self.frame_index {
+            self.last_verified = Some(VerifiedFrame {
+                snapshot,
+                location: tracking.current,
+                location_from_base: tracking.location_from_base,
+                covariance: self.last_match.covariance,
+                frame_index,
+                odometer: self.odometer,
+                truth: frame.truth,
+            });
+        }
     }
 
     /// The four stages of Sec. IV-A, in order.

@@ -22,75 +22,12 @@ impl Mapper {
             self.add_location_at_verified(verified, snapshot, frame_index, events);
             return;
         }
-        let previous = self.tracking;
-        let robot = previous.map(|tracking| self.robot_state(snapshot, tracking));
-        let consistent: Vec<(LocationId, UncertainPose, bool)> =
-            match (self.fresh_localization(snapshot.stamp), robot) {
-                (Some(localization), Some(robot)) => localization
-                    .matched
-                    .iter()
-                    .map(|c| {
-                        (
-                            c.location,
-                            self.carried_forward(localization, c, snapshot),
-                            c.along_prediction,
-                        )
-                    })
-                    .filter(|(location, location_from_base, _)| {
-                        gates::judge(
-                            &self.map,
-                            &robot,
-                            *location,
-                            *location_from_base,
-                            &self.config.topomap,
-                        ) == Verdict::Consistent
-                    })
-                    .collect(),
-                _ => Vec::new(),
-            };
-        let consistent: Vec<(LocationId, UncertainPose)> = consistent
-            .into_iter()
-            .filter_map(|(location, location_from_base, along_prediction)| {
-                self.second_opinion(
-                    snapshot,
-                    location,
-                    location_from_base.pose,
-                    along_prediction,
-                )
-                .map(|pose| {
-                    (
-                        location,
-                        UncertainPose {
-                            pose,
-                            ..location_from_base
-                        },
-                    )
-                })
-            })
-            .collect();
-        // The odometry link is only as good as the pose in the current location: correct it
-        // against that location once more.
-        let mut previous_covariance = self.tracked_covariance();
-        let previous = previous.map(|tracking| {
-            let corrected = self
-                .match_tracked(
-                    &snapshot.grid,
-                    tracking.current,
-                    tracking.location_from_base,
-                )
-                .map_or(tracking.location_from_base, |alignment| {
-                    previous_covariance = alignment.uncertain_pose().covariance;
-                    alignment.candidate_from_reference
-                });
-            Tracking {
-                location_from_base: corrected,
-                ..tracking
-            }
-        });
+        let consistent = self.consistent_at_new_location(snapshot);
+        let previous = self.corrected_odometry_link(snapshot);
         let (grid, previous) = match previous {
-            Some(tracking) => {
+            Some((tracking, covariance)) => {
                 let (grid, tracking) = self.fused_origin(snapshot, tracking);
-                (grid, Some(tracking))
+                (grid, Some((tracking, covariance)))
             }
             None => ((*snapshot.grid).clone(), None),
         };
@@ -106,22 +43,14 @@ impl Mapper {
         let id = self.map.add_location(location);
         self.index.add(&snapshot.descriptor);
         let mut linked = Vec::new();
-        if let Some(tracking) = previous {
-            self.link(
-                tracking.current,
-                id,
-                UncertainPose::new(tracking.location_from_base, previous_covariance),
-                EdgeKind::Odometry,
-            );
+        if let Some((tracking, covariance)) = previous {
+            let current_from_new = UncertainPose::new(tracking.location_from_base, covariance);
+            self.link(tracking.current, id, current_from_new, EdgeKind::Odometry);
             linked.push(tracking.current);
         }
         for (location, location_from_base) in consistent {
-            if self.link(
-                id,
-                location,
-                location_from_base.inverse(),
-                EdgeKind::Localized,
-            ) {
+            let new_from_location = location_from_base.inverse();
+            if self.link(id, location, new_from_location, EdgeKind::Localized) {
                 linked.push(location);
             }
         }
@@ -134,6 +63,71 @@ impl Mapper {
             linked,
         });
         self.place_robot(id, Pose2::IDENTITY, snapshot.stamp, Arrival::NewLocation);
+    }
+
+    /// The localized locations that a new location at the robot pose links to: those that the
+    /// graph finds consistent ([`gates::judge`]) and a second opinion confirms, with the pose
+    /// of the second opinion.
+    fn consistent_at_new_location(
+        &mut self,
+        snapshot: &Snapshot,
+    ) -> Vec<(LocationId, UncertainPose)> {
+        let (Some(tracking), Some(localization)) =
+            (self.tracking, self.fresh_localization(snapshot.stamp))
+        else {
+            return Vec::new();
+        };
+        let robot = self.robot_state(snapshot, tracking);
+        let consistent: Vec<(LocationId, UncertainPose, bool)> = localization
+            .matched
+            .iter()
+            .map(|c| {
+                let pose = self.carried_forward(localization, c, snapshot);
+                (c.location, pose, c.along_prediction)
+            })
+            .filter(|(location, location_from_base, _)| {
+                let topomap = &self.config.topomap;
+                gates::judge(&self.map, &robot, *location, *location_from_base, topomap)
+                    == Verdict::Consistent
+            })
+            .collect();
+        consistent
+            .into_iter()
+            .filter_map(|(location, location_from_base, along_prediction)| {
+                let base = location_from_base.pose;
+                let pose = self.second_opinion(snapshot, location, base, along_prediction)?;
+                Some((
+                    location,
+                    UncertainPose {
+                        pose,
+                        ..location_from_base
+                    },
+                ))
+            })
+            .collect()
+    }
+
+    /// The tracked pose for the odometry link to a new location at the robot, with its
+    /// covariance: the link is only as good as the pose in the current location, so it is
+    /// matched against that location once more. `None` when the robot is not tracked.
+    fn corrected_odometry_link(&mut self, snapshot: &Snapshot) -> Option<(Tracking, Covariance)> {
+        let tracking = self.tracking?;
+        let covariance = self.tracked_covariance();
+        let alignment = self.match_tracked(
+            &snapshot.grid,
+            tracking.current,
+            tracking.location_from_base,
+        );
+        Some(match alignment {
+            Some(alignment) => (
+                Tracking {
+                    location_from_base: alignment.candidate_from_reference,
+                    ..tracking
+                },
+                alignment.uncertain_pose().covariance,
+            ),
+            None => (tracking, covariance),
+        })
     }
 
     /// The new location's grid: the creation scan completed by the recent scans

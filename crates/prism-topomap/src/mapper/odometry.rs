@@ -152,33 +152,8 @@ impl Mapper {
         increment: Pose2,
         dt: f64,
     ) {
-        let previous_features = self.edge_matcher.features(previous_grid);
-        let jump = drift_jump(
-            Jump::of(&self.config.scan_matching_along_edge),
-            &self.config.topomap,
-            dt,
-            increment.translation_norm(),
-        );
-        let alignment = match self.edge_matcher.align_with_guess_within(
-            grid,
-            previous_grid,
-            &previous_features,
-            increment,
-            jump,
-        ) {
-            Ok(alignment) => alignment,
-            Err(failure) => {
-                let global = self.global_scan_odometry(grid, previous_grid, increment, dt);
-                tracing::trace!(
-                    "frame {}: scan odometry along the increment failed: {failure:?}; global match {}",
-                    self.frame_index - 1,
-                    if global.is_some() { "found" } else { "failed" }
-                );
-                let Some(alignment) = global else {
-                    return;
-                };
-                alignment
-            }
+        let Some(alignment) = self.scan_odometry_match(grid, previous_grid, increment, dt) else {
+            return;
         };
         let topomap = &self.config.topomap;
         let dt = dt.max(0.0);
@@ -220,6 +195,44 @@ impl Mapper {
         {
             tracking.location_from_base = before * fused;
         }
+    }
+
+    /// The match of `grid` against the previous scan for scan odometry: along the increment
+    /// within the jump thresholds widened by the step's drift ([`drift_jump`]), or, when that
+    /// fails, by global matching ([`Self::global_scan_odometry`]).
+    fn scan_odometry_match(
+        &self,
+        grid: &LocalGrid,
+        previous_grid: &LocalGrid,
+        increment: Pose2,
+        dt: f64,
+    ) -> Option<Alignment> {
+        let previous_features = self.edge_matcher.features(previous_grid);
+        let jump = drift_jump(
+            Jump::of(&self.config.scan_matching_along_edge),
+            &self.config.topomap,
+            dt,
+            increment.translation_norm(),
+        );
+        let alignment = match self.edge_matcher.align_with_guess_within(
+            grid,
+            previous_grid,
+            &previous_features,
+            increment,
+            jump,
+        ) {
+            Ok(alignment) => alignment,
+            Err(failure) => {
+                let global = self.global_scan_odometry(grid, previous_grid, increment, dt);
+                tracing::trace!(
+                    "frame {}: scan odometry along the increment failed: {failure:?}; global match {}",
+                    self.frame_index - 1,
+                    if global.is_some() { "found" } else { "failed" }
+                );
+                global?
+            }
+        };
+        Some(alignment)
     }
 
     /// Scan odometry by global (ORB, rotation-invariant) matching, for a step whose heading

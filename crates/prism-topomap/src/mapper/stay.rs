@@ -31,11 +31,10 @@ impl Mapper {
                     alignment.score,
                     alignment.inliers
                 );
-                self.mark_matched(alignment.uncertain_pose().covariance);
-                self.last_correction_turn = alignment
-                    .candidate_from_reference
-                    .angle_to(&tracking.location_from_base);
-                self.set_pose(alignment.candidate_from_reference);
+                let corrected = self.fuse_tracked(&alignment);
+                self.mark_matched(corrected.covariance);
+                self.last_correction_turn = corrected.pose.angle_to(&tracking.location_from_base);
+                self.set_pose(corrected.pose);
             }
         }
         self.run_deferred_scan_odometry(&snapshot.grid);
@@ -67,6 +66,20 @@ impl Mapper {
             );
         }
         stay
+    }
+
+    /// The tracked pose corrected by a match against the current location: the Kalman
+    /// update of the tracked pose (the prior, [`Self::tracked_covariance`]) by the match's
+    /// Gauss–Newton covariance, which is long where the walls leave the pose free. Along a
+    /// corridor the pose keeps its dead reckoning instead of sliding to wherever a few
+    /// corners put it; across it, the match wins. The floor of the match covariance, the
+    /// location grid's own error, is shared by every match against the grid and is not
+    /// evidence of a new pose, so it enters neither the update nor the result (edges add it).
+    pub(super) fn fuse_tracked(&self, alignment: &Alignment) -> UncertainPose {
+        let measured = UncertainPose::new(alignment.candidate_from_reference, alignment.covariance);
+        self.tracked_pose()
+            .and_then(|prior| prior.fused_with(&measured))
+            .unwrap_or(measured)
     }
 
     /// The stay test of stage 1 for the robot at `location_from_base` in a location's grid:

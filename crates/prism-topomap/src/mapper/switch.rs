@@ -50,23 +50,25 @@ impl Mapper {
                     self.close_loop(tracking, candidate.location, candidate_from_base, events);
                     return true;
                 }
-                Ok(_) => match self.consistent_switch(
-                    snapshot,
-                    tracking,
-                    &candidate,
-                    candidate_from_base,
-                ) {
-                    Some(location_from_base) => {
-                        self.record(&candidate, location_from_base.pose, Outcome::Taken);
-                        events.push(Event::Relocalized {
-                            from: tracking.current,
-                            to: candidate.location,
-                        });
-                        self.switch_to(candidate.location, location_from_base);
-                        return true;
-                    }
-                    None => Outcome::NoSecondOpinion,
-                },
+                Ok(_) => {
+                    let switch =
+                        self.consistent_switch(snapshot, tracking, &candidate, candidate_from_base);
+                    let Some(location_from_base) = switch else {
+                        self.record(
+                            &candidate,
+                            candidate_from_base.pose,
+                            Outcome::NoSecondOpinion,
+                        );
+                        continue;
+                    };
+                    self.record(&candidate, location_from_base.pose, Outcome::Taken);
+                    events.push(Event::Relocalized {
+                        from: tracking.current,
+                        to: candidate.location,
+                    });
+                    self.switch_to(candidate.location, location_from_base);
+                    return true;
+                }
             };
             self.record(&candidate, candidate_from_base.pose, outcome);
         }
@@ -86,25 +88,16 @@ impl Mapper {
         need_change: bool,
         localization_stamp: f64,
     ) -> Result<Verdict, Outcome> {
+        let topomap = &self.config.topomap;
         let verdict = gates::judge(
             &self.map,
             robot,
             candidate.location,
             candidate_from_base,
-            &self.config.topomap,
+            topomap,
         );
         let candidate_from_base = candidate_from_base.pose;
-        tracing::debug!(
-            "frame {}: candidate {} at {candidate_from_base:?} (score {:.2}, strict {:.2}, {} inliers, ambiguity {:.2}, constraint {:.3}) from {}: {verdict:?}",
-            self.frame_index - 1,
-            candidate.location,
-            candidate.score,
-            candidate.strict_agreement,
-            candidate.inliers,
-            candidate.ambiguity,
-            candidate.constraint,
-            robot.current
-        );
+        self.log_candidate(robot, candidate, candidate_from_base, verdict);
         if let Verdict::Rejected(rejection) = verdict {
             return Err(Outcome::Rejected(rejection));
         }
@@ -116,16 +109,7 @@ impl Mapper {
             return Err(Outcome::DoesNotFit);
         }
         if verdict == Verdict::Consistent {
-            // Of two copies of a place, the older one is the map's: prefer it unless it is
-            // much farther (see OLDER_NEIGHBOUR_MARGIN for the same rule along edges).
-            let preference = if candidate.location < robot.current {
-                -OLDER_PREFERENCE
-            } else {
-                0.0
-            };
-            let nearer = candidate_from_base.translation_norm() + preference
-                < robot.location_from_base.translation_norm();
-            return if need_change || nearer {
+            return if need_change || prefers_candidate(robot, candidate, candidate_from_base) {
                 Ok(verdict)
             } else {
                 Err(Outcome::CurrentKept)
@@ -146,6 +130,26 @@ impl Mapper {
             return Err(Outcome::AwaitingConfirmation);
         }
         Ok(verdict)
+    }
+
+    fn log_candidate(
+        &self,
+        robot: &RobotState,
+        candidate: &LocalizedCandidate,
+        candidate_from_base: Pose2,
+        verdict: Verdict,
+    ) {
+        tracing::debug!(
+            "frame {}: candidate {} at {candidate_from_base:?} (score {:.2}, strict {:.2}, {} inliers, ambiguity {:.2}, constraint {:.3}) from {}: {verdict:?}",
+            self.frame_index - 1,
+            candidate.location,
+            candidate.score,
+            candidate.strict_agreement,
+            candidate.inliers,
+            candidate.ambiguity,
+            candidate.constraint,
+            robot.current
+        );
     }
 
     /// A switch to a consistent candidate: its pose from a second opinion, or its own when the
@@ -490,4 +494,22 @@ impl Mapper {
         }
         confirmed
     }
+}
+
+/// True when a consistent candidate is preferred over the current location: the robot is
+/// nearer to its origin. Of two copies of a place, the older one is the map's: it is
+/// preferred unless it is much farther (see `OLDER_NEIGHBOUR_MARGIN` for the same rule along
+/// edges).
+fn prefers_candidate(
+    robot: &RobotState,
+    candidate: &LocalizedCandidate,
+    candidate_from_base: Pose2,
+) -> bool {
+    let preference = if candidate.location < robot.current {
+        -OLDER_PREFERENCE
+    } else {
+        0.0
+    };
+    candidate_from_base.translation_norm() + preference
+        < robot.location_from_base.translation_norm()
 }

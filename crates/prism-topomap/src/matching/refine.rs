@@ -118,6 +118,7 @@ pub fn refine_with_constraint(
         let Some(step) = normal_equations.solve() else {
             return Refinement {
                 constraint,
+                covariance,
                 ..unrefined
             };
         };
@@ -187,10 +188,21 @@ impl NormalEquations {
         self.count += 1;
     }
 
-    /// `κ · s² · (JᵀJ)⁻¹` (the module doc), `None` when `JᵀJ` is singular.
+    /// `κ · s² · (JᵀJ)⁻¹` (the module doc). A direction that the walls leave free (a
+    /// straight corridor makes `JᵀJ` singular) gets a variance a million times the others'
+    /// (`JᵀJ` is regularised by a millionth of its trace), not a failure: the match still
+    /// fixes the other directions. `None` when there is no information at all.
     fn covariance(&self) -> Option<Covariance> {
         let dof = self.count.saturating_sub(3).max(1) as f64;
-        let information = invert(&self.jtj)?;
+        let trace: f64 = (0..3).map(|k| self.jtj[k][k]).sum();
+        if !(trace > 0.0) {
+            return None;
+        }
+        let mut regularised = self.jtj;
+        for (k, row) in regularised.iter_mut().enumerate() {
+            row[k] += 1e-6 * trace;
+        }
+        let information = invert(&regularised)?;
         let covariance = Covariance(information).scaled(WALL_CORRELATION_CELLS * self.rtr / dof);
         covariance.is_finite().then_some(covariance)
     }
