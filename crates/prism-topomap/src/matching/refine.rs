@@ -195,7 +195,7 @@ impl NormalEquations {
     fn covariance(&self) -> Option<Covariance> {
         let dof = self.count.saturating_sub(3).max(1) as f64;
         let trace: f64 = (0..3).map(|k| self.jtj[k][k]).sum();
-        if !(trace > 0.0) {
+        if trace.is_nan() || trace <= 0.0 {
             return None;
         }
         let mut regularised = self.jtj;
