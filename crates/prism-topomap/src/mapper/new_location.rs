@@ -234,6 +234,7 @@ impl Mapper {
             snapshot.stamp,
             Arrival::NewAtVerifiedFrame {
                 odometer: verified.odometer,
+                stamp: verified.snapshot.stamp,
             },
         );
     }

@@ -31,6 +31,8 @@ pub(super) enum Arrival {
     NewAtVerifiedFrame {
         /// Odometer at the verified frame, metres.
         odometer: f64,
+        /// Stamp of the verified frame, seconds.
+        stamp: f64,
     },
 }
 
@@ -66,16 +68,25 @@ impl Mapper {
                 self.consumed_localization = self.last_localization.take();
                 self.mark_matched(Covariance::ZERO);
             }
-            Arrival::NewAtVerifiedFrame { odometer } => {
+            Arrival::NewAtVerifiedFrame {
+                odometer,
+                stamp: verified_stamp,
+            } => {
                 self.last_verified = None;
                 self.last_correction_stamp = stamp;
                 self.last_correction_turn = 0.0;
                 self.consumed_localization = self.last_localization.take();
+                // The pose in the new location is the dead reckoning since the verified
+                // frame (its origin), which may be seconds before this one on a keyframe log.
+                let since = drift::Drift {
+                    travelled: self.odometer - odometer,
+                    elapsed: stamp - verified_stamp,
+                };
                 self.last_match = LastMatch {
                     frame: self.frame_index.saturating_sub(1),
                     stamp,
                     odometer,
-                    covariance: Covariance::ZERO,
+                    covariance: drift::covariance(since, &self.config.topomap),
                 };
             }
         }
