@@ -8,9 +8,11 @@ import sys
 
 KEYS = ["components", "false_edges", "edges_over_6_deg", "worst_edge_heading_deg",
         "localized_fraction", "revisit_reuse", "locations", "update_ms_median",
-        "localization_ms_median", "peak_rss_mb"]
+        "localization_ms_median", "peak_rss_mb", "edge_nees_median",
+        "edges_within_chi_square_99"]
 HIGHEST_IS_WORST = {"components", "false_edges", "edges_over_6_deg", "worst_edge_heading_deg",
-                    "update_ms_median", "localization_ms_median", "peak_rss_mb", "locations"}
+                    "update_ms_median", "localization_ms_median", "peak_rss_mb", "locations",
+                    "edge_nees_median"}
 
 
 def name(row):
@@ -30,12 +32,13 @@ def main():
     print("| log | seed | " + " | ".join(KEYS) + " |")
     print("|---|---|" + "---|" * len(KEYS))
     for r in sorted(rows, key=lambda r: (name(r), r["seed"])):
-        cells = " | ".join(str(round(r[k], 3)) for k in KEYS)
+        cells = " | ".join(str(round(r[k], 3)) if k in r else "-" for k in KEYS)
         print(f"| {name(r)} | {r['seed']} | {cells} |")
     for r in failed:
         print(f"FAILED {r['log']} seed {r['seed']}")
     if rows:
-        worst = {k: (max if k in HIGHEST_IS_WORST else min)(r[k] for r in rows) for k in KEYS}
+        worst = {k: (max if k in HIGHEST_IS_WORST else min)(r[k] for r in rows if k in r)
+                 for k in KEYS if any(k in r for r in rows)}
         print("worst " + " ".join(f"{k}={round(v, 3)}" for k, v in worst.items()))
     met = sum(meets_targets(r) for r in rows)
     print(f"runs meeting every mapping target: {met} of {len(rows) + len(failed)}")
