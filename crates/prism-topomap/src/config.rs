@@ -207,7 +207,8 @@ pub struct TopoMapConfig {
     /// Growth of `path_agreement_angle` with the path length, radians per metre: edge heading
     /// errors add up along a path like the position errors do.
     pub path_agreement_angle_per_metre: f64,
-    /// Paths longer than this give no usable estimate (a loop), metres.
+    /// Paths up to this long are checked by the `path_agreement` tolerances (a consistent
+    /// link); longer ones (a loop) by the cycle test with their edges' covariances, metres.
     pub max_path_estimate_length: f64,
     /// A loop closure needs a localization score of at least this (stricter than
     /// `scan_matching.score_threshold`, which suffices for links the graph confirms).

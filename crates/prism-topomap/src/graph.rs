@@ -55,7 +55,7 @@ pub struct Edge {
 }
 
 /// Covariance of an edge whose uncertainty was not recorded (maps of format version 1): a
-/// scan match's (0.1 m, 1°) per metre of edge length plus that of one match.
+/// scan match's variance of (0.1 m, 1°) once, plus once per metre of edge length.
 pub fn default_edge_covariance(u_from_v: &Pose2) -> Covariance {
     let scale = 1.0 + u_from_v.translation_norm();
     Covariance::isotropic(0.1, 1f64.to_radians()).scaled(scale)

@@ -166,7 +166,9 @@ fn judge_path(
         "GATE loop path {:.1} m: off by {off:.2} m, {turn:.3} rad, chi-square {chi_square:.1}",
         path.length
     );
-    (chi_square > CHI_SQUARE_3_99).then_some(Verdict::Rejected(Rejection::PathDisagrees {
+    // A statistic that is not a number (a degenerate covariance) passes nothing.
+    let consistent = chi_square <= CHI_SQUARE_3_99;
+    (!consistent).then_some(Verdict::Rejected(Rejection::PathDisagrees {
         path_length: path.length,
         off,
         chi_square,

@@ -74,7 +74,11 @@ impl Mapper {
     /// corridor the pose keeps its dead reckoning instead of sliding to wherever a few
     /// corners put it; across it, the match wins. The floor of the match covariance, the
     /// location grid's own error, is shared by every match against the grid and is not
-    /// evidence of a new pose, so it enters neither the update nor the result (edges add it).
+    /// evidence of a new pose, so it does not enter this update (edges add it, and arrivals
+    /// by other matches carry it). A kept guess (`match_tracked` found no better pose than
+    /// the prior's own) is fused as a measurement at the guess with the covariance of the
+    /// correction it beat: the walls confirm the pose, and the covariance shrinks to the
+    /// match's (`docs/experiments.md` measures the alternative).
     pub(super) fn fuse_tracked(&self, alignment: &Alignment) -> UncertainPose {
         let measured = UncertainPose::new(alignment.candidate_from_reference, alignment.covariance);
         self.tracked_pose()

@@ -53,7 +53,7 @@ pub struct Alignment {
     pub constraint: f64,
     /// Covariance of `candidate_from_reference` in the candidate's frame: the dense
     /// refinement's Gauss–Newton covariance ([`refine`]), or [`UNREFINED_COVARIANCE`] when the
-    /// pose could not be refined.
+    /// refinement gave none (too few wall pairs, or a step beyond its reach).
     pub covariance: Covariance,
 }
 

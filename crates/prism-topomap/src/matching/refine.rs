@@ -51,8 +51,10 @@ pub struct Refinement {
     /// straight facade): a pose along it rests on a few corners or clutter. 0 when there
     /// were too few wall pairs to tell.
     pub constraint: f64,
-    /// Covariance of the refined pose (the module doc's `Σ`); `None` when the estimate is
-    /// the unrefined guess.
+    /// Covariance of the refined pose (the module doc's `Σ`) at the last iteration; `None`
+    /// when there were too few wall pairs or the refinement moved too far. When the normal
+    /// equations could not be solved (a degenerate corridor) the estimate is the guess but the
+    /// covariance is still the walls' fit around it, long along the free direction.
     pub covariance: Option<Covariance>,
 }
 
@@ -189,9 +191,10 @@ impl NormalEquations {
     }
 
     /// `κ · s² · (JᵀJ)⁻¹` (the module doc). A direction that the walls leave free (a
-    /// straight corridor makes `JᵀJ` singular) gets a variance a million times the others'
-    /// (`JᵀJ` is regularised by a millionth of its trace), not a failure: the match still
-    /// fixes the other directions. `None` when there is no information at all.
+    /// straight corridor makes `JᵀJ` singular) gets a large variance rather than a failure
+    /// (`JᵀJ` is regularised by a millionth of its trace, which the heading entry's lever
+    /// arms dominate), so the match still fixes the other directions. `None` when there is no
+    /// information at all.
     fn covariance(&self) -> Option<Covariance> {
         let dof = self.count.saturating_sub(3).max(1) as f64;
         let trace: f64 = (0..3).map(|k| self.jtj[k][k]).sum();
