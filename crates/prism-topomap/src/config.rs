@@ -5,6 +5,8 @@
 //! alias of `localization_period` (the reference's name for what is a period, in seconds).
 
 pub use crate::clock::ClockConfig;
+pub use crate::config_check::ConfigError;
+use crate::config_check::{check_keys, check_ranges};
 use crate::grid::GridGeometry;
 use serde::{Deserialize, Serialize};
 
@@ -298,9 +300,15 @@ impl Default for Config {
 }
 
 impl Config {
-    /// Reads a configuration from TOML; missing fields take their defaults.
-    pub fn from_toml(text: &str) -> Result<Self, toml::de::Error> {
-        toml::from_str(text)
+    /// Reads a configuration from TOML; missing fields take their defaults. An unknown key
+    /// (named with the closest known one) or a value out of its range is refused
+    /// ([`crate::config_check`]).
+    pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
+        check_keys(text)?;
+        let config: Config =
+            toml::from_str(text).map_err(|e| ConfigError::Syntax(e.to_string()))?;
+        check_ranges(&config)?;
+        Ok(config)
     }
 
     /// Writes the configuration as TOML.

@@ -8,6 +8,7 @@
 
 pub mod clock;
 pub mod config;
+pub mod config_check;
 pub mod frame;
 pub mod graph;
 pub mod grid;
