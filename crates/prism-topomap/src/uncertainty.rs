@@ -210,10 +210,7 @@ impl UncertainPose {
             measurement.pose.y - self.pose.y,
             wrap_angle(measurement.pose.theta - self.pose.theta),
         ];
-        let step: Vec<f64> = gain
-            .iter()
-            .map(|row| row.iter().zip(&innovation).map(|(k, e)| k * e).sum())
-            .collect();
+        let step = gain.map(|row| row.iter().zip(&innovation).map(|(k, e)| k * e).sum::<f64>());
         let mut remaining = [[0.0; 3]; 3];
         for (r, row) in remaining.iter_mut().enumerate() {
             for (c, value) in row.iter_mut().enumerate() {

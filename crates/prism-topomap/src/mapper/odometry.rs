@@ -214,14 +214,14 @@ impl Mapper {
             dt,
             increment.translation_norm(),
         );
-        let alignment = match self.edge_matcher.align_with_guess_within(
+        match self.edge_matcher.align_with_guess_within(
             grid,
             previous_grid,
             &previous_features,
             increment,
             jump,
         ) {
-            Ok(alignment) => alignment,
+            Ok(alignment) => Some(alignment),
             Err(failure) => {
                 let global = self.global_scan_odometry(grid, previous_grid, increment, dt);
                 tracing::trace!(
@@ -229,10 +229,9 @@ impl Mapper {
                     self.frame_index - 1,
                     if global.is_some() { "found" } else { "failed" }
                 );
-                global?
+                global
             }
-        };
-        Some(alignment)
+        }
     }
 
     /// Scan odometry by global (ORB, rotation-invariant) matching, for a step whose heading
