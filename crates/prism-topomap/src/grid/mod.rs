@@ -202,12 +202,13 @@ impl LocalGrid {
     pub fn bounding_window(&self, margin: usize, keep: impl Fn(Cell) -> bool) -> Option<Window> {
         let size = self.size();
         let (mut rows, mut cols) = ((usize::MAX, 0), (usize::MAX, 0));
-        for (index, cell) in self.cells.iter().enumerate() {
-            if keep(*cell) {
-                let (row, col) = (index / size, index % size);
-                rows = (rows.0.min(row), rows.1.max(row));
-                cols = (cols.0.min(col), cols.1.max(col));
-            }
+        for (row, line) in self.cells.chunks_exact(size).enumerate() {
+            let Some(first) = line.iter().position(|cell| keep(*cell)) else {
+                continue;
+            };
+            let last = line.iter().rposition(|cell| keep(*cell)).unwrap_or(first);
+            rows = (rows.0.min(row), rows.1.max(row));
+            cols = (cols.0.min(first), cols.1.max(last));
         }
         (rows.0 != usize::MAX).then(|| Window {
             rows: rows.0.saturating_sub(margin)..(rows.1 + margin + 1).min(size),

@@ -5,15 +5,30 @@
 //! destination is pulled back, `q = src_from_dst · p`, and takes the label of the source cell
 //! containing `q` (unknown when `q` falls outside the source grid).
 
-use super::{Cell, LocalGrid};
+use super::{Cell, LocalGrid, Window};
 use crate::pose::Pose2;
 
 impl LocalGrid {
     /// Visits every cell of a destination grid with this grid's geometry, passing its
     /// row-major index and the label of `self` found at `src_from_dst · centre`.
-    pub(crate) fn for_each_pulled_back(
+    pub(crate) fn for_each_pulled_back(&self, src_from_dst: Pose2, visit: impl FnMut(usize, Cell)) {
+        let size = self.size();
+        let all = Window {
+            rows: 0..size,
+            cols: 0..size,
+        };
+        self.for_each_pulled_back_in(src_from_dst, &all, visit);
+    }
+
+    /// [`Self::for_each_pulled_back`] over the destination cells of `window` only.
+    ///
+    /// The pulled-back point moves by the constant step `R · (0, resolution)` along a row; it
+    /// is accumulated from column 0 whatever the window, so that a cell's label does not
+    /// depend on the window it was visited in.
+    fn for_each_pulled_back_in(
         &self,
         src_from_dst: Pose2,
+        window: &Window,
         mut visit: impl FnMut(usize, Cell),
     ) {
         let geometry = self.geometry();
@@ -24,14 +39,17 @@ impl LocalGrid {
         // Column step of the pulled-back point: R · (0, resolution).
         let step = [-sin * resolution, cos * resolution];
         let limit = size as f64;
-        for row in 0..size {
+        let (du, dv) = (step[0] / resolution, step[1] / resolution);
+        for row in window.rows.clone() {
             let first = src_from_dst.transform_point(geometry.centre_of(row, 0));
             // Continuous cell coordinates of the pulled-back point in the source grid.
             let mut u = (first[0] + radius) / resolution;
             let mut v = (first[1] + radius) / resolution;
-            let du = step[0] / resolution;
-            let dv = step[1] / resolution;
-            for col in 0..size {
+            for _ in 0..window.cols.start {
+                u += du;
+                v += dv;
+            }
+            for col in window.cols.clone() {
                 let cell = if u >= 0.0 && v >= 0.0 && u < limit && v < limit {
                     self.get(u as usize, v as usize)
                 } else {
@@ -44,11 +62,50 @@ impl LocalGrid {
         }
     }
 
+    /// The destination cells (a grid of this geometry in frame `dst`) that can take a known
+    /// label when this grid is warped by `dst_from_src`: the bounding box of the known
+    /// window's rectangle turned into `dst`, grown by a cell against rounding. Every other
+    /// destination centre pulls back outside that rectangle, hence onto an unknown cell.
+    fn reachable_window(&self, dst_from_src: Pose2) -> Option<Window> {
+        let known = self.bounding_window(0, Cell::is_known)?;
+        let geometry = self.geometry();
+        let (resolution, radius) = (geometry.resolution, geometry.radius());
+        let metric = |cells: usize| cells as f64 * resolution - radius;
+        let (x0, x1) = (metric(known.rows.start), metric(known.rows.end));
+        let (y0, y1) = (metric(known.cols.start), metric(known.cols.end));
+        let corners =
+            [[x0, y0], [x0, y1], [x1, y0], [x1, y1]].map(|p| dst_from_src.transform_point(p));
+        let span = |axis: usize| -> std::ops::Range<usize> {
+            let low = corners
+                .iter()
+                .map(|p| p[axis])
+                .fold(f64::INFINITY, f64::min);
+            let high = corners
+                .iter()
+                .map(|p| p[axis])
+                .fold(f64::NEG_INFINITY, f64::max);
+            let first = ((low + radius) / resolution).floor() - 1.0;
+            let last = ((high + radius) / resolution).ceil() + 1.0;
+            let clamp = |cell: f64| cell.clamp(0.0, geometry.size as f64) as usize;
+            clamp(first)..clamp(last)
+        };
+        let window = Window {
+            rows: span(0),
+            cols: span(1),
+        };
+        (!window.rows.is_empty() && !window.cols.is_empty()).then_some(window)
+    }
+
     /// This grid (recorded in `src`) expressed in frame `dst`, given `dst_from_src`.
     pub fn warped(&self, dst_from_src: Pose2) -> LocalGrid {
         let mut out = LocalGrid::unknown(self.geometry());
+        let Some(window) = self.reachable_window(dst_from_src) else {
+            return out;
+        };
         let cells = &mut out.cells;
-        self.for_each_pulled_back(dst_from_src.inverse(), |index, cell| cells[index] = cell);
+        self.for_each_pulled_back_in(dst_from_src.inverse(), &window, |index, cell| {
+            cells[index] = cell
+        });
         out
     }
 }
@@ -90,6 +147,15 @@ mod tests {
     }
 
     proptest! {
+        #[test]
+        fn warping_the_reachable_window_is_warping_every_cell(x in -8.0..8.0f64, y in -8.0..8.0f64, theta in -3.2..3.2f64) {
+            let grid = sample_grid();
+            let dst_from_src = Pose2::new(x, y, theta);
+            let mut every_cell = LocalGrid::unknown(grid.geometry());
+            grid.for_each_pulled_back(dst_from_src.inverse(), |index, cell| every_cell.cells[index] = cell);
+            prop_assert_eq!(grid.warped(dst_from_src), every_cell);
+        }
+
         #[test]
         fn warp_round_trip_keeps_labels(x in -1.0..1.0f64, y in -1.0..1.0f64, theta in -3.1..3.1f64) {
             let grid = sample_grid();

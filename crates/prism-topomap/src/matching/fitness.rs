@@ -125,23 +125,42 @@ pub struct Fitness {
 }
 
 /// Binary dilation with a `(2·radius + 1)²` square window over a `width × height` mask, as
-/// two separable passes.
+/// two separable passes, each a running count of the set cells in the sliding window (so the
+/// cost does not grow with the radius).
 fn dilate(mask: &[bool], width: usize, height: usize, radius: usize) -> Vec<bool> {
     let mut rows = vec![false; mask.len()];
-    for row in 0..height {
-        let line = &mask[row * width..(row + 1) * width];
+    for (line, out) in mask.chunks_exact(width).zip(rows.chunks_exact_mut(width)) {
+        // Set cells among columns [col − radius, col + radius].
+        let mut count = line[..radius.min(width)].iter().filter(|b| **b).count();
         for col in 0..width {
-            let lo = col.saturating_sub(radius);
-            let hi = (col + radius).min(width - 1);
-            rows[row * width + col] = line[lo..=hi].iter().any(|b| *b);
+            count += usize::from(col + radius < width && line[col + radius]);
+            count -= usize::from(col > radius && line[col - radius - 1]);
+            out[col] = count > 0;
         }
     }
     let mut out = vec![false; mask.len()];
+    // Set cells among rows [row − radius, row + radius], per column.
+    let mut counts = vec![0usize; width];
+    for line in rows.chunks_exact(width).take(radius) {
+        for (count, set) in counts.iter_mut().zip(line) {
+            *count += usize::from(*set);
+        }
+    }
     for row in 0..height {
-        let lo = row.saturating_sub(radius);
-        let hi = (row + radius).min(height - 1);
-        for col in 0..width {
-            out[row * width + col] = (lo..=hi).any(|r| rows[r * width + col]);
+        if row + radius < height {
+            let entering = &rows[(row + radius) * width..(row + radius + 1) * width];
+            for (count, set) in counts.iter_mut().zip(entering) {
+                *count += usize::from(*set);
+            }
+        }
+        if row > radius {
+            let leaving = &rows[(row - radius - 1) * width..(row - radius) * width];
+            for (count, set) in counts.iter_mut().zip(leaving) {
+                *count -= usize::from(*set);
+            }
+        }
+        for (cell, count) in out[row * width..(row + 1) * width].iter_mut().zip(&counts) {
+            *cell = *count > 0;
         }
     }
     out
@@ -151,6 +170,29 @@ fn dilate(mask: &[bool], width: usize, height: usize, radius: usize) -> Vec<bool
 mod tests {
     use super::*;
     use crate::grid::GridGeometry;
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn dilation_sets_the_cells_with_a_set_cell_in_their_window(
+            width in 1usize..12,
+            height in 1usize..12,
+            radius in 0usize..5,
+            seed in proptest::collection::vec(any::<bool>(), 144),
+        ) {
+            let mask: Vec<bool> = seed[..width * height].to_vec();
+            let dilated = dilate(&mask, width, height, radius);
+            for row in 0..height {
+                for col in 0..width {
+                    let near = (row.saturating_sub(radius)..=(row + radius).min(height - 1)).any(|r| {
+                        (col.saturating_sub(radius)..=(col + radius).min(width - 1))
+                            .any(|c| mask[r * width + c])
+                    });
+                    prop_assert_eq!(dilated[row * width + col], near, "({}, {})", row, col);
+                }
+            }
+        }
+    }
 
     fn room() -> LocalGrid {
         let mut grid = LocalGrid::unknown(GridGeometry::new(0.1, 5.0));
