@@ -10,8 +10,12 @@ impl LocalGrid {
     /// frame), pulled in through `self_from_other` by nearest-neighbour inverse mapping.
     /// Observed cells keep their labels: the grid's own scan always wins.
     pub fn fill_unknown_from(&mut self, other: &LocalGrid, self_from_other: Pose2) {
+        // Outside the window `other` can reach, it is unknown and would change nothing.
+        let Some(window) = other.reachable_window(self_from_other) else {
+            return;
+        };
         let cells = &mut self.cells;
-        other.for_each_pulled_back(self_from_other.inverse(), |index, cell| {
+        other.for_each_pulled_back_in(self_from_other.inverse(), &window, |index, cell| {
             if cells[index] == Cell::Unknown {
                 cells[index] = cell;
             }

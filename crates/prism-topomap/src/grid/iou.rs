@@ -20,14 +20,22 @@ impl LocalGrid {
         share(counts.both, counts.other)
     }
 
+    /// The counts over the cells that `other` can reach ([`LocalGrid::reachable_window`]);
+    /// every other cell of a sees b unknown and adds its own known cells to the union only.
     fn overlap(&self, other: &LocalGrid, self_from_other: Pose2) -> OverlapCounts {
-        let mut counts = OverlapCounts::default();
+        let mut counts = OverlapCounts {
+            either: self.known_cells(),
+            ..OverlapCounts::default()
+        };
+        let Some(window) = other.reachable_window(self_from_other) else {
+            return counts;
+        };
         let cells = self.cells();
-        other.for_each_pulled_back(self_from_other.inverse(), |index, cell_b| {
+        other.for_each_pulled_back_in(self_from_other.inverse(), &window, |index, cell_b| {
             let known_a = cells[index].is_known();
             let known_b = cell_b.is_known();
             counts.both += usize::from(known_a && known_b);
-            counts.either += usize::from(known_a || known_b);
+            counts.either += usize::from(!known_a && known_b);
             counts.other += usize::from(known_b);
         });
         counts
@@ -98,5 +106,22 @@ mod tests {
         assert!((small.coverage_of(&large, Pose2::IDENTITY) - 2.0 / 3.0).abs() < 1e-9);
         let empty = LocalGrid::unknown(small.geometry());
         assert_eq!(large.coverage_of(&empty, Pose2::IDENTITY), 0.0);
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn overlap_counts_every_cell(x in -6.0..6.0f64, y in -6.0..6.0f64, theta in -3.2..3.2f64) {
+            let (a, b) = (square(0), square(15));
+            let self_from_other = Pose2::new(x, y, theta);
+            // b in a's frame, every cell visited (the warp is tested against that).
+            let pulled = b.warped(self_from_other);
+            let (mut both, mut either) = (0usize, 0usize);
+            for (cell_a, cell_b) in a.cells().iter().zip(pulled.cells()) {
+                both += usize::from(cell_a.is_known() && cell_b.is_known());
+                either += usize::from(cell_a.is_known() || cell_b.is_known());
+            }
+            let iou = if either == 0 { 0.0 } else { both as f64 / either as f64 };
+            proptest::prop_assert_eq!(a.iou(&b, self_from_other), iou);
+        }
     }
 }

@@ -9,23 +9,13 @@ use super::{Cell, LocalGrid, Window};
 use crate::pose::Pose2;
 
 impl LocalGrid {
-    /// Visits every cell of a destination grid with this grid's geometry, passing its
-    /// row-major index and the label of `self` found at `src_from_dst · centre`.
-    pub(crate) fn for_each_pulled_back(&self, src_from_dst: Pose2, visit: impl FnMut(usize, Cell)) {
-        let size = self.size();
-        let all = Window {
-            rows: 0..size,
-            cols: 0..size,
-        };
-        self.for_each_pulled_back_in(src_from_dst, &all, visit);
-    }
-
-    /// [`Self::for_each_pulled_back`] over the destination cells of `window` only.
+    /// Visits the cells of `window` of a destination grid with this grid's geometry, passing
+    /// each one's row-major index and the label of `self` found at `src_from_dst · centre`.
     ///
     /// The pulled-back point moves by the constant step `R · (0, resolution)` along a row; it
     /// is accumulated from column 0 whatever the window, so that a cell's label does not
     /// depend on the window it was visited in.
-    fn for_each_pulled_back_in(
+    pub(crate) fn for_each_pulled_back_in(
         &self,
         src_from_dst: Pose2,
         window: &Window,
@@ -66,7 +56,7 @@ impl LocalGrid {
     /// label when this grid is warped by `dst_from_src`: the bounding box of the known
     /// window's rectangle turned into `dst`, grown by a cell against rounding. Every other
     /// destination centre pulls back outside that rectangle, hence onto an unknown cell.
-    fn reachable_window(&self, dst_from_src: Pose2) -> Option<Window> {
+    pub(crate) fn reachable_window(&self, dst_from_src: Pose2) -> Option<Window> {
         let known = self.bounding_window(0, Cell::is_known)?;
         let geometry = self.geometry();
         let (resolution, radius) = (geometry.resolution, geometry.radius());
@@ -152,7 +142,9 @@ mod tests {
             let grid = sample_grid();
             let dst_from_src = Pose2::new(x, y, theta);
             let mut every_cell = LocalGrid::unknown(grid.geometry());
-            grid.for_each_pulled_back(dst_from_src.inverse(), |index, cell| every_cell.cells[index] = cell);
+            let size = grid.size();
+            let all = Window { rows: 0..size, cols: 0..size };
+            grid.for_each_pulled_back_in(dst_from_src.inverse(), &all, |index, cell| every_cell.cells[index] = cell);
             prop_assert_eq!(grid.warped(dst_from_src), every_cell);
         }
 
