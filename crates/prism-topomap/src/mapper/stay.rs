@@ -37,6 +37,9 @@ impl Mapper {
                 self.set_pose(corrected.pose);
             }
         }
+        if self.last_match.frame != self.frame_index {
+            self.relocalize_in_current(snapshot, tracking.current);
+        }
         self.run_deferred_scan_odometry(&snapshot.grid);
         let location_from_base = self
             .tracking
@@ -84,6 +87,57 @@ impl Mapper {
         self.tracked_pose()
             .and_then(|prior| prior.fused_with(&measured))
             .unwrap_or(measured)
+    }
+
+    /// Corrects the tracked pose by this frame's localization in the current location when
+    /// no match against it has fixed the pose at this frame. After a pause or a turn in place
+    /// the dead reckoning may have turned the pose beyond what matching along it recovers
+    /// (its corners are gated around the guess), while place recognition and global matching
+    /// have no such limit. The localized pose `z` (covariance `R`, carried forward) is taken
+    /// only where the tracked pose `x` (covariance `P`) predicts it, `(x − z)ᵀ (P + R)⁻¹ (x − z)
+    /// ≤ χ²₃(0.99)`, and where the other matcher, started from it, agrees
+    /// ([`Self::second_opinion`]); the pose then becomes the Kalman update of `x` by the
+    /// second opinion's pose with covariance `R`.
+    fn relocalize_in_current(&mut self, snapshot: &Snapshot, current: LocationId) {
+        let Some(localization) = self
+            .last_localization
+            .as_ref()
+            .filter(|l| l.stamp == snapshot.stamp)
+        else {
+            return;
+        };
+        let Some(candidate) = localization.matched.iter().find(|c| c.location == current) else {
+            return;
+        };
+        let candidate = *candidate;
+        let localized = self.carried_forward(localization, &candidate, snapshot);
+        let Some(tracked) = self.tracked_pose() else {
+            return;
+        };
+        // A NaN statistic (a degenerate covariance) is no evidence either way: refused.
+        let disagreement = tracked.disagreement(&localized);
+        if disagreement.is_nan() || disagreement > CHI_SQUARE_3_99 {
+            return;
+        }
+        let pose = self.second_opinion(
+            snapshot,
+            current,
+            localized.pose,
+            candidate.along_prediction,
+        );
+        let Some(pose) = pose else {
+            return;
+        };
+        let measured = UncertainPose { pose, ..localized };
+        let corrected = tracked.fused_with(&measured).unwrap_or(measured);
+        tracing::debug!(
+            "frame {}: pose relocalized in {current} by {:?} (χ² {disagreement:.2})",
+            self.frame_index - 1,
+            tracked.pose.between(&corrected.pose),
+        );
+        self.stats.pose_corrections += 1;
+        self.mark_matched(corrected.covariance);
+        self.set_pose(corrected.pose);
     }
 
     /// The stay test of stage 1 for the robot at `location_from_base` in a location's grid:
