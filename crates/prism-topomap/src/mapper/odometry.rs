@@ -27,6 +27,31 @@ pub(super) struct DeferredIncrement {
 
 /// The weight of a measurement of standard deviation `measurement_std` against a prior of
 /// variance `prior_variance`: `σ_p² / (σ_p² + σ_m²)`.
+/// How far a scan-to-scan match lies from the odometry increment it refines, as the squared
+/// Mahalanobis distance under the sum of the step's dead-reckoning covariance
+/// (`drift::covariance` over the step's travel and `dt`) and the match's own
+/// ([`SCAN_POSITION_STD`], [`SCAN_HEADING_STD`]): the innovation of the fusion that
+/// [`Mapper::refine_increment`] makes. A match beyond the 99 % bound is an outlier for the
+/// model that weights it (a 180° scan turning in place can slide by several degrees), not a
+/// better increment.
+fn scan_odometry_innovation(
+    increment: Pose2,
+    alignment: &Alignment,
+    dt: f64,
+    topomap: &TopoMapConfig,
+) -> f64 {
+    let step = Drift {
+        travelled: increment.translation_norm(),
+        elapsed: dt,
+    };
+    let predicted = UncertainPose::new(increment, drift::covariance(step, topomap));
+    let scan = UncertainPose::new(
+        alignment.candidate_from_reference,
+        Covariance::isotropic(SCAN_POSITION_STD, SCAN_HEADING_STD),
+    );
+    predicted.disagreement(&scan)
+}
+
 fn weight(prior_variance: f64, measurement_std: f64) -> f64 {
     let total = prior_variance + measurement_std * measurement_std;
     if total > 0.0 && total.is_finite() {
@@ -157,6 +182,15 @@ impl Mapper {
         };
         let topomap = &self.config.topomap;
         let dt = dt.max(0.0);
+        let innovation = scan_odometry_innovation(increment, &alignment, dt, topomap);
+        if innovation.is_nan() || innovation > CHI_SQUARE_3_99 {
+            tracing::trace!(
+                "frame {}: scan odometry {:?} refused: the increment {increment:?} does not predict it (χ² {innovation:.1})",
+                self.frame_index - 1,
+                alignment.candidate_from_reference,
+            );
+            return;
+        }
         let heading_weight = weight(topomap.odometry_heading_std.powi(2) * dt, SCAN_HEADING_STD);
         let position_weight = weight((topomap.odometry_speed_std * dt).powi(2), SCAN_POSITION_STD);
         // Where the odometry increment is the more precise estimate (a short step), a match
