@@ -331,6 +331,31 @@ impl Mapper {
 mod tests {
     use super::*;
 
+    #[test]
+    fn scan_odometry_that_the_increment_cannot_explain_is_an_outlier() {
+        let topomap = TopoMapConfig::default();
+        let alignment = |theta: f64| Alignment {
+            candidate_from_reference: Pose2::new(0.0, 0.0, theta),
+            score: 0.8,
+            iou: 0.5,
+            inliers: 10,
+            strict_agreement: 0.9,
+            ambiguity: 0.0,
+            constraint: 0.5,
+            covariance: Covariance::isotropic(0.03, 0.01),
+        };
+        // A turn in place of 0.377 rad over 0.8 s (fhw frames 59–60): the odometry says
+        // 0.339, a match that slid says 0.190.
+        let increment = Pose2::new(0.0, 0.0, 0.339);
+        let near = scan_odometry_innovation(increment, &alignment(0.36), 0.8, &topomap);
+        let slid = scan_odometry_innovation(increment, &alignment(0.19), 0.8, &topomap);
+        assert!(near < CHI_SQUARE_3_99, "{near}");
+        assert!(slid > CHI_SQUARE_3_99, "{slid}");
+        // After a pause of two minutes the same match is well within what the odometry allows.
+        let after_pause = scan_odometry_innovation(increment, &alignment(0.19), 120.0, &topomap);
+        assert!(after_pause < CHI_SQUARE_3_99, "{after_pause}");
+    }
+
     fn base() -> Jump {
         Jump {
             distance: 0.5,
