@@ -130,6 +130,20 @@ pub fn judge(
     }
 }
 
+/// True when the shortest path from the robot's location to `candidate` refutes the match
+/// by the cycle test ([`judge_path`]); false without a path.
+pub fn refuted_by_path(
+    map: &TopoMap,
+    robot: &RobotState,
+    candidate: LocationId,
+    candidate_from_base: UncertainPose,
+    config: &TopoMapConfig,
+) -> bool {
+    map.shortest_path(robot.current, candidate, PATH_SEARCH_LIMIT)
+        .and_then(|path| judge_path(&path, robot, candidate_from_base, config))
+        .is_some_and(|verdict| matches!(verdict, Verdict::Rejected(_)))
+}
+
 /// The graph's verdict on a match from the shortest path between the current location and
 /// the candidate: `Consistent` when a short path agrees within the configured tolerances,
 /// `Rejected` when the match fails the cycle test, `Loop` otherwise (the drift gate decides).

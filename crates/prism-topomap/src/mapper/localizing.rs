@@ -19,9 +19,9 @@ impl Mapper {
             ))
         };
         // A lost robot is most likely still near where it was last placed.
-        let near_last_place: Vec<LocationId> = match (self.tracking, self.lost_in) {
+        let near_last_place: Vec<LocationId> = match (self.tracking, self.lost_at) {
             (None, Some(last)) => map
-                .reachable(last, NEARBY_SEARCH_PATH)
+                .reachable(last.current, NEARBY_SEARCH_PATH)
                 .into_iter()
                 .take(topomap.nearby_candidates)
                 .map(|r| r.location)

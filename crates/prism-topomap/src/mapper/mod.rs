@@ -241,8 +241,8 @@ pub struct Mapper {
     decisions: Vec<CandidateDecision>,
     /// The localization that a move at the latest frame used up (for diagnostics).
     consumed_localization: Option<Localization>,
-    /// Where a robot that got lost (localization only) was last placed.
-    lost_in: Option<LocationId>,
+    /// Where a robot that got lost (localization only) was last tracked, and when.
+    lost_at: Option<RobotState>,
     /// The last match that fixed the robot pose in a location.
     last_match: LastMatch,
     /// The last frame whose pose a match fixed, kept so that a new location can be created
@@ -359,7 +359,7 @@ impl Mapper {
             recent_scans: RecentScans::default(),
             decisions: Vec::new(),
             consumed_localization: None,
-            lost_in: None,
+            lost_at: None,
             last_match: LastMatch::default(),
             last_verified: None,
         }
@@ -600,18 +600,20 @@ impl Mapper {
         // loop-closure acceptance and a second localization that confirms it. The Intel lab
         // has rooms that match each other turned by about 85°; from the first acceptable match
         // alone, the end-to-end test once relocalized 9.6 m off and tracked the wrong place.
-        let (stamp, acceptable): (f64, Vec<(LocationId, UncertainPose)>) =
-            match &self.last_localization {
-                Some(l) => (
-                    l.stamp,
-                    l.matched
-                        .iter()
-                        .filter(|c| self.passes_loop_acceptance(c))
-                        .map(|c| (c.location, self.carried_forward(l, c, snapshot)))
-                        .collect(),
-                ),
-                None => (snapshot.stamp, Vec::new()),
-            };
+        let (stamp, acceptable): (f64, Vec<(LocationId, UncertainPose)>) = match &self
+            .last_localization
+        {
+            Some(l) => (
+                l.stamp,
+                l.matched
+                    .iter()
+                    .filter(|c| self.passes_loop_acceptance(c))
+                    .map(|c| (c.location, self.carried_forward(l, c, snapshot)))
+                    .filter(|(location, pose)| self.lost_robot_allows(snapshot, *location, *pose))
+                    .collect(),
+            ),
+            None => (snapshot.stamp, Vec::new()),
+        };
         let best = acceptable
             .into_iter()
             .find(|(location, location_from_base)| {

@@ -49,7 +49,7 @@ impl Mapper {
             current: location,
             location_from_base,
         });
-        self.lost_in = None;
+        self.lost_at = None;
         match arrival {
             Arrival::AlongEdge { turn, covariance } => {
                 self.last_correction_stamp = stamp;
@@ -95,10 +95,68 @@ impl Mapper {
     /// The robot is no longer known to be anywhere: it is placed again by global
     /// relocalization, which also verifies the locations near `tracking.current`.
     pub(super) fn lose_track(&mut self) {
-        self.lost_in = self.tracking.map(|t| t.current);
+        self.lost_at = self.tracking.map(|tracking| RobotState {
+            current: tracking.current,
+            location_from_base: tracking.location_from_base,
+            tracked_covariance: self.tracked_covariance(),
+            odom_from_base: self.previous_odometry.unwrap_or(Pose2::IDENTITY),
+            odometer: self.odometer,
+            stamp: self.clock.now().unwrap_or(f64::NEG_INFINITY),
+        });
         self.tracking = None;
         self.failed_relocalizations = 0;
         self.pending_closures.clear();
+    }
+
+    /// Whether a relocalization of a lost robot in `location` at `location_from_base` is
+    /// possible given where it got lost: the pose it had then, carried forward by the
+    /// odometry since with the dead reckoning's covariance, predicts through the graph where
+    /// it is in `location`; the cycle test ([`gates::refuted_by_path`]) refuses a match
+    /// beyond the 99 % bound of that prediction. The bound widens with the time and travel
+    /// since, so a robot lost for long is searched everywhere again. A robot never tracked
+    /// (the first placement in a loaded map) has no prior.
+    pub(super) fn lost_robot_allows(
+        &self,
+        snapshot: &Snapshot,
+        location: LocationId,
+        location_from_base: UncertainPose,
+    ) -> bool {
+        let Some(lost) = self.lost_at else {
+            return true;
+        };
+        let since = drift::Drift {
+            travelled: snapshot.odometer - lost.odometer,
+            elapsed: snapshot.stamp - lost.stamp,
+        };
+        let moved = UncertainPose::new(
+            lost.odom_from_base.between(&snapshot.odom_from_base),
+            drift::covariance(since, &self.config.topomap),
+        );
+        let now =
+            UncertainPose::new(lost.location_from_base, lost.tracked_covariance).compose(&moved);
+        let robot = RobotState {
+            location_from_base: now.pose,
+            tracked_covariance: now.covariance,
+            odom_from_base: snapshot.odom_from_base,
+            odometer: snapshot.odometer,
+            stamp: snapshot.stamp,
+            ..lost
+        };
+        let refuted = gates::refuted_by_path(
+            &self.map,
+            &robot,
+            location,
+            location_from_base,
+            &self.config.topomap,
+        );
+        if refuted {
+            tracing::debug!(
+                "frame {}: relocalization in {location} refused: where the robot got lost in {} does not predict it",
+                self.frame_index.saturating_sub(1),
+                lost.current
+            );
+        }
+        !refuted
     }
 
     /// Records that the robot pose was just fixed by a match of `covariance` (or by a new
