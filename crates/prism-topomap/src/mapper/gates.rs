@@ -400,4 +400,26 @@ mod tests {
             Verdict::Consistent
         );
     }
+
+    #[test]
+    fn a_lost_robot_is_not_placed_where_the_graph_says_it_cannot_be() {
+        let config = TopoMapConfig::default();
+        let matched =
+            |x: f64| UncertainPose::new(Pose2::new(x, 0.0, 0.0), Covariance::isotropic(0.05, 0.01));
+        let (map, robot) = corridor(20, 0.1, 1f64.to_radians());
+        assert!(!refuted_by_path(&map, &robot, 0, matched(100.0), &config));
+        assert!(refuted_by_path(&map, &robot, 0, matched(106.0), &config));
+        // Lost for long: the tracked pose is known to a few metres, and the twin is possible.
+        let long_lost = RobotState {
+            tracked_covariance: Covariance::isotropic(5.0, 0.3),
+            ..robot
+        };
+        assert!(!refuted_by_path(
+            &map,
+            &long_lost,
+            0,
+            matched(106.0),
+            &config
+        ));
+    }
 }
