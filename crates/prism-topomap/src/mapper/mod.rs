@@ -640,13 +640,16 @@ impl Mapper {
     }
 
     /// Localization only, outside every location: dead reckoning, until no match has fixed
-    /// the pose for `max_unverified_time`. Then the tracked pose is only as good as odometry
-    /// after a pause or a stretch the map does not cover, and every gate that judges a match
-    /// against it would judge by a wrong pose: the robot is lost and is placed again by
-    /// global relocalization, as at the start ([`Self::initialize`]).
+    /// the pose for `max_unverified_time` and the dead reckoning since may have moved it
+    /// beyond what matching along it recovers ([`Self::beyond_tracking_reach`]). Then the
+    /// tracked pose is only as good as odometry after a pause or a stretch the map does not
+    /// cover, and every gate that judges a match against it would judge by a wrong pose: the
+    /// robot is lost and is placed again by global relocalization, as at the start
+    /// ([`Self::initialize`]). The reach, not the time alone, decides, so that a log whose
+    /// clock comes from the motion (seconds a frame) keeps a robot that missed one match.
     fn dead_reckon_or_get_lost(&mut self, snapshot: &Snapshot, frame_index: u64) {
         let unverified = snapshot.stamp - self.last_match.stamp;
-        if unverified <= self.config.topomap.max_unverified_time {
+        if unverified <= self.config.topomap.max_unverified_time || !self.beyond_tracking_reach() {
             tracing::debug!("frame {frame_index}: outside every location, dead reckoning");
             return;
         }

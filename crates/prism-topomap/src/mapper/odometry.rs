@@ -314,6 +314,18 @@ impl Mapper {
         (turn <= base.angle + 3.0 * spread.heading).then_some(alignment)
     }
 
+    /// True when the tracked pose may have drifted beyond what a match along it can correct:
+    /// the configured jump thresholds widened by three standard deviations of the tracked
+    /// covariance exceed the caps of [`drift_jump`] ([`MAX_TRACKING_JUMP`],
+    /// [`MAX_TRACKING_TURN`]). A non-finite covariance is beyond reach.
+    pub(super) fn beyond_tracking_reach(&self) -> bool {
+        let base = Jump::of(&self.config.scan_matching_along_edge);
+        let covariance = self.tracked_covariance();
+        let distance = base.distance + 3.0 * covariance.position_std_max();
+        let angle = base.angle + 3.0 * covariance.heading_std();
+        !(distance <= MAX_TRACKING_JUMP && angle <= MAX_TRACKING_TURN)
+    }
+
     /// How far a match may move the tracked pose: the configured jump thresholds widened by
     /// the dead-reckoning error since the pose was last fixed ([`drift_jump`]).
     pub(super) fn tracking_jump(&self) -> Jump {
