@@ -177,7 +177,8 @@ struct Tracking {
 }
 
 /// Frames in a row without relocalization before a mapping run on a loaded map starts a new
-/// component (which a later loop closure links).
+/// component (which a later loop closure links), and before a lost robot is searched for
+/// without the prior of where it got lost.
 const RELOCALIZATION_ATTEMPTS: u32 = 10;
 /// Later frames that try to confirm a loop candidate before it is dropped.
 const LOOP_CONFIRMATION_ATTEMPTS: u32 = 3;

@@ -114,14 +114,19 @@ impl Mapper {
     /// it is in `location`; the cycle test ([`gates::refuted_by_path`]) refuses a match
     /// beyond the 99 % bound of that prediction. The bound widens with the time and travel
     /// since, so a robot lost for long is searched everywhere again. A robot never tracked
-    /// (the first placement in a loaded map) has no prior.
+    /// (the first placement in a loaded map) has no prior, and one not placed after
+    /// `RELOCALIZATION_ATTEMPTS` tries loses it: its pose at the loss may itself have been
+    /// wrong, or it was carried away.
     pub(super) fn lost_robot_allows(
         &self,
         snapshot: &Snapshot,
         location: LocationId,
         location_from_base: UncertainPose,
     ) -> bool {
-        let Some(lost) = self.lost_at else {
+        let Some(lost) = self
+            .lost_at
+            .filter(|_| self.failed_relocalizations < RELOCALIZATION_ATTEMPTS)
+        else {
             return true;
         };
         let since = drift::Drift {
