@@ -22,6 +22,13 @@ use serde::{Deserialize, Serialize};
 /// 99 % quantile of the chi-square distribution with 3 degrees of freedom.
 pub const CHI_SQUARE_3_99: f64 = 11.345;
 
+/// True when a squared Mahalanobis distance of 3 degrees of freedom lies within the 99 %
+/// bound. A statistic that is not a number (a degenerate covariance) is no evidence of
+/// agreement: it is not within.
+pub fn within_chi_square_99(statistic: f64) -> bool {
+    statistic <= CHI_SQUARE_3_99
+}
+
 /// A symmetric positive semi-definite 3×3 covariance over `(x, y, θ)`, metres² and radians².
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Covariance(pub [[f64; 3]; 3]);

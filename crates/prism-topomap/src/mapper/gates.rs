@@ -30,7 +30,7 @@ use crate::config::TopoMapConfig;
 use crate::graph::{GraphPath, Location, LocationId, TopoMap};
 use crate::matching::PoseRegion;
 use crate::pose::Pose2;
-use crate::uncertainty::{CHI_SQUARE_3_99, Covariance, UncertainPose};
+use crate::uncertainty::{Covariance, UncertainPose, within_chi_square_99};
 
 /// Two localizations of one loop agree when within these, metres and radians.
 const CONFIRMATION_DISTANCE: f64 = 1.0;
@@ -180,9 +180,7 @@ fn judge_path(
         "GATE loop path {:.1} m: off by {off:.2} m, {turn:.3} rad, chi-square {chi_square:.1}",
         path.length
     );
-    // A statistic that is not a number (a degenerate covariance) passes nothing.
-    let consistent = chi_square <= CHI_SQUARE_3_99;
-    (!consistent).then_some(Verdict::Rejected(Rejection::PathDisagrees {
+    (!within_chi_square_99(chi_square)).then_some(Verdict::Rejected(Rejection::PathDisagrees {
         path_length: path.length,
         off,
         chi_square,

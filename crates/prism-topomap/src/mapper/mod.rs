@@ -41,7 +41,7 @@ use crate::map_file::MapContents;
 use crate::matching::{Alignment, Jump, MATCH_COVARIANCE_FLOOR, ScanMatcher};
 use crate::place::{FlatIndex, PlaceRecognizer};
 use crate::pose::Pose2;
-use crate::uncertainty::{CHI_SQUARE_3_99, Covariance, UncertainPose};
+use crate::uncertainty::{Covariance, UncertainPose, within_chi_square_99};
 use gates::{PendingClosure, Rejection, RobotState, Verdict};
 use localization::{Localization, LocalizedCandidate, Snapshot};
 use location_features::FeatureCache;

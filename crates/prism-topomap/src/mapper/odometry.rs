@@ -25,8 +25,6 @@ pub(super) struct DeferredIncrement {
     dt: f64,
 }
 
-/// The weight of a measurement of standard deviation `measurement_std` against a prior of
-/// variance `prior_variance`: `σ_p² / (σ_p² + σ_m²)`.
 /// How far a scan-to-scan match lies from the odometry increment it refines, as the squared
 /// Mahalanobis distance under the sum of the step's dead-reckoning covariance
 /// (`drift::covariance` over the step's travel and `dt`) and the match's own
@@ -52,6 +50,8 @@ fn scan_odometry_innovation(
     predicted.disagreement(&scan)
 }
 
+/// The weight of a measurement of standard deviation `measurement_std` against a prior of
+/// variance `prior_variance`: `σ_p² / (σ_p² + σ_m²)`.
 fn weight(prior_variance: f64, measurement_std: f64) -> f64 {
     let total = prior_variance + measurement_std * measurement_std;
     if total > 0.0 && total.is_finite() {
@@ -183,7 +183,7 @@ impl Mapper {
         let topomap = &self.config.topomap;
         let dt = dt.max(0.0);
         let innovation = scan_odometry_innovation(increment, &alignment, dt, topomap);
-        if innovation.is_nan() || innovation > CHI_SQUARE_3_99 {
+        if !within_chi_square_99(innovation) {
             tracing::trace!(
                 "frame {}: scan odometry {:?} refused: the increment {increment:?} does not predict it (χ² {innovation:.1})",
                 self.frame_index - 1,
@@ -342,6 +342,7 @@ impl Mapper {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::uncertainty::CHI_SQUARE_3_99;
 
     #[test]
     fn scan_odometry_that_the_increment_cannot_explain_is_an_outlier() {

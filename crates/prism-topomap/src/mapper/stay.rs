@@ -114,9 +114,8 @@ impl Mapper {
         let Some(tracked) = self.tracked_pose() else {
             return;
         };
-        // A NaN statistic (a degenerate covariance) is no evidence either way: refused.
         let disagreement = tracked.disagreement(&localized);
-        if disagreement.is_nan() || disagreement > CHI_SQUARE_3_99 {
+        if !within_chi_square_99(disagreement) {
             return;
         }
         let pose = self.second_opinion(
