@@ -2,8 +2,8 @@
 //! overlap, the wall image, ORB and corner features, descriptor matching, a whole pair by
 //! Algorithm 1 and along an edge, Scan Context, and `Mapper::update` over the first frames of
 //! a real log. `cargo bench -p prism-cli` (release profile); criterion prints the median of
-//! each. The scans are two frames of the Intel log in `../shared/data/carmen`, 1 m apart;
-//! without the shared data nothing is measured and a notice says so.
+//! each. The scans are two frames, 1 m apart, of the Intel excerpt that the tests use
+//! (`tests/fixtures`, the first 300 frames of the Intel log).
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use prism_cli::run_log::{self, OdometrySource};
@@ -19,11 +19,7 @@ const UPDATE_FRAMES: usize = 60;
 
 fn intel_frames() -> Option<Vec<Frame>> {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/carmen/intel-corrected.log.gz");
-    if !path.exists() {
-        eprintln!("{} is absent: no benchmark runs", path.display());
-        return None;
-    }
+        .join("tests/fixtures/intel-excerpt-corrected.log.gz");
     let source = OdometrySource {
         kind: LogKind::Corrected,
         noise: NoiseLevel::Large,

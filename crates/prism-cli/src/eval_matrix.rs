@@ -12,19 +12,15 @@ use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
-/// The default evaluation worlds: procedural seeds 0–2 and, when the shared data is there,
-/// `hospital_section` and `autolab`.
-pub fn default_worlds(plans: &Path) -> Vec<String> {
-    let mut worlds: Vec<String> = (0..3).map(|s| format!("procedural:{s}")).collect();
-    for plan in ["hospital_section.png", "autolab.png"] {
-        let path = plans.join(plan);
-        if path.is_file() {
-            worlds.push(path.display().to_string());
-        } else {
-            eprintln!("note: {} not found; evaluating without it", path.display());
-        }
-    }
-    worlds
+/// The default evaluation worlds: procedural seeds 0–2 and the two built-in HouseExpo plans
+/// (`prism_sim::world::house_expo::BUILT_IN`), so that every clone and installed binary
+/// evaluates the same five.
+pub fn default_worlds() -> Vec<String> {
+    let procedural = (0..3).map(|s| format!("procedural:{s}"));
+    let built_in = prism_sim::world::house_expo::BUILT_IN
+        .iter()
+        .map(|(id, _)| format!("house_expo:{id}"));
+    procedural.chain(built_in).collect()
 }
 
 /// A run's result or error, `None` until it has run.

@@ -162,8 +162,8 @@ enum Command {
     /// parallel. Prints Markdown tables; writes OUT/results.json, OUT/table_v.md,
     /// OUT/table_vi.md and one picture per run.
     Eval {
-        /// Worlds, comma-separated (procedural[:SEED], PNG plans, HouseExpo .json). Default:
-        /// procedural:0,1,2 plus hospital_section and autolab from ../shared/data/floorplans.
+        /// Worlds, comma-separated (procedural[:SEED], house_expo:ID, PNG plans, HouseExpo
+        /// .json). Default: procedural:0,1,2 and the built-in house_expo:0000,1451.
         #[arg(long, value_delimiter = ',')]
         worlds: Vec<String>,
         /// Noise levels, comma-separated.
@@ -253,7 +253,8 @@ enum BenchTarget {
 
 #[derive(clap::Args, Clone)]
 struct WorldArgs {
-    /// The building: `procedural[:SEED]`, a PNG floor plan (dark = wall) or a HouseExpo .json.
+    /// The building: `procedural[:SEED]`, a built-in HouseExpo plan (`house_expo:0000`,
+    /// `house_expo:1451`), a PNG floor plan (dark = wall) or a HouseExpo .json.
     #[arg(default_value = "procedural:0")]
     world: String,
     /// Metric size of a PNG plan, WIDTHxHEIGHT in metres (known for the plans in
@@ -388,7 +389,7 @@ fn run(cli: Cli) -> Result<()> {
             plot,
         } => {
             let worlds = if worlds.is_empty() {
-                eval_matrix::default_worlds(Path::new("../shared/data/floorplans"))
+                eval_matrix::default_worlds()
             } else {
                 worlds
             };
@@ -624,7 +625,7 @@ fn evaluate(
     with_report: bool,
 ) -> Result<()> {
     let worlds = if worlds.is_empty() {
-        eval_matrix::default_worlds(Path::new("../shared/data/floorplans"))
+        eval_matrix::default_worlds()
     } else {
         worlds
     };

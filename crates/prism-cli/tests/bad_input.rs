@@ -80,9 +80,7 @@ fn mapper_survives_nan_empty_backwards_and_jumps() {
 
 #[test]
 fn truncated_and_garbage_logs_are_read_up_to_the_damage() {
-    let Some(log_path) = common::carmen_log("intel-corrected.log.gz") else {
-        return;
-    };
+    let log_path = common::intel_excerpt();
     let bytes = std::fs::read(&log_path).unwrap();
     let dir = std::env::temp_dir().join(format!("prism-bad-input-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -93,7 +91,7 @@ fn truncated_and_garbage_logs_are_read_up_to_the_damage() {
     let log = CarmenLog::read(&cut).expect("the part before the cut is usable");
     assert!(log.truncated.is_some());
     assert!(
-        log.scans.len() > 100 && log.scans.len() < 910,
+        log.scans.len() > 50 && log.scans.len() < 300,
         "{}",
         log.scans.len()
     );

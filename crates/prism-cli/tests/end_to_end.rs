@@ -9,18 +9,44 @@ use prism_io::LogKind;
 use prism_topomap::map_file;
 use prism_topomap::odometry_noise::NoiseLevel;
 use prism_topomap::{Config, Mapper, Mode};
+use std::path::Path;
+
+/// What a mapping run of a log must reach.
+struct Expected {
+    seed: u64,
+    revisit_reuse: f64,
+    loop_closure: bool,
+}
 
 #[test]
-fn intel_lab_large_noise_maps_saves_and_relocalizes() {
-    let Some(log) = common::carmen_log("intel-corrected.log.gz") else {
-        return;
+fn intel_excerpt_large_noise_maps_saves_and_relocalizes() {
+    let expected = Expected {
+        seed: 0,
+        revisit_reuse: 0.8,
+        loop_closure: true,
     };
+    maps_saves_and_relocalizes(&common::intel_excerpt(), &expected);
+}
+
+#[test]
+#[cfg_attr(not(shared_data), ignore = "needs ../shared/data")]
+fn intel_lab_large_noise_maps_saves_and_relocalizes() {
+    let expected = Expected {
+        seed: 1,
+        revisit_reuse: 0.8,
+        loop_closure: true,
+    };
+    let log = common::carmen_log("intel-corrected.log.gz");
+    maps_saves_and_relocalizes(&log, &expected);
+}
+
+fn maps_saves_and_relocalizes(log: &Path, expected: &Expected) {
     let source = OdometrySource {
         kind: LogKind::Corrected,
         noise: NoiseLevel::Large,
-        seed: 1,
+        seed: expected.seed,
     };
-    let loaded = run_log::load(&log, source, &Config::default().clock).unwrap();
+    let loaded = run_log::load(log, source, &Config::default().clock).unwrap();
     let mut mapper = Mapper::new(Config::default());
     let record = run_log::run(&mut mapper, loaded.frames(), loaded.len(), false, |_, _| {
         Ok(())
@@ -30,16 +56,21 @@ fn intel_lab_large_noise_maps_saves_and_relocalizes() {
     let figures = log_metrics(mapper.map(), &record.frames, &reference);
     eprintln!("{figures:?}");
     assert_eq!(figures.components, 1);
+    assert_eq!(figures.false_edges, 0, "{figures:?}");
     assert!(figures.localized_fraction >= 0.95, "{figures:?}");
     // The robot is back in its old locations when it revisits a place, also when it passes
     // them the other way (a third of Intel's revisits, with a 180° laser).
-    assert!(figures.revisit_reuse >= 0.8, "{figures:?}");
     assert!(
-        mapper.stats().loop_closures > 0,
+        figures.revisit_reuse >= expected.revisit_reuse,
+        "{figures:?}"
+    );
+    assert!(
+        !expected.loop_closure || mapper.stats().loop_closures > 0,
         "no loop closed on a log full of loops"
     );
 
-    let dir = std::env::temp_dir().join(format!("prism-e2e-{}", std::process::id()));
+    let name = log.file_name().unwrap().to_string_lossy();
+    let dir = std::env::temp_dir().join(format!("prism-e2e-{}-{name}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("map.prism");
     map_file::save(&path, &mapper.map_contents()).unwrap();
@@ -70,7 +101,7 @@ fn intel_lab_large_noise_maps_saves_and_relocalizes() {
         noise: NoiseLevel::Large,
         seed: 7,
     };
-    let loaded = run_log::load(&log, second, &Config::default().clock).unwrap();
+    let loaded = run_log::load(log, second, &Config::default().clock).unwrap();
     let half = loaded.len() / 2;
     let rest = loaded.frames().skip(half);
     let record = run_log::run(&mut localizer, rest, loaded.len() - half, false, |_, _| {

@@ -10,15 +10,15 @@ use prism_topomap::matching::{Alignment, ScanMatcher};
 use prism_topomap::odometry_noise::{NoiseLevel, OdometryNoiser};
 use prism_topomap::pose::wrap_angle;
 use prism_topomap::{Frame, LocalGrid, Pose2};
+use std::path::Path;
 
-fn frames(name: &str) -> Option<Vec<Frame>> {
-    let path = common::carmen_log(name)?;
-    let log = CarmenLog::read(&path).expect("log reads");
-    Some(log.frames(
+fn frames(path: &Path) -> Vec<Frame> {
+    let log = CarmenLog::read(path).expect("log reads");
+    log.frames(
         LogKind::Corrected,
         &mut OdometryNoiser::new(NoiseLevel::Zero, 0),
         &ClockConfig::default(),
-    ))
+    )
 }
 
 fn truth(frame: &Frame) -> Pose2 {
@@ -83,16 +83,13 @@ fn tally(
 
 #[test]
 fn orb_recovers_reference_transforms_of_real_scan_pairs() {
-    let Some(frames) = frames("intel-corrected.log.gz") else {
-        return;
-    };
+    let frames = frames(&common::intel_excerpt());
     let matcher = ScanMatcher::new(Config::default().scan_matching);
     let pairs = nearby_pairs(&frames, 0.5, 2.0, 11);
     let result = tally(&frames, &pairs, |robot, location, _| {
         matcher.align(robot, location).ok()
     });
-    // Measured: 45 of 83 accepted, 40 of them within 0.1 m / 1° (the reference poses are
-    // themselves SLAM estimates).
+    // The reference poses are themselves SLAM estimates: "precise" allows for their error.
     assert!(
         result.accepted as f64 >= 0.5 * result.tried as f64,
         "recall too low"
@@ -104,10 +101,9 @@ fn orb_recovers_reference_transforms_of_real_scan_pairs() {
 }
 
 #[test]
+#[cfg_attr(not(shared_data), ignore = "needs ../shared/data")]
 fn corner_matcher_corrects_an_odometry_guess() {
-    let Some(frames) = frames("freiburg-079-corrected.log.gz") else {
-        return;
-    };
+    let frames = frames(&common::carmen_log("freiburg-079-corrected.log.gz"));
     let matcher = ScanMatcher::new(Config::default().scan_matching_along_edge);
     let pairs = nearby_pairs(&frames, 0.5, 3.0, 53);
     let result = tally(&frames, &pairs, |robot, location, expected| {
@@ -118,7 +114,6 @@ fn corner_matcher_corrects_an_odometry_guess() {
             .align_with_guess(robot, location, &features, guess)
             .ok()
     });
-    // Measured: 83 of 90 accepted, 60 of them within 0.1 m / 1°, none off by more than 0.5 m.
     assert!(
         result.accepted as f64 >= 0.8 * result.tried as f64,
         "recall too low"
@@ -132,9 +127,7 @@ fn corner_matcher_corrects_an_odometry_guess() {
 
 #[test]
 fn pairs_from_different_places_are_rejected_for_loop_closure() {
-    let Some(frames) = frames("intel-corrected.log.gz") else {
-        return;
-    };
+    let frames = frames(&common::intel_excerpt());
     let config = Config::default();
     let matcher = ScanMatcher::new(config.scan_matching.clone());
     let mut pairs = Vec::new();

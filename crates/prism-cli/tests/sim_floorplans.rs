@@ -1,4 +1,5 @@
-//! Every floor plan in `../shared/data/floorplans` loads into a world and gets a full tour.
+//! Every floor plan loads into a world and gets a full tour: the built-in HouseExpo plans and
+//! those in `../shared/data/floorplans`.
 
 mod common;
 
@@ -7,20 +8,33 @@ use prism_sim::{SimConfig, Simulation, Tour};
 use prism_topomap::RangeData;
 
 #[test]
+fn built_in_plans_load_and_are_toured_in_full() {
+    let specs: Vec<String> = prism_sim::world::house_expo::BUILT_IN
+        .iter()
+        .map(|(id, _)| format!("house_expo:{id}"))
+        .collect();
+    loads_and_is_toured_in_full(&specs);
+}
+
+#[test]
+#[cfg_attr(not(shared_data), ignore = "needs ../shared/data")]
 fn every_shared_floor_plan_loads_and_is_toured_in_full() {
-    let Some(folder) = common::shared_data("floorplans") else {
-        return;
-    };
+    let folder = common::shared_data("floorplans");
     let mut names: Vec<_> = std::fs::read_dir(&folder)
         .unwrap()
         .filter_map(|entry| entry.ok().map(|e| e.path()))
         .filter(|p| matches!(p.extension().and_then(|e| e.to_str()), Some("png" | "json")))
+        .map(|p| p.display().to_string())
         .collect();
     names.sort();
     assert!(names.len() >= 5, "{names:?}");
+    loads_and_is_toured_in_full(&names);
+}
+
+fn loads_and_is_toured_in_full(specs: &[String]) {
     let config = SimConfig::default();
-    for path in names {
-        let world = load_world(path.to_str().unwrap(), None, &config).unwrap();
+    for spec in specs {
+        let world = load_world(spec, None, &config).unwrap();
         let tour = Tour::explore(&world).unwrap();
         // Every free sample of the workspace (every 0.5 m) lies within 2.5 m of the tour.
         let extent = world.extent();

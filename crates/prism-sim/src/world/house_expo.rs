@@ -18,18 +18,51 @@ struct HouseExpo {
     id: Option<serde_json::Value>,
 }
 
+/// The HouseExpo plans that ship with the crate (`worlds/`, MIT licence, see its README),
+/// named `house_expo:ID` in world specs.
+pub const BUILT_IN: [(&str, &str); 2] = [
+    ("0000", include_str!("../../worlds/house_expo_0000.json")),
+    ("1451", include_str!("../../worlds/house_expo_1451.json")),
+];
+
 /// Loads a HouseExpo file at `resolution` m per cell.
 pub fn load_json(path: &Path, resolution: f64) -> Result<World, WorldError> {
     let display = path.display().to_string();
-    let invalid = |reason: String| WorldError::Invalid {
-        path: display.clone(),
-        reason,
-    };
     let text = std::fs::read_to_string(path).map_err(|source| WorldError::Io {
         path: display.clone(),
         source,
     })?;
-    let house: HouseExpo = serde_json::from_str(&text).map_err(|e| invalid(e.to_string()))?;
+    let name = path
+        .file_stem()
+        .map_or_else(|| "house".to_string(), |s| s.to_string_lossy().into_owned());
+    from_json(&text, &display, name, resolution)
+}
+
+/// Loads the built-in plan `id` ([`BUILT_IN`]) at `resolution` m per cell.
+pub fn load_built_in(id: &str, resolution: f64) -> Result<World, WorldError> {
+    let name = format!("house_expo:{id}");
+    let Some((_, text)) = BUILT_IN.iter().find(|(known, _)| *known == id) else {
+        let known: Vec<_> = BUILT_IN.iter().map(|(id, _)| *id).collect();
+        return Err(WorldError::Invalid {
+            path: name,
+            reason: format!("no built-in HouseExpo plan {id:?} (built in: {known:?})"),
+        });
+    };
+    from_json(text, &name, format!("house_expo_{id}"), resolution)
+}
+
+/// The world `name` from the text of a HouseExpo file; `display` names the source in errors.
+fn from_json(
+    text: &str,
+    display: &str,
+    name: String,
+    resolution: f64,
+) -> Result<World, WorldError> {
+    let invalid = |reason: String| WorldError::Invalid {
+        path: display.to_string(),
+        reason,
+    };
+    let house: HouseExpo = serde_json::from_str(text).map_err(|e| invalid(e.to_string()))?;
     if house.verts.len() < 3 || house.verts.iter().flatten().any(|v| !v.is_finite()) {
         return Err(invalid("`verts` needs at least 3 finite vertices".into()));
     }
@@ -75,9 +108,6 @@ pub fn load_json(path: &Path, resolution: f64) -> Result<World, WorldError> {
             });
         }
     }
-    let name = path
-        .file_stem()
-        .map_or_else(|| "house".to_string(), |s| s.to_string_lossy().into_owned());
     let _ = house.id;
     World::from_walls(name, resolution, width, height, &walls, rooms, 1)
 }

@@ -1,4 +1,5 @@
-//! Worlds named by a spec string: `procedural[:SEED]`, a PNG plan or a HouseExpo `.json`.
+//! Worlds named by a spec string: `procedural[:SEED]`, a built-in HouseExpo plan
+//! (`house_expo:ID`), a PNG plan or a HouseExpo `.json`.
 
 use super::procedural::{ProceduralConfig, generate};
 use super::{World, WorldError, floorplan, house_expo};
@@ -7,7 +8,8 @@ use std::path::Path;
 /// Cell size of worlds loaded from plans, metres.
 pub const PLAN_RESOLUTION: f64 = 0.05;
 
-/// The world of `spec`: `procedural[:SEED]`, a PNG plan (metric `size` in metres, or known for
+/// The world of `spec`: `procedural[:SEED]`, a built-in HouseExpo plan (`house_expo:ID`,
+/// [`house_expo::BUILT_IN`]), a PNG plan (metric `size` in metres, or known for
 /// the plans of `data/floorplans`), or a HouseExpo `.json`. Loaded plans get seeded clutter,
 /// up to `max_clutter_per_room` boxes per room (0: none).
 pub fn load(
@@ -30,20 +32,9 @@ pub fn load(
         };
         return Ok(generate(&ProceduralConfig::new(seed)));
     }
-    let path = Path::new(spec);
-    let extension = path.extension().and_then(|e| e.to_str()).unwrap_or("");
-    let mut world = match extension.to_ascii_lowercase().as_str() {
-        "png" => {
-            let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("");
-            let Some(size) = size.or_else(|| floorplan::known_size(stem)) else {
-                return Err(invalid(
-                    "give the plan's metric size (--size WIDTHxHEIGHT, metres)".into(),
-                ));
-            };
-            floorplan::load_png(path, size, PLAN_RESOLUTION)?
-        }
-        "json" => house_expo::load_json(path, PLAN_RESOLUTION)?,
-        _ => return Err(invalid(unknown())),
+    let mut world = match spec.strip_prefix("house_expo:") {
+        Some(id) => house_expo::load_built_in(id, PLAN_RESOLUTION)?,
+        None => load_plan(Path::new(spec), size)?,
     };
     if max_clutter_per_room > 0 {
         world.add_clutter(max_clutter_per_room, clutter_seed);
@@ -51,6 +42,29 @@ pub fn load(
     Ok(world)
 }
 
+/// A PNG plan (metric `size` in metres, or known) or a HouseExpo `.json` file.
+fn load_plan(path: &Path, size: Option<[f64; 2]>) -> Result<World, WorldError> {
+    let invalid = |reason: String| WorldError::Invalid {
+        path: path.display().to_string(),
+        reason,
+    };
+    let extension = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+    match extension.to_ascii_lowercase().as_str() {
+        "png" => {
+            let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("");
+            let Some(size) = size.or_else(|| floorplan::known_size(stem)) else {
+                return Err(invalid(
+                    "give the plan's metric size (--size WIDTHxHEIGHT, metres)".into(),
+                ));
+            };
+            floorplan::load_png(path, size, PLAN_RESOLUTION)
+        }
+        "json" => house_expo::load_json(path, PLAN_RESOLUTION),
+        _ => Err(invalid(unknown())),
+    }
+}
+
 fn unknown() -> String {
-    "unknown world: expected procedural[:SEED], a .png plan or a HouseExpo .json".into()
+    "unknown world: expected procedural[:SEED], house_expo:ID, a .png plan or a HouseExpo .json"
+        .into()
 }
