@@ -114,20 +114,30 @@ pub struct CarmenLog {
 impl CarmenLog {
     /// Reads a log, gzipped or not (detected from the content, not the name).
     pub fn read(path: &Path) -> Result<Self, CarmenError> {
-        let io_error = |error| CarmenError::Io {
+        let file = File::open(path).map_err(|error| CarmenError::Io {
             path: path.to_path_buf(),
             error,
-        };
-        let mut file = File::open(path).map_err(io_error)?;
-        let mut magic = [0u8; 2];
-        let read = file.read(&mut magic).map_err(io_error)?;
-        let file = File::open(path).map_err(io_error)?;
-        let reader: Box<dyn Read> = if read == 2 && magic == GZIP_MAGIC {
-            Box::new(MultiGzDecoder::new(file))
+        })?;
+        Self::read_from(file, path)
+    }
+
+    /// Reads a log held in memory, gzipped or not; `name` names it in errors and warnings.
+    pub fn from_bytes(bytes: &[u8], name: &Path) -> Result<Self, CarmenError> {
+        Self::read_from(bytes, name)
+    }
+
+    fn read_from(source: impl Read, path: &Path) -> Result<Self, CarmenError> {
+        let mut source = BufReader::new(source);
+        let head = source.fill_buf().map_err(|error| CarmenError::Io {
+            path: path.to_path_buf(),
+            error,
+        })?;
+        let reader: Box<dyn BufRead> = if head.starts_with(&GZIP_MAGIC) {
+            Box::new(BufReader::new(MultiGzDecoder::new(source)))
         } else {
-            Box::new(file)
+            Box::new(source)
         };
-        let log = Self::parse(BufReader::new(reader));
+        let log = Self::parse(reader);
         if log.scans.is_empty() {
             return Err(CarmenError::NoScans {
                 path: path.to_path_buf(),

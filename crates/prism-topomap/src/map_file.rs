@@ -183,7 +183,12 @@ pub fn load(path: &Path) -> Result<MapContents, MapFileError> {
         path: path.to_path_buf(),
         error,
     })?;
-    decode(&bytes).map_err(|failure| match failure {
+    from_bytes(&bytes, path)
+}
+
+/// Checks and decodes the bytes of a map file; `path` names it in errors.
+pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<MapContents, MapFileError> {
+    decode(bytes).map_err(|failure| match failure {
         DecodeFailure::NotAMap => MapFileError::NotAMap(path.to_path_buf()),
         DecodeFailure::Version(found) => MapFileError::UnsupportedVersion {
             path: path.to_path_buf(),
