@@ -471,7 +471,12 @@ fn map_log(
                 && !mapper.map().is_empty()
             {
                 last_save = frame.stamp;
-                prism_topomap::map_file::save(&map_path, &mapper.map_contents())?;
+                // A failed autosave (a full disk) keeps the previous file and the run goes on;
+                // the final save reports its error.
+                if let Err(error) = prism_topomap::map_file::save(&map_path, &mapper.map_contents())
+                {
+                    tracing::warn!("autosave failed, the previous map is kept: {error}");
+                }
             }
             Ok(())
         },
