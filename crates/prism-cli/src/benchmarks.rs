@@ -177,40 +177,8 @@ pub fn matching_table(
 /// Update time and map memory at 100, 300 and 1000 m of a repeated exploration tour of a
 /// large procedural building (two corridors, 28 m long); draws `plot` (PNG).
 pub fn scaling_table(config: &Config, plot: &Path) -> Result<String> {
-    let mut building = ProceduralConfig::new(11);
-    building.corridors = Some(2);
-    building.corridor_length = [28.0, 28.0];
-    let world = generate(&building);
-    let tour = Tour::explore(&world)?;
-    // Drive the tour there and back until 1000 m.
-    let mut poses: Vec<Pose2> = Vec::new();
-    let mut forward = true;
-    let mut length = 0.0;
-    while length < 1000.0 && !tour.poses.is_empty() {
-        let lap: Vec<Pose2> = if forward {
-            tour.poses.clone()
-        } else {
-            tour.poses
-                .iter()
-                .rev()
-                .map(|p| Pose2::new(p.x, p.y, p.theta + std::f64::consts::PI))
-                .collect()
-        };
-        for pose in lap {
-            if let Some(last) = poses.last() {
-                length += last.distance_to(&pose);
-            }
-            poses.push(pose);
-            if length >= 1000.0 {
-                break;
-            }
-        }
-        forward = !forward;
-    }
-    let long = Tour {
-        poses,
-        waypoints: tour.waypoints.clone(),
-    };
+    let world = large_building();
+    let long = there_and_back(&Tour::explore(&world)?, |length, _| length < 1000.0);
     let mut mapper = Mapper::new(config.clone());
     let checkpoints = [100.0, 300.0, 1000.0];
     let mut rows = Vec::new();
@@ -260,4 +228,46 @@ pub fn scaling_table(config: &Config, plot: &Path) -> Result<String> {
         ],
     )?;
     Ok(text)
+}
+
+/// The large procedural building of `bench scaling` and `bench soak`: two 28 m corridors
+/// with rooms off them.
+pub fn large_building() -> prism_sim::world::World {
+    let mut building = ProceduralConfig::new(11);
+    building.corridors = Some(2);
+    building.corridor_length = [28.0, 28.0];
+    generate(&building)
+}
+
+/// `tour` driven there and back (turned round at each end) while `keep_going(length,
+/// poses)` holds, with the length in metres and the number of poses so far.
+pub fn there_and_back(tour: &Tour, mut keep_going: impl FnMut(f64, usize) -> bool) -> Tour {
+    let mut poses: Vec<Pose2> = Vec::new();
+    let mut forward = true;
+    let mut length = 0.0;
+    'laps: while !tour.poses.is_empty() {
+        let lap: Vec<Pose2> = if forward {
+            tour.poses.clone()
+        } else {
+            tour.poses
+                .iter()
+                .rev()
+                .map(|p| Pose2::new(p.x, p.y, p.theta + std::f64::consts::PI))
+                .collect()
+        };
+        for pose in lap {
+            if !keep_going(length, poses.len()) {
+                break 'laps;
+            }
+            if let Some(last) = poses.last() {
+                length += last.distance_to(&pose);
+            }
+            poses.push(pose);
+        }
+        forward = !forward;
+    }
+    Tour {
+        poses,
+        waypoints: tour.waypoints.clone(),
+    }
 }

@@ -16,3 +16,4 @@ pub mod plot;
 pub mod report;
 pub mod run_log;
 pub mod sim_run;
+pub mod soak;

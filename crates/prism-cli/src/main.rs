@@ -199,7 +199,7 @@ enum Command {
         target: BenchTarget,
         #[command(flatten)]
         world: WorldArgs,
-        /// Frames to time (`sim`).
+        /// Frames to time (`sim`) or to run (`soak`).
         #[arg(long, default_value_t = 600)]
         frames: usize,
         /// Worlds for `place` and `matching`, comma-separated (default: as for `eval`).
@@ -249,6 +249,9 @@ enum BenchTarget {
     Matching,
     /// Update time and memory at 100, 300 and 1000 m on a large procedural building.
     Scaling,
+    /// A long run (`--frames`, e.g. 100000) with a planar laser on the same building: map
+    /// size, update time and peak RSS at every tenth of it.
+    Soak,
 }
 
 #[derive(clap::Args, Clone)]
@@ -416,6 +419,10 @@ fn run(cli: Cli) -> Result<()> {
                         "{}",
                         benchmarks::matching_table(&config, &worlds, export.as_deref())?.0
                     );
+                    Ok(())
+                }
+                BenchTarget::Soak => {
+                    println!("{}", prism_cli::soak::soak_table(&config, frames)?);
                     Ok(())
                 }
                 BenchTarget::Scaling => {
