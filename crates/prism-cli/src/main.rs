@@ -191,8 +191,9 @@ enum Command {
         #[arg(long)]
         report: bool,
     },
-    /// Benchmarks: `sim` (simulator speed), `place` (Table III), `matching` (Table IV, with ICP
-    /// baselines and pair export) and `scaling` (update time and memory over 100–1000 m).
+    /// Benchmarks: `sim` (simulator speed), `place` (Table III), `place-logs` (place
+    /// recognition on real logs), `matching` (Table IV, with ICP baselines and pair export),
+    /// `scaling` (update time and memory over 100–1000 m) and `soak` (a long laser run).
     Bench {
         /// What to measure.
         #[arg(value_enum)]

@@ -25,3 +25,8 @@ pub use frame::{CameraImage, Frame, LaserScan, PointCloud, RangeData};
 pub use grid::{Cell, LocalGrid, PackedGrid};
 pub use mapper::{Mapper, Mode};
 pub use pose::Pose2;
+
+/// The README's code blocks, compiled and run as doctests.
+#[doc = include_str!("../../../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;
