@@ -66,8 +66,13 @@ fn parse_structs(source: &str, structs: &mut BTreeMap<String, Section>) {
 /// The field types of `Config`, by section name (`grid` → `GridConfig`).
 fn section_types(structs: &BTreeMap<String, Section>) -> Vec<(String, String, String)> {
     let source = SOURCES[0];
-    let start = source.find("pub struct Config {").expect("Config is defined");
-    let body = &source[start..source[start..].find("\n}").map_or(source.len(), |e| start + e)];
+    let start = source
+        .find("pub struct Config {")
+        .expect("Config is defined");
+    let body = &source[start
+        ..source[start..]
+            .find("\n}")
+            .map_or(source.len(), |e| start + e)];
     let config = &structs["Config"];
     config
         .fields
