@@ -33,6 +33,23 @@ pub fn shared_logs(folder: &Path) -> Result<Vec<PathBuf>> {
     Ok(logs)
 }
 
+/// The logs `bench place-logs` runs on by default: every log in `../shared/data/carmen`, or,
+/// in a checkout without the shared data, the Intel excerpt of the tests.
+pub fn default_logs() -> Result<Vec<PathBuf>> {
+    let shared = Path::new("../shared/data/carmen");
+    if shared.is_dir() {
+        return shared_logs(shared);
+    }
+    let excerpt =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/intel-excerpt-corrected.log.gz");
+    eprintln!(
+        "note: {} not found; measuring on {}",
+        shared.display(),
+        excerpt.display()
+    );
+    Ok(vec![excerpt])
+}
+
 /// Frame-to-frame place recognition on real logs ([`place_recognition_logs`]), one row per
 /// log and the pooled figures (every query of every log); `fusion_path` > 0 describes each
 /// frame fused with the scans of that many metres before it (large odometry noise, seed 0).

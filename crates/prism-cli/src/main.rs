@@ -209,7 +209,8 @@ enum Command {
         /// `matching`: also write the pairs (grids as PNG and pairs.csv) into this folder.
         #[arg(long)]
         export: Option<PathBuf>,
-        /// `place-logs`: the CARMEN logs (default: every log in ../shared/data/carmen).
+        /// `place-logs`: the CARMEN logs (default: every log in ../shared/data/carmen, or the
+        /// repository's Intel excerpt where that folder is absent).
         #[arg(long, value_delimiter = ',')]
         logs: Vec<PathBuf>,
         /// `place-logs`: describe each frame fused with the scans of this many metres of
@@ -405,7 +406,7 @@ fn run(cli: Cli) -> Result<()> {
                 }
                 BenchTarget::PlaceLogs => {
                     let logs = if logs.is_empty() {
-                        benchmarks::shared_logs(Path::new("../shared/data/carmen"))?
+                        benchmarks::default_logs()?
                     } else {
                         logs
                     };

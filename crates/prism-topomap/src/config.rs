@@ -1,8 +1,9 @@
 //! Parameters, one struct per concern, each with defaults, loadable from TOML.
 //!
-//! Field names follow the reference configuration (`REFERENCE_IMPL.md` §10) so that users of
-//! the original can carry their settings across; `localization_frequency` is accepted as an
-//! alias of `localization_period` (the reference's name for what is a period, in seconds).
+//! Field names follow the authors' configuration
+//! (`docs/reference-differences.md#configuration-names`) so that users of the original can
+//! carry their settings across; `localization_frequency` is accepted as an alias of
+//! `localization_period` (their name for what is a period, in seconds).
 
 pub use crate::clock::ClockConfig;
 pub use crate::config_check::ConfigError;
@@ -141,9 +142,9 @@ pub struct MatcherConfig {
     /// ORB only: consensus sets of plain nearest-neighbour matches tried as extra seeds of
     /// Algorithm 1 besides the ratio-tested RANSAC seed (0: ratio-tested matches only). They
     /// find grids seen from far apart or turned by a large angle, whose correct matches the
-    /// ratio test drops (Table IV recall@IoU>0.5 0.88 → 0.97), but on the real logs they
-    /// also found corridor-shifted poses that passed the loop-closure gates (FR079: 14 false
-    /// edges in 5 runs against 1), so the mapper does not use them by default.
+    /// ratio test drops (they raise the Table IV recall), but on real logs they also find
+    /// corridor-shifted poses that pass the loop-closure gates and become false edges, so
+    /// the mapper does not use them by default.
     pub consensus_seeds: usize,
 }
 

@@ -1,4 +1,5 @@
-//! The graph of locations (Sec. IV, `REFERENCE_IMPL.md` §4).
+//! The graph of locations (Sec. IV; how it differs from the authors' graph:
+//! `docs/reference-differences.md#graph-and-edges`).
 //!
 //! A location keeps its grid (packed), its place descriptor and, for pictures and the
 //! odometry drift gate only, the odometry pose at which it was created. An edge `(u, v)`

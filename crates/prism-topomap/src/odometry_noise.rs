@@ -1,5 +1,6 @@
-//! The paper's odometry noise model (Sec. V-C; `REFERENCE_IMPL.md` §9.1), used to synthesize
-//! odometry from a reference trajectory.
+//! The paper's odometry noise model (Sec. V-C; the authors' simulator differs:
+//! `docs/reference-differences.md#odometry-noise-model`), used to synthesize odometry from a
+//! reference trajectory.
 //!
 //! Every second of stamp time, the heading bias takes a Gaussian step,
 //! `b_θ ← b_θ + N(0, angular_std)` (a random walk: the odometry heading is

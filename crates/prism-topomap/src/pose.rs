@@ -3,7 +3,8 @@
 //! A `Pose2` named `a_from_b` maps a point expressed in frame `b` into frame `a`:
 //! `p_a = R(θ)·p_b + t`. Composition reads right to left,
 //! `a_from_c = a_from_b * b_from_c`, and the angle is wrapped to (-π, π] after every
-//! composition (the reference code never wraps, `REFERENCE_IMPL.md` §0.2).
+//! composition (the authors' code never wraps,
+//! `docs/reference-differences.md#angles-are-wrapped`).
 
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;

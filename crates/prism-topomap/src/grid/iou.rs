@@ -1,5 +1,7 @@
-//! Overlap of two grids (`REFERENCE_IMPL.md` §1.4): intersection over union of the known
-//! (free or occupied) cells, after expressing one grid in the other's frame.
+//! Overlap of two grids: intersection over union of the known (free or occupied) cells, after
+//! expressing one grid in the other's frame, and the share of one grid's known cells that the
+//! other observed too (what leaving a location tests,
+//! `docs/reference-differences.md#leaving-a-location`).
 
 use super::LocalGrid;
 use crate::pose::Pose2;

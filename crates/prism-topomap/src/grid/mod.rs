@@ -1,11 +1,13 @@
-//! Local occupancy grid of a location (Sec. IV-C, `REFERENCE_IMPL.md` §1).
+//! Local occupancy grid of a location (Sec. IV-C; only the occupancy the authors' code keeps
+//! among its layers, `docs/reference-differences.md#grid-storage`).
 //!
 //! A grid is square and centred on the robot at the moment it was built: `size = 2·radius /
 //! resolution` cells per side (360 for 18 m at 0.1 m). Cell `(row, col)` covers the metric
 //! square whose centre is `x = (row + ½)·resolution − radius`, `y = (col + ½)·resolution −
 //! radius` in the grid's own frame, so rows run along x (forward) and columns along y (left).
 //! The same floor-based rounding is used for projection, the inside test and warping (the
-//! reference mixes round, floor and truncation).
+//! authors' code mixes round, floor and truncation,
+//! `docs/reference-differences.md#warping-and-rounding`).
 
 mod fuse;
 mod iou;
@@ -154,7 +156,7 @@ impl LocalGrid {
     }
 
     /// True when the point (grid frame, metres) lies in the observed area (free or occupied),
-    /// the "inside" test of `REFERENCE_IMPL.md` §1.5.
+    /// the authors' "inside" test (`docs/reference-differences.md#leaving-a-location`).
     pub fn contains_point(&self, point: [f64; 2]) -> bool {
         self.at_point(point).is_known()
     }

@@ -1,6 +1,7 @@
-//! Building a grid from one measurement (Sec. IV-C, `REFERENCE_IMPL.md` §1.2), with the
-//! fixes of `DESIGN.md`: a circular `max_range`, **first-hit** ray casting (a ray stops at the
-//! first obstacle cell it meets) and no free space for rays without a return.
+//! Building a grid from one measurement (Sec. IV-C), with fixes of the authors' code
+//! (`docs/reference-differences.md#ray-casting`): a circular `max_range`, **first-hit** ray
+//! casting (a ray stops at the first obstacle cell it meets) and no free space for rays
+//! without a return.
 
 use super::{Cell, GridGeometry, LocalGrid};
 use crate::config::GridConfig;

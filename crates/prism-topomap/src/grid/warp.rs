@@ -1,5 +1,5 @@
-//! Nearest-neighbour warping by inverse mapping (`DESIGN.md`: never interpolate labels,
-//! never forward-splat).
+//! Nearest-neighbour warping by inverse mapping: never interpolate labels, never forward-splat
+//! (the authors' code warps bilinearly, `docs/reference-differences.md#warping-and-rounding`).
 //!
 //! To express a grid recorded in frame `src` in frame `dst`, every cell centre `p` of the
 //! destination is pulled back, `q = src_from_dst · p`, and takes the label of the source cell

@@ -1,6 +1,7 @@
-//! Gates for every edge that is not the odometry link to the previous location (a fix of the
-//! reference, which links localized locations unchecked, `REFERENCE_IMPL.md` §5.8). No ground
-//! truth enters any gate.
+//! Gates for every edge that is not the odometry link to the previous location (the authors'
+//! code links localized locations unchecked, `docs/reference-differences.md#localized-links`).
+//! No ground truth enters any gate
+//! (`docs/reference-differences.md#no-ground-truth-in-decisions`).
 //!
 //! A localized location `v` with matched pose `v_from_base` is judged against:
 //! - the graph's own estimate: along the shortest path from the current location `c`,

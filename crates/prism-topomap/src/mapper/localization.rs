@@ -1,10 +1,11 @@
-//! Localization (Sec. IV-B, `REFERENCE_IMPL.md` §3.4): the descriptor of a frame snapshot is
-//! looked up in the index, and each of the `top_k` retrieved locations is verified by global
-//! (ORB) scan matching, which also gives the robot's pose in it.
+//! Localization (Sec. IV-B): the descriptor of a frame snapshot is looked up in the index, and
+//! each of the `top_k` retrieved locations is verified by global (ORB) scan matching, which
+//! also gives the robot's pose in it.
 //!
-//! The localizer works on an immutable [`Snapshot`] of one frame (the reference shares a grid
-//! that is being rewritten). A result carries the snapshot's odometry pose, so it stays usable
-//! after the robot has moved on: `location_from_base_now = location_from_snapshot ·
+//! The localizer works on an immutable [`Snapshot`] of one frame (the authors' code shares a
+//! grid that is being rewritten, `docs/reference-differences.md#localization-snapshots`). A
+//! result carries the snapshot's odometry pose, so it stays usable after the robot has moved
+//! on: `location_from_base_now = location_from_snapshot ·
 //! (odom_from_snapshot⁻¹ · odom_from_base_now)`.
 
 use super::location_features::FeatureCache;

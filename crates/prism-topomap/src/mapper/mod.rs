@@ -191,8 +191,8 @@ const NEARBY_SEARCH_PATH: f64 = 100.0;
 /// A consistently localized older location is taken even when its origin is this much
 /// farther than the current one's, metres. Of two copies of a place the older one is the
 /// map's; a 180° laser that comes back the other way sees an old location well only near
-/// the far end of its grid (on the twenty log runs 3.0 rather than 1.5 m: least
-/// revisit_reuse 0.774 → 0.831, false edges 2 → 3, edges over 6° 28 → 32).
+/// the far end of its grid, so the margin must reach well into the grid. A larger margin
+/// reuses more revisits at the price of a few more false or skewed edges.
 const OLDER_PREFERENCE: f64 = 3.0;
 /// Frames during which the location just left can only be re-entered by a handover.
 const NO_RETURN_FRAMES: u64 = 10;
@@ -598,9 +598,9 @@ impl Mapper {
             self.run_localization(snapshot);
         }
         // Placing the robot in a loaded map closes a loop against the whole map: it needs the
-        // loop-closure acceptance and a second localization that confirms it. The Intel lab
-        // has rooms that match each other turned by about 85°; from the first acceptable match
-        // alone, the end-to-end test once relocalized 9.6 m off and tracked the wrong place.
+        // loop-closure acceptance and a second localization that confirms it. Real buildings
+        // have rooms that match each other turned by a large angle; from the first acceptable
+        // match alone, the robot can be placed metres off and then track the wrong place.
         let (stamp, acceptable): (f64, Vec<(LocationId, UncertainPose)>) = match &self
             .last_localization
         {

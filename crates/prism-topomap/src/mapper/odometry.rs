@@ -4,10 +4,11 @@ use super::drift::{self, Drift};
 use super::*;
 use crate::config::TopoMapConfig;
 
-/// Standard deviation of a scan-to-scan match's heading, radians (measured on FR079 against
-/// the reference poses: mean absolute error 0.008 rad).
+/// Standard deviation of a scan-to-scan match's heading, radians: a round value just above
+/// the mean absolute error of such matches against a log's reference poses.
 const SCAN_HEADING_STD: f64 = 0.01;
-/// Standard deviation of a scan-to-scan match's position, metres (mean error 0.02–0.04 m).
+/// Standard deviation of a scan-to-scan match's position, metres: a round value of the
+/// order of the mean error of such matches against a log's reference poses.
 const SCAN_POSITION_STD: f64 = 0.03;
 
 /// Largest correction of the tracked pose by one match, metres and radians.
@@ -117,8 +118,9 @@ impl Mapper {
     /// pose is fresh. Right after a frame that a match fixed it is put off
     /// ([`DeferredIncrement`]): this frame's own match will most likely fix the pose, and only
     /// if none does ([`Self::run_deferred_scan_odometry`]) is the increment refined. On a
-    /// keyframe log the increment after a matched frame carries seconds of heading drift (on
-    /// Intel seed 8 a 7° error at frame 233, whose match failed, became a 13° odometry link).
+    /// keyframe log the increment after a matched frame carries seconds of heading drift: if
+    /// that frame's match then fails and the increment is not refined, its heading error
+    /// stays in the tracked pose and grows into the odometry link of the next location.
     pub(super) fn refine_increment(
         &mut self,
         grid: &LocalGrid,
@@ -167,8 +169,8 @@ impl Mapper {
     /// estimates of the increment (see [`Self::refine_increment`]); the tracked pose takes
     /// the fused increment if it is still `before · increment`. The match may move the
     /// increment by the jump thresholds widened by the drift of `dt` seconds
-    /// ([`drift_jump`]): with the fixed 0.1 rad, every scan odometry failure on Intel seed 8
-    /// (9 of 89) was a rejected jump, after steps of several seconds.
+    /// ([`drift_jump`]): a fixed angle threshold would reject as jumps the genuine corrections
+    /// of steps of several seconds, whose heading drift can exceed it.
     fn apply_scan_odometry(
         &mut self,
         grid: &LocalGrid,
@@ -197,9 +199,9 @@ impl Mapper {
         // whose walls agree no better than the increment's is noise; the strict (one-cell)
         // agreement resolves the small corrections that the fitness does not. Where the
         // match is the more precise one (seconds of heading drift), that test says nothing:
-        // the strict agreement saturates (1.000 at an increment 7° off on Intel seed 8), and
-        // of the matches it refused on Intel 58 in 75 were closer to the truth than the
-        // increment, against 79 in 739 on FR079.
+        // the strict agreement saturates (it can be perfect at an increment several degrees
+        // off), and on a keyframe log most of the matches it would refuse are closer to the
+        // truth than the increment, while at a high scan rate few are.
         let at_guess = crate::matching::fitness::fitness(grid, previous_grid, increment);
         if heading_weight <= 0.5 && at_guess.strict_agreement >= alignment.strict_agreement {
             tracing::trace!(
@@ -357,8 +359,8 @@ mod tests {
             constraint: 0.5,
             covariance: Covariance::isotropic(0.03, 0.01),
         };
-        // A turn in place of 0.377 rad over 0.8 s (fhw frames 59–60): the odometry says
-        // 0.339, a match that slid says 0.190.
+        // A turn in place over 0.8 s between two scans of a real log: the odometry says
+        // 0.339 rad, a match near the truth 0.36, a match that slid 0.19.
         let increment = Pose2::new(0.0, 0.0, 0.339);
         let near = scan_odometry_innovation(increment, &alignment(0.36), 0.8, &topomap);
         let slid = scan_odometry_innovation(increment, &alignment(0.19), 0.8, &topomap);

@@ -2,9 +2,10 @@
 //!
 //! A 180° laser sees only the half-plane ahead: a location built from its creation scan alone
 //! is blind behind its origin, and a robot that comes back the other way overlaps it little
-//! (`REFERENCE_IMPL.md` §1 builds a location from one 360° scan). The scans taken on the way
-//! to the new origin saw the area behind it, from a pose the mapper knows well (its pose in the
-//! current location). At creation they fill the cells the creation scan left unknown
+//! (the authors' code builds a location from one 360° scan,
+//! `docs/reference-differences.md#location-grids-from-several-scans`). The scans taken on the
+//! way to the new origin saw the area behind it, from a pose the mapper knows well (its pose
+//! in the current location). At creation they fill the cells the creation scan left unknown
 //! (`LocalGrid::fill_unknown_from`); the creation scan's own cells are never changed.
 //!
 //! A scan `b` recorded in location `c` at `c_from_b` lands in the new location `n`, created at

@@ -233,11 +233,10 @@ impl Mapper {
     /// ([`Self::tracking_jump`]). A correction must fit better than the guess itself, by
     /// the fitness and without losing strict (one-cell) wall agreement: otherwise the guess is
     /// kept (with its own fitness), so that weak matches do not walk the pose away step by
-    /// step; a kept guess that scores below `score_threshold` is no match. Neither measure
-    /// alone resolves a couple of degrees of heading reliably: on FR079 scan pairs 1–2 m
-    /// apart, the reference heading beats both ±2° turns in 57 of 115 pairs by the fitness
-    /// and 47 by the strict agreement. Asking both to improve keeps the corrections on which
-    /// they agree (on the ten log runs: 29 → 19 edges more than 6° off).
+    /// step; a kept guess that scores below `score_threshold` is no match. On real corridors
+    /// neither measure alone resolves a couple of degrees of heading reliably: for scans a
+    /// metre or two apart, each often fails to prefer the true heading over one turned by a
+    /// couple of degrees. Asking both to improve keeps the corrections on which they agree.
     pub(super) fn match_tracked(
         &mut self,
         grid: &LocalGrid,

@@ -3,19 +3,20 @@
 //!
 //! Wall images repeat themselves (straight walls, door frames, equal rooms), so Lowe's ratio
 //! test discards most correct ORB matches between grids seen from several metres apart or
-//! turned by a large angle: on the Table IV pairs where matching failed, 4 % of the plain
-//! nearest neighbours were correct but the ratio test kept only a quarter of those. A rigid
-//! motion, however, leaves two invariants that random matches rarely share:
+//! turned by a large angle: where matching fails, a few plain nearest neighbours are still
+//! correct, but the ratio test keeps only a small part of them. A rigid motion, however,
+//! leaves two invariants that random matches rarely share:
 //!
 //! - distances: `‖p_i − p_j‖ = ‖q_i − q_j‖` for two correct matches `i`, `j`
 //!   (`p` in the reference grid, `q` in the candidate grid);
 //! - turns: every correct match turns its keypoint's orientation by the motion's angle `θ`,
-//!   `φ_q − φ_p ≈ θ` (oriented FAST, measured within 11° for 90 % of correct matches), and the
-//!   segment `p_i → p_j` turns by the same `θ` into `q_i → q_j`.
+//!   `φ_q − φ_p ≈ θ` (oriented FAST's orientation is noisy, but for most correct matches
+//!   within the turn tolerance below), and the segment `p_i → p_j` turns by the same `θ`
+//!   into `q_i → q_j`.
 //!
 //! Each match `i` is taken in turn as an anchor; the matches consistent with it in distance
 //! and both turns are counted, and the anchors with the most give the sets. This is `O(N²)`
-//! in cheap arithmetic (no trigonometry in the loop), about a millisecond for 500 matches.
+//! in cheap arithmetic (no trigonometry in the loop).
 
 use super::correspondences::Correspondence;
 use crate::pose::wrap_angle;

@@ -1,8 +1,8 @@
-//! Descriptor matching (`REFERENCE_IMPL.md` §2.4): exact Hamming 2-NN from the reference
-//! features to the candidate features with Lowe's ratio test (plus, for ORB, the plain
-//! nearest neighbours), and a spatially gated variant for pre-aligned grids, where only
-//! candidates within `search_radius` metres of a reference keypoint compete (replacing the
-//! reference's non-metric "distance bytes", §2.3).
+//! Descriptor matching: exact Hamming 2-NN from the reference features to the candidate
+//! features with Lowe's ratio test (plus, for ORB, the plain nearest neighbours), and a
+//! spatially gated variant for pre-aligned grids, where only candidates within `search_radius`
+//! metres of a reference keypoint compete (replacing the authors' non-metric "distance bytes",
+//! `docs/reference-differences.md#descriptor-matching`).
 
 use super::features::{BinaryDescriptor, Features};
 

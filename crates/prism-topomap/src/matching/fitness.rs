@@ -1,5 +1,5 @@
-//! Fitness of an alignment (`REFERENCE_IMPL.md` §2.6), computed by inverse mapping (no holes)
-//! and never NaN:
+//! Fitness of an alignment, computed by inverse mapping (no holes) and never NaN (the authors'
+//! code forward-maps and can score NaN, `docs/reference-differences.md#fitness-score`):
 //!
 //! `score = good / (good + bad) · IoU^0.25`, where, with the reference grid expressed in the
 //! candidate frame, `good` counts reference wall cells within ±3 cells of a candidate wall and

@@ -7,9 +7,10 @@
 //! The wall support of a pose `T = candidate_from_reference` is `hits − misses` over a sample
 //! of the reference grid's wall cells `p`: `T·p` is a hit when a candidate wall lies within
 //! one cell of it and a miss when it falls on free candidate space with no wall within one
-//! cell; unknown space counts neither way. It costs a few microseconds per hypothesis, against
-//! a millisecond or more for the full [`super::fitness`], so every seed can be tried. The
-//! best rival fit (one far from the winner) measures how ambiguous the match is.
+//! cell; unknown space counts neither way. It reads a 3×3 neighbourhood for each of at most
+//! `SAMPLED_WALLS` wall cells and builds no dilated masks, a small fraction of the cost of
+//! the full [`super::fitness`], so every seed can be tried. The best rival fit (one far from
+//! the winner) measures how ambiguous the match is.
 
 use super::PoseRegion;
 use super::correspondences::Correspondence;

@@ -1,4 +1,5 @@
-//! Feature-based 2D scan matching (Sec. IV-C, Algorithm 1, `REFERENCE_IMPL.md` §2).
+//! Feature-based 2D scan matching (Sec. IV-C, Algorithm 1; what is kept of the authors' code:
+//! `docs/reference-differences.md#scan-matching-what-is-kept`).
 //!
 //! Both grids become wall images ([`wall_image`]), features are detected and matched
 //! ([`features`], [`correspondences`]), Algorithm 1 fits a rigid transform ([`rigid_fit`]) and
@@ -59,9 +60,10 @@ pub struct Alignment {
 
 /// Added to every match's covariance (0.05 m, 0.02 rad): the Gauss–Newton covariance
 /// describes the wall fit alone, not the errors of the grids themselves (scans fused with
-/// drifting poses, a heading bias of a few tenths of a degree per grid). Chosen on Intel and
-/// FR079, the smallest round values with which 95 % of the edges of each kind lie within the
-/// cycle test's 99 % bound (`eval-log`'s `edges_within_chi_square_99`, `docs/experiments.md`).
+/// drifting poses, a small heading bias per grid). Chosen on Intel and FR079 as the smallest
+/// round values with which the edges' errors are consistent with their covariances under the
+/// cycle test's bound (`eval-log`'s `edges_within_chi_square_99`; the figures are in
+/// `docs/experiments.md`).
 pub const MATCH_COVARIANCE_FLOOR: Covariance =
     Covariance([[0.0025, 0.0, 0.0], [0.0, 0.0025, 0.0], [0.0, 0.0, 0.0004]]);
 

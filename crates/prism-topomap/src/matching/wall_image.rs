@@ -1,7 +1,8 @@
-//! Walls → image (`REFERENCE_IMPL.md` §2.2): obstacle cells become white pixels, then a 2×2
-//! dilation and a 3×3 Gaussian blur (σ = 0.5) give the feature detectors smooth wall edges.
-//! Free space is ignored. Only the window around the walls is imaged (a scan fills a small
-//! part of its 36 m grid), so pixel `(col, row)` of the image is grid cell
+//! Walls → image, as in the authors' code
+//! (`docs/reference-differences.md#scan-matching-what-is-kept`): obstacle cells become white
+//! pixels, then a 2×2 dilation and a 3×3 Gaussian blur (σ = 0.5) give the feature detectors
+//! smooth wall edges. Free space is ignored. Only the window around the walls is imaged (a
+//! scan fills a small part of its 36 m grid), so pixel `(col, row)` of the image is grid cell
 //! `(row + origin.0, col + origin.1)`.
 
 use crate::grid::{Cell, LocalGrid};
