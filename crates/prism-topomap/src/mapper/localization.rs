@@ -11,7 +11,8 @@
 use super::location_features::FeatureCache;
 use crate::graph::{LocationId, TopoMap};
 use crate::grid::LocalGrid;
-use crate::matching::{Alignment, PoseRegion, ScanMatcher};
+use crate::matching::features::Features;
+use crate::matching::{Alignment, Jump, PoseRegion, ScanMatcher};
 use crate::place::FlatIndex;
 use crate::pose::Pose2;
 use crate::uncertainty::Covariance;
@@ -97,57 +98,189 @@ impl Localization {
     }
 }
 
-/// Retrieves `top_k` locations for the snapshot and verifies each by global scan matching,
-/// searched within `region_of(location)` where that gives a region (the drift region of a
-/// location of this run: [`super::gates::drift_region`]); the locations of `also` are
-/// verified the same way (those near where a lost robot was last placed).
-#[allow(clippy::too_many_arguments)]
-pub fn localize(
-    snapshot: &Snapshot,
-    map: &TopoMap,
-    index: &FlatIndex,
-    matcher: &ScanMatcher,
-    cache: &mut FeatureCache,
-    top_k: usize,
-    also: &[LocationId],
-    region_of: &dyn Fn(LocationId) -> Option<PoseRegion>,
-) -> Localization {
-    let mut retrieved: Vec<LocationId> = index
-        .search(&snapshot.descriptor, top_k)
-        .into_iter()
-        .map(|n| n.row)
-        .filter(|row| *row < map.len())
-        .collect();
-    for location in also {
-        if !retrieved.contains(location) && *location < map.len() {
-            retrieved.push(*location);
-        }
-    }
-    let mut matched = Vec::new();
-    if !retrieved.is_empty() {
-        let snapshot_features = matcher.features(&snapshot.grid);
-        for location in &retrieved {
-            let Some(grid) = cache.grid(map, *location) else {
-                continue;
-            };
-            let features = cache.orb(map, *location, matcher);
-            match matcher.align_features_in(
-                &snapshot.grid,
-                &snapshot_features,
-                &grid,
-                &features,
-                region_of(*location),
-            ) {
-                Ok(alignment) => matched.push(LocalizedCandidate::of(*location, &alignment, false)),
-                Err(failure) => tracing::trace!("candidate {location} rejected: {failure:?}"),
+/// A location to verify: its grid and, when already computed, its features, with where to
+/// search: a region for global matching, or a predicted pose for matching along it.
+struct Candidate {
+    location: LocationId,
+    grid: Arc<LocalGrid>,
+    features: Option<Arc<Features>>,
+    search: Search,
+}
+
+enum Search {
+    Global(Option<PoseRegion>),
+    Along(Pose2),
+}
+
+/// One localization, with everything it reads taken at the snapshot's frame, so that it can
+/// run in another thread while the map changes ([`LocalizationJob::run`]): the locations
+/// that place recognition retrieved (`top_k`, plus `also`: those near where a lost robot was
+/// last placed), each verified by global (ORB) matching within `region_of(location)` where
+/// that gives a region (the drift region of a location of this run:
+/// [`super::gates::drift_region`]), then the locations that the graph predicts near the
+/// robot (`nearby`, with their predicted poses), verified by the along-edge matcher.
+pub struct LocalizationJob {
+    snapshot: Snapshot,
+    retrieved: Vec<LocationId>,
+    candidates: Vec<Candidate>,
+    global_matcher: ScanMatcher,
+    edge_matcher: ScanMatcher,
+}
+
+/// A finished [`LocalizationJob`]: the localization, the location features it computed (for
+/// the cache), and its run time.
+pub struct LocalizationOutcome {
+    /// The result.
+    pub localization: Localization,
+    /// Features computed by the job: location, ORB (true) or corners (false), features.
+    pub computed: Vec<(LocationId, bool, Arc<Features>)>,
+    /// Time the job ran, seconds.
+    pub seconds: f64,
+}
+
+impl LocalizationJob {
+    /// Prepares the localization of `snapshot` (see [`LocalizationJob`]).
+    #[allow(clippy::too_many_arguments)]
+    pub fn prepare(
+        snapshot: &Snapshot,
+        map: &TopoMap,
+        index: &FlatIndex,
+        matchers: (&ScanMatcher, &ScanMatcher),
+        cache: &mut FeatureCache,
+        top_k: usize,
+        also: &[LocationId],
+        region_of: &dyn Fn(LocationId) -> Option<PoseRegion>,
+        nearby: &[(LocationId, Pose2)],
+    ) -> Self {
+        let mut retrieved: Vec<LocationId> = index
+            .search(&snapshot.descriptor, top_k)
+            .into_iter()
+            .map(|n| n.row)
+            .filter(|row| *row < map.len())
+            .collect();
+        for location in also {
+            if !retrieved.contains(location) && *location < map.len() {
+                retrieved.push(*location);
             }
         }
+        let mut candidates = Vec::new();
+        for &location in &retrieved {
+            if let Some(grid) = cache.grid(map, location) {
+                candidates.push(Candidate {
+                    location,
+                    grid,
+                    features: cache.cached(location, true),
+                    search: Search::Global(region_of(location)),
+                });
+            }
+        }
+        for &(location, predicted) in nearby {
+            if let Some(grid) = cache.grid(map, location) {
+                candidates.push(Candidate {
+                    location,
+                    grid,
+                    features: cache.cached(location, false),
+                    search: Search::Along(predicted),
+                });
+            }
+        }
+        Self {
+            snapshot: snapshot.clone(),
+            retrieved,
+            candidates,
+            global_matcher: matchers.0.clone(),
+            edge_matcher: matchers.1.clone(),
+        }
     }
-    matched.sort_by(|a, b| b.score.total_cmp(&a.score));
-    Localization {
-        stamp: snapshot.stamp,
-        odom_from_snapshot: snapshot.odom_from_base,
-        retrieved,
-        matched,
+
+    /// Verifies the retrieved locations by global matching, then the nearby ones that global
+    /// matching did not confirm by matching along their predicted poses; the matches, best
+    /// score first.
+    pub fn run(self) -> LocalizationOutcome {
+        let started = std::time::Instant::now();
+        let grid = &self.snapshot.grid;
+        let mut computed = Vec::new();
+        let mut retrieved = self.retrieved;
+        let mut matched = Vec::new();
+        let has_global = self
+            .candidates
+            .iter()
+            .any(|c| matches!(c.search, Search::Global(_)));
+        let snapshot_features = has_global.then(|| self.global_matcher.features(grid));
+        for candidate in &self.candidates {
+            let Search::Global(region) = candidate.search else {
+                continue;
+            };
+            let features = candidate.features_or_compute(&self.global_matcher, true, &mut computed);
+            let snapshot_features = snapshot_features.as_ref().expect("computed for global");
+            match self.global_matcher.align_features_in(
+                grid,
+                snapshot_features,
+                &candidate.grid,
+                &features,
+                region,
+            ) {
+                Ok(alignment) => matched.push(LocalizedCandidate::of(
+                    candidate.location,
+                    &alignment,
+                    false,
+                )),
+                Err(failure) => {
+                    tracing::trace!("candidate {} rejected: {failure:?}", candidate.location)
+                }
+            }
+        }
+        matched.sort_by(|a, b| b.score.total_cmp(&a.score));
+        // The along-edge matcher cannot slide far from a predicted pose, so corridor aliasing
+        // cannot enter through these.
+        let jump = Jump::of(self.edge_matcher.config());
+        for candidate in &self.candidates {
+            let Search::Along(predicted) = candidate.search else {
+                continue;
+            };
+            if matched.iter().any(|c| c.location == candidate.location) {
+                continue;
+            }
+            retrieved.push(candidate.location);
+            let features = candidate.features_or_compute(&self.edge_matcher, false, &mut computed);
+            if let Ok(alignment) = self.edge_matcher.align_with_guess_within(
+                grid,
+                &candidate.grid,
+                &features,
+                predicted,
+                jump,
+            ) {
+                matched.push(LocalizedCandidate::of(candidate.location, &alignment, true));
+            }
+        }
+        matched.sort_by(|a, b| b.score.total_cmp(&a.score));
+        LocalizationOutcome {
+            localization: Localization {
+                stamp: self.snapshot.stamp,
+                odom_from_snapshot: self.snapshot.odom_from_base,
+                retrieved,
+                matched,
+            },
+            computed,
+            seconds: started.elapsed().as_secs_f64(),
+        }
+    }
+}
+
+impl Candidate {
+    /// The candidate's features by `matcher`, computed (and recorded in `computed`) when the
+    /// cache did not hold them.
+    fn features_or_compute(
+        &self,
+        matcher: &ScanMatcher,
+        orb: bool,
+        computed: &mut Vec<(LocationId, bool, Arc<Features>)>,
+    ) -> Arc<Features> {
+        if let Some(features) = &self.features {
+            return features.clone();
+        }
+        let features = Arc::new(matcher.features(&self.grid));
+        computed.push((self.location, orb, features.clone()));
+        features
     }
 }

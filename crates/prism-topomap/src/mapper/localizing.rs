@@ -3,7 +3,15 @@
 use super::*;
 
 impl Mapper {
+    /// Localizes `snapshot` now, in this thread (placing a robot that is not tracked).
     pub(super) fn run_localization(&mut self, snapshot: &Snapshot) {
+        let outcome = self.localization_job(snapshot).run();
+        self.apply_localization(outcome);
+    }
+
+    /// The localization of `snapshot` as a job that reads nothing of the mapper while it runs
+    /// ([`LocalizationJob`]).
+    pub(super) fn localization_job(&mut self, snapshot: &Snapshot) -> LocalizationJob {
         self.last_localization_stamp = Some(snapshot.stamp);
         // A loop closure is searched where odometry allows the robot to be; the locations of
         // a loaded map have another run's odometry, so they are searched everywhere.
@@ -28,20 +36,26 @@ impl Mapper {
                 .collect(),
             _ => Vec::new(),
         };
-        let mut localization = localization::localize(
+        let nearby = self.nearby_by_graph();
+        LocalizationJob::prepare(
             snapshot,
-            map,
+            &self.map,
             &self.index,
-            &self.global_matcher,
+            (&self.global_matcher, &self.edge_matcher),
             &mut self.cache,
             self.config.place_recognition.top_k,
             &near_last_place,
             &region_of,
-        );
-        self.verify_nearby_by_graph(snapshot, &mut localization);
-        localization
-            .matched
-            .sort_by(|a, b| b.score.total_cmp(&a.score));
+            &nearby,
+        )
+    }
+
+    /// Takes a finished localization as the latest one.
+    pub(super) fn apply_localization(&mut self, outcome: LocalizationOutcome) {
+        for (location, orb, features) in outcome.computed {
+            self.cache.insert(location, orb, features);
+        }
+        let localization = outcome.localization;
         tracing::debug!(
             "frame {}: retrieved {:?}, matched {:?}",
             self.frame_index.saturating_sub(1),
@@ -57,22 +71,6 @@ impl Mapper {
             self.stats.successful_localizations += 1;
         }
         self.last_localization = Some(localization);
-    }
-
-    /// Adds to `localization` the locations that the graph places near the robot, verified
-    /// along their predicted pose: the along-edge matcher cannot slide far from it, so
-    /// corridor aliasing cannot enter.
-    fn verify_nearby_by_graph(&mut self, snapshot: &Snapshot, localization: &mut Localization) {
-        for (location, predicted) in self.nearby_by_graph() {
-            if localization.matched.iter().any(|c| c.location == location) {
-                continue;
-            }
-            localization.retrieved.push(location);
-            if let Some(alignment) = self.match_along(&snapshot.grid, location, predicted) {
-                let candidate = LocalizedCandidate::of(location, &alignment, true);
-                localization.matched.push(candidate);
-            }
-        }
     }
 
     /// Locations that the graph's own estimate places near the robot but that are not the

@@ -72,6 +72,18 @@ impl FeatureCache {
             Some(grid) => Arc::new(matcher.features(&grid)),
             None => Arc::new(Features::default()),
         };
+        self.insert(location, orb, features.clone());
+        features
+    }
+
+    /// The cached ORB (`orb`) or corner features of a location, without computing them.
+    pub fn cached(&self, location: LocationId, orb: bool) -> Option<Arc<Features>> {
+        let cached = if orb { &self.orb } else { &self.corners };
+        cached.get(location).cloned().flatten()
+    }
+
+    /// Keeps features computed elsewhere (a localization job); those already cached stay.
+    pub fn insert(&mut self, location: LocationId, orb: bool, features: Arc<Features>) {
         let slot = if orb {
             &mut self.orb
         } else {
@@ -80,8 +92,7 @@ impl FeatureCache {
         if slot.len() <= location {
             slot.resize(location + 1, None);
         }
-        slot[location] = Some(features.clone());
-        features
+        slot[location].get_or_insert(features);
     }
 
     /// Bytes held by cached features (for memory reports).

@@ -43,7 +43,9 @@ use crate::place::{FlatIndex, PlaceRecognizer};
 use crate::pose::Pose2;
 use crate::uncertainty::{Covariance, UncertainPose, within_chi_square_99};
 use gates::{PendingClosure, Rejection, RobotState, Verdict};
-use localization::{Localization, LocalizedCandidate, Snapshot};
+use localization::{
+    Localization, LocalizationJob, LocalizationOutcome, LocalizedCandidate, Snapshot,
+};
 use location_features::FeatureCache;
 use recent_scans::RecentScans;
 use std::sync::Arc;
