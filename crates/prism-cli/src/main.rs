@@ -849,6 +849,11 @@ fn eval_log(config: Config, args: &LogArgs, json: bool, diagnose: bool) -> Resul
         "successful_localizations": stats.successful_localizations,
         "update_ms_median": median(&record.update_seconds) * 1e3,
         "localization_ms_median": median(&record.localization_seconds) * 1e3,
+        "localization_latency_ms_median": median(&record.localization_latency_seconds) * 1e3,
+        "update_ms_p99": prism_eval::run::percentile(
+            &record.update_seconds.iter().map(|s| s * 1e3).collect::<Vec<_>>(),
+            0.99,
+        ),
         "frames_per_second": figures.frames as f64 / wall.max(1e-9),
         "peak_rss_mb": peak_rss_mb(),
     });

@@ -93,6 +93,8 @@ pub struct RunRecord {
     pub update_seconds: Vec<f64>,
     /// Localization times, seconds.
     pub localization_seconds: Vec<f64>,
+    /// Localization latencies, request to result, seconds.
+    pub localization_latency_seconds: Vec<f64>,
     /// The reference pose of every frame, when the input has one.
     pub truth: Vec<Option<Pose2>>,
 }
@@ -123,6 +125,9 @@ pub fn run<F: Borrow<Frame>>(
                 record.update_seconds.push(report.update_seconds);
                 if let Some(seconds) = report.localization_seconds {
                     record.localization_seconds.push(seconds);
+                }
+                if let Some(seconds) = report.localization_latency_seconds {
+                    record.localization_latency_seconds.push(seconds);
                 }
                 record.frames.push(FrameRecord {
                     stamp: frame.stamp,

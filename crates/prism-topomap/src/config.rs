@@ -197,6 +197,12 @@ pub struct TopoMapConfig {
     pub localization_period: f64,
     /// A localization result older than this is not used, seconds.
     pub localization_max_age: f64,
+    /// Localize in a worker thread, beside the update: the result of a frame's localization
+    /// is applied at the next frame, carried forward by odometry, and the update no longer
+    /// waits for it. Off by default: the stages then judge a candidate by the next frame's
+    /// scan, which on keyframe logs (a metre or a second between frames) often overlaps the
+    /// old location less than the scan that found it (`docs/experiments.md`).
+    pub localization_thread: bool,
     /// Base of the loop-closure drift gate (`mapper::drift::drift_tolerance`), metres.
     pub drift_offset: f64,
     /// A localized edge must agree with the graph's own path estimate within this, metres,
@@ -264,6 +270,7 @@ impl Default for TopoMapConfig {
             inside_margin: 0.5,
             localization_period: 0.5,
             localization_max_age: 5.0,
+            localization_thread: false,
             drift_offset: 2.0,
             path_agreement: 1.0,
             path_agreement_per_metre: 0.05,

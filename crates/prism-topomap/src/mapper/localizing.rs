@@ -2,11 +2,73 @@
 
 use super::*;
 
+/// A localization running in the worker thread.
+pub(super) struct InFlight {
+    handle: std::thread::JoinHandle<LocalizationOutcome>,
+    requested: Instant,
+}
+
+/// What collecting a localization from the worker took.
+pub(super) struct Collected {
+    /// Seconds the localization ran in the worker.
+    pub seconds: f64,
+    /// Seconds from its request to its result being applied.
+    pub latency: f64,
+    /// Seconds the update waited for it.
+    pub waited: f64,
+}
+
 impl Mapper {
     /// Localizes `snapshot` now, in this thread (placing a robot that is not tracked).
     pub(super) fn run_localization(&mut self, snapshot: &Snapshot) {
         let outcome = self.localization_job(snapshot).run();
         self.apply_localization(outcome);
+    }
+
+    /// Starts the localization of `snapshot`: in the worker thread when
+    /// `topomap.localization_thread` is set, to be applied at the next frame
+    /// ([`Self::collect_localization`]); otherwise here, for this frame. Returns the seconds
+    /// it ran here.
+    pub(super) fn start_localization(&mut self, snapshot: &Snapshot) -> Option<f64> {
+        let job = self.localization_job(snapshot);
+        if !self.config.topomap.localization_thread {
+            let outcome = job.run();
+            let seconds = outcome.seconds;
+            self.apply_localization(outcome);
+            return Some(seconds);
+        }
+        let spawned = std::thread::Builder::new()
+            .name("localization".into())
+            .spawn(move || job.run());
+        match spawned {
+            Ok(handle) => {
+                self.localization_in_flight = Some(InFlight {
+                    handle,
+                    requested: Instant::now(),
+                });
+            }
+            Err(error) => tracing::warn!("no localization thread ({error}); localization skipped"),
+        }
+        None
+    }
+
+    /// Waits for the localization started at the previous frame, if one is running, and
+    /// applies it. Joining at the next frame, whatever the threads' timing, keeps the results
+    /// a function of the input alone.
+    pub(super) fn collect_localization(&mut self) -> Option<Collected> {
+        let in_flight = self.localization_in_flight.take()?;
+        let wait_started = Instant::now();
+        let Ok(outcome) = in_flight.handle.join() else {
+            tracing::error!("the localization thread panicked; its result is dropped");
+            return None;
+        };
+        let collected = Collected {
+            seconds: outcome.seconds,
+            latency: in_flight.requested.elapsed().as_secs_f64(),
+            waited: wait_started.elapsed().as_secs_f64(),
+        };
+        self.apply_localization(outcome);
+        Some(collected)
     }
 
     /// The localization of `snapshot` as a job that reads nothing of the mapper while it runs
@@ -71,6 +133,7 @@ impl Mapper {
             self.stats.successful_localizations += 1;
         }
         self.last_localization = Some(localization);
+        self.localization_arrived_at = Some(self.frame_index);
     }
 
     /// Locations that the graph's own estimate places near the robot but that are not the

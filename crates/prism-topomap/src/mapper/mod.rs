@@ -2,7 +2,9 @@
 //!
 //! State: the current location `v_cur` and the robot pose in it, `location_from_base`.
 //! Every frame the pose is advanced by the odometry increment, the frame's grid is built and,
-//! every `localization_period` seconds, the frame is localized in the map. Then the paper's four
+//! every `localization_period` seconds, the frame is localized in the map: in the update
+//! itself, or (`topomap.localization_thread`) in a worker thread whose result is applied at
+//! the next frame, carried forward by odometry. Then the paper's four
 //! stages run in order, each in its own file:
 //!
 //! 1. `stay.rs`: still inside `v_cur` with enough overlap: keep it (the pose is periodically
@@ -116,10 +118,14 @@ pub struct UpdateReport {
     pub location_from_base: Pose2,
     /// Structural events.
     pub events: Vec<Event>,
-    /// Time spent on the update without localization, seconds.
+    /// Time spent on the update without localization (neither a localization run in the
+    /// update nor the wait for one from the worker thread), seconds.
     pub update_seconds: f64,
-    /// Time spent on localization in this update, if one ran, seconds.
+    /// Run time of the localization applied at this frame, if one was, seconds.
     pub localization_seconds: Option<f64>,
+    /// Time from the request of that localization to its result being applied, seconds:
+    /// with the worker thread, from the previous frame's update to this one's.
+    pub localization_latency_seconds: Option<f64>,
 }
 
 /// What stage 3 made of one localized candidate (for diagnostics: which gate refused a
@@ -228,6 +234,10 @@ pub struct Mapper {
     /// a pose that consecutive matches disagree on is not linked by a shortcut edge.
     last_correction_turn: f64,
     last_localization: Option<Localization>,
+    /// The localization running in the worker thread, applied at the next frame.
+    localization_in_flight: Option<localizing::InFlight>,
+    /// The frame (`frame_index` after it) at which the latest localization was applied.
+    localization_arrived_at: Option<u64>,
     pending_closures: Vec<PendingClosure>,
     /// The first location made in this run (the loaded map's locations come before it).
     first_of_run: LocationId,
@@ -351,6 +361,8 @@ impl Mapper {
             last_correction_stamp: f64::NEG_INFINITY,
             last_correction_turn: 0.0,
             last_localization: None,
+            localization_in_flight: None,
+            localization_arrived_at: None,
             pending_closures: Vec::new(),
             first_of_run,
             failed_relocalizations: 0,
@@ -492,7 +504,10 @@ impl Mapper {
             self.previous_scan = Some(grid.clone());
         }
         let mut events = Vec::new();
-        let mut localization_seconds = None;
+        let collected = self.collect_localization();
+        let mut localization_seconds = collected.as_ref().map(|c| c.seconds);
+        let mut localization_latency_seconds = collected.as_ref().map(|c| c.latency);
+        let mut here = 0.0;
         if grid.known_cells() == 0 {
             tracing::debug!("frame {frame_index}: empty scan, odometry only");
         } else {
@@ -503,10 +518,12 @@ impl Mapper {
                 descriptor: self.recognizer.describe(&frame.range, &frame.images),
                 grid,
             };
-            if self.localization_due(stamp) {
-                let localization_started = Instant::now();
-                self.run_localization(&snapshot);
-                localization_seconds = Some(localization_started.elapsed().as_secs_f64());
+            if self.localization_due(stamp)
+                && let Some(seconds) = self.start_localization(&snapshot)
+            {
+                (localization_seconds, localization_latency_seconds) =
+                    (Some(seconds), Some(seconds));
+                here = seconds;
             }
             self.maintain_graph(&snapshot, frame, frame_index, &mut events);
             self.remember_frame(snapshot, frame, frame_index);
@@ -519,8 +536,9 @@ impl Mapper {
                 .tracking
                 .map_or(Pose2::IDENTITY, |t| t.location_from_base),
             events,
-            update_seconds: total - localization_seconds.unwrap_or(0.0),
+            update_seconds: total - here - collected.map_or(0.0, |c| c.waited),
             localization_seconds,
+            localization_latency_seconds,
         })
     }
 

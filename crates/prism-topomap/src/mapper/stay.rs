@@ -102,7 +102,7 @@ impl Mapper {
         let Some(localization) = self
             .last_localization
             .as_ref()
-            .filter(|l| l.stamp == snapshot.stamp)
+            .filter(|_| self.localization_arrived_at == Some(self.frame_index))
         else {
             return;
         };
