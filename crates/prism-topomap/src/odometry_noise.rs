@@ -18,6 +18,8 @@ use rand_distr::{Distribution, Normal};
 
 /// Seconds between two noise updates.
 const NOISE_UPDATE_INTERVAL: f64 = 1.0;
+/// Bias updates drawn one by one up to this many at a time; beyond, in one draw.
+const MAX_STEPWISE_UPDATES: f64 = 100_000.0;
 
 /// The paper's noise levels.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -101,10 +103,21 @@ impl OdometryNoiser {
         let increment = previous_truth.between(&world_from_base);
         let length = increment.translation_norm();
         let old_heading_bias = self.heading_bias;
-        while stamp >= self.next_update {
+        let updates = (stamp - self.next_update) / NOISE_UPDATE_INTERVAL;
+        if updates >= MAX_STEPWISE_UPDATES && updates.is_finite() {
+            // A time step of days or more (a corrupt stamp or pose): the random walk's
+            // `n` steps at once, `N(0, n σ²)`, and one redrawn speed bias.
+            let steps = updates.floor() + 1.0;
+            self.heading_bias += steps.sqrt() * self.angular.sample(&mut self.rng);
+            self.speed_bias = self.linear.sample(&mut self.rng);
+            self.next_update = stamp + NOISE_UPDATE_INTERVAL;
+        }
+        let mut stepwise = 0.0;
+        while stamp >= self.next_update && stepwise < MAX_STEPWISE_UPDATES {
             self.heading_bias += self.angular.sample(&mut self.rng);
             self.speed_bias = self.linear.sample(&mut self.rng);
             self.next_update += NOISE_UPDATE_INTERVAL;
+            stepwise += 1.0;
         }
         let scale = if length > 1e-9 {
             (length + self.speed_bias * dt).max(0.0) / length
@@ -167,6 +180,15 @@ mod tests {
             medium > 0.01 && large > 1.5 * medium,
             "medium {medium}, large {large}"
         );
+    }
+
+    #[test]
+    fn a_step_of_ages_ends_and_the_walk_goes_on() {
+        // A corrupt log line can put a pose 10¹⁷ m away, which the clock turns into 10¹⁸ s.
+        let mut noiser = OdometryNoiser::new(NoiseLevel::Large, 0);
+        noiser.next(0.0, Pose2::IDENTITY);
+        assert!(noiser.next(1e18, Pose2::new(3e17, 0.0, 0.0)).is_finite());
+        assert!(noiser.next(1e18 + 1e6, Pose2::new(3e17, 1.0, 0.0)).is_finite());
     }
 
     #[test]
