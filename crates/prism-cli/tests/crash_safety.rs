@@ -5,7 +5,7 @@
 mod common;
 
 use prism_topomap::map_file;
-use prism_topomap::{Config, Frame, LaserScan, Mapper, Pose2, RangeData};
+use prism_topomap::{Config, Frame, Mapper, Pose2, RangeData};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -67,24 +67,10 @@ fn corridor_map(frames: usize) -> map_file::MapContents {
     let mut mapper = Mapper::new(Config::default());
     for k in 0..frames {
         let ahead = k as f64 * 0.4;
-        let ranges = (0..180)
-            .map(|i| {
-                let angle = -std::f64::consts::FRAC_PI_2 + i as f64 * std::f64::consts::PI / 180.0;
-                let to_side = 2.0 / angle.sin().abs().max(1e-6);
-                let to_end = (12.0 - ahead) / angle.cos().max(1e-6);
-                to_side.min(to_end) as f32
-            })
-            .collect();
         let frame = Frame {
             stamp: k as f64,
             odom_from_base: Pose2::new(ahead, 0.0, 0.0),
-            range: RangeData::Scan(LaserScan {
-                angle_min: -std::f64::consts::FRAC_PI_2,
-                angle_increment: std::f64::consts::PI / 180.0,
-                ranges,
-                range_max: 80.0,
-                base_from_laser: Pose2::IDENTITY,
-            }),
+            range: RangeData::Scan(common::corridor_scan(12.0 - ahead)),
             images: Vec::new(),
             truth: None,
         };

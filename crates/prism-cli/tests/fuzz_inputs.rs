@@ -8,6 +8,7 @@
 
 mod common;
 
+use common::mutation::{mutate, mutation};
 use prism_cli::run_log::{self, OdometrySource};
 use prism_io::LogKind;
 use prism_topomap::map_file;
@@ -44,52 +45,6 @@ fn real_map_file() -> &'static Vec<u8> {
     })
 }
 
-/// A change to a file: cut, bytes overwritten or flipped, a span removed.
-#[derive(Clone, Debug)]
-enum Mutation {
-    Cut(usize),
-    Overwrite(usize, Vec<u8>),
-    Flip(usize, u8),
-    Remove(usize, usize),
-}
-
-fn mutation() -> impl Strategy<Value = Mutation> {
-    prop_oneof![
-        any::<usize>().prop_map(Mutation::Cut),
-        (
-            any::<usize>(),
-            proptest::collection::vec(any::<u8>(), 1..16)
-        )
-            .prop_map(|(at, bytes)| Mutation::Overwrite(at, bytes)),
-        (any::<usize>(), 1u8..=255).prop_map(|(at, mask)| Mutation::Flip(at, mask)),
-        (any::<usize>(), 1usize..256).prop_map(|(at, n)| Mutation::Remove(at, n)),
-    ]
-}
-
-fn mutate(bytes: &[u8], mutations: &[Mutation]) -> Vec<u8> {
-    let mut out = bytes.to_vec();
-    for mutation in mutations {
-        let len = out.len();
-        if len == 0 {
-            break;
-        }
-        match mutation {
-            Mutation::Cut(at) => out.truncate(at % len),
-            Mutation::Overwrite(at, new) => {
-                for (k, byte) in new.iter().enumerate() {
-                    out[(at % len + k) % len] = *byte;
-                }
-            }
-            Mutation::Flip(at, mask) => out[at % len] ^= mask,
-            Mutation::Remove(at, n) => {
-                let start = at % len;
-                out.drain(start..(start + n).min(len));
-            }
-        }
-    }
-    out
-}
-
 /// A map that decodes is usable: a localizer starts from it and takes a frame.
 fn use_map(bytes: &[u8]) {
     let Ok(contents) = map_file::from_bytes(bytes, Path::new("fuzzed.prism")) else {
@@ -101,30 +56,11 @@ fn use_map(bytes: &[u8]) {
         let frame = Frame {
             stamp: 0.0,
             odom_from_base: Pose2::IDENTITY,
-            range: RangeData::Scan(corridor_scan(0.0)),
+            range: RangeData::Scan(common::corridor_scan(6.0)),
             images: Vec::new(),
             truth: None,
         };
         let _ = localizer.update(&frame);
-    }
-}
-
-/// A corridor 2 m to each side with a wall `6 − ahead` m in front.
-fn corridor_scan(ahead: f64) -> LaserScan {
-    let ranges = (0..180)
-        .map(|k| {
-            let angle = -std::f64::consts::FRAC_PI_2 + k as f64 * std::f64::consts::PI / 180.0;
-            let to_side = 2.0 / angle.sin().abs().max(1e-6);
-            let to_end = (6.0 - ahead) / angle.cos().max(1e-6);
-            to_side.min(to_end) as f32
-        })
-        .collect();
-    LaserScan {
-        angle_min: -std::f64::consts::FRAC_PI_2,
-        angle_increment: std::f64::consts::PI / 180.0,
-        ranges,
-        range_max: 80.0,
-        base_from_laser: Pose2::IDENTITY,
     }
 }
 
@@ -147,7 +83,7 @@ fn frame_step() -> impl Strategy<Value = (f64, [f64; 3], RangeData)> {
         proptest::collection::vec((0usize..180, any_value()), 0..20),
     )
         .prop_map(|(ahead, damage)| {
-            let mut scan = corridor_scan(ahead);
+            let mut scan = common::corridor_scan(6.0 - ahead);
             for (k, value) in damage {
                 scan.ranges[k] = value as f32;
             }
@@ -192,7 +128,7 @@ proptest! {
 
     #[test]
     fn mutated_map_files_are_refused_or_usable(
-        mutations in proptest::collection::vec(mutation(), 1..4)
+        mutations in proptest::collection::vec(mutation(256), 1..4)
     ) {
         use_map(&mutate(real_map_file(), &mutations));
     }
@@ -204,7 +140,7 @@ proptest! {
 
     #[test]
     fn mutated_configurations_are_refused_or_valid(
-        mutations in proptest::collection::vec(mutation(), 1..4)
+        mutations in proptest::collection::vec(mutation(256), 1..4)
     ) {
         let text = Config::default().to_toml();
         let mutated = mutate(text.as_bytes(), &mutations);

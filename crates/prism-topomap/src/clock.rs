@@ -142,7 +142,9 @@ impl Clock {
         if stamp.is_finite() {
             self.previous_stamp = Some(stamp);
         }
-        let now = time + step;
+        // A corrupt pose ~10³⁰⁸ m away would take the time past what an f64 holds: the time
+        // then stays where it is.
+        let now = Some(time + step).filter(|t| t.is_finite()).unwrap_or(time);
         self.time = Some(now);
         now
     }
@@ -188,6 +190,15 @@ mod tests {
             .collect();
         assert_eq!(times, vec![10.0, 10.5, 11.5, 311.5]);
         assert_eq!(clock.defects().total(), 0);
+    }
+
+    #[test]
+    fn a_step_beyond_what_a_float_holds_keeps_the_time_finite() {
+        let mut clock = Clock::new(ClockConfig::default(), "test");
+        clock.tick(0.0, Pose2::IDENTITY);
+        // 10³⁰⁸ m at 0.3 m/s is more seconds than an f64 holds.
+        assert_eq!(clock.tick(0.0, forward(1e308)), 0.0);
+        assert_eq!(clock.tick(0.0, forward(0.3)), 1.0);
     }
 
     #[test]

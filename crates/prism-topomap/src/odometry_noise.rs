@@ -188,7 +188,11 @@ mod tests {
         let mut noiser = OdometryNoiser::new(NoiseLevel::Large, 0);
         noiser.next(0.0, Pose2::IDENTITY);
         assert!(noiser.next(1e18, Pose2::new(3e17, 0.0, 0.0)).is_finite());
-        assert!(noiser.next(1e18 + 1e6, Pose2::new(3e17, 1.0, 0.0)).is_finite());
+        assert!(
+            noiser
+                .next(1e18 + 1e6, Pose2::new(3e17, 1.0, 0.0))
+                .is_finite()
+        );
     }
 
     #[test]

@@ -4,7 +4,30 @@
 //! shared data they are reported as ignored; under CI (`CI=true`) they run and fail when it is
 //! missing.
 
+#[allow(dead_code)]
+pub mod mutation;
+
+use prism_topomap::{LaserScan, Pose2};
 use std::path::PathBuf;
+
+/// A 180° scan (1° steps) in a corridor 2 m to each side with a wall `to_end` m ahead.
+#[allow(dead_code)]
+pub fn corridor_scan(to_end: f64) -> LaserScan {
+    let ranges = (0..180)
+        .map(|k| {
+            let angle = -std::f64::consts::FRAC_PI_2 + k as f64 * std::f64::consts::PI / 180.0;
+            let to_side = 2.0 / angle.sin().abs().max(1e-6);
+            to_side.min(to_end / angle.cos().max(1e-6)) as f32
+        })
+        .collect();
+    LaserScan {
+        angle_min: -std::f64::consts::FRAC_PI_2,
+        angle_increment: std::f64::consts::PI / 180.0,
+        ranges,
+        range_max: 80.0,
+        base_from_laser: Pose2::IDENTITY,
+    }
+}
 
 /// A committed fixture (`tests/fixtures/<name>`).
 #[allow(dead_code)]

@@ -1,16 +1,19 @@
 //! The readers on random, truncated and mutated bytes: a log or run folder that is not one
 //! gives a clear error or the part that is readable, never a panic. Mutations start from a
-//! real log (the Intel excerpt of the CLI's fixtures), gzipped and as text.
+//! real log (the Intel excerpt of the fixtures), gzipped and as text.
 //!
 //! `PROPTEST_CASES=N` sets the number of cases of each property (default 1000);
 //! `docs/results.md` gives the figure of a 10⁶-case run.
 
+mod common;
+
+use common::mutation::{mutate, mutation};
 use prism_io::{CarmenLog, KittiRun, LogKind};
 use prism_topomap::clock::ClockConfig;
 use prism_topomap::odometry_noise::{NoiseLevel, OdometryNoiser};
 use proptest::prelude::*;
 use std::io::Read;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::OnceLock;
 
 fn cases() -> u32 {
@@ -20,16 +23,11 @@ fn cases() -> u32 {
         .unwrap_or(1000)
 }
 
-fn excerpt_path() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../prism-cli/tests/fixtures/intel-excerpt-corrected.log.gz")
-}
-
 /// The gzipped excerpt, and its first 40 scans as text.
 fn excerpt() -> &'static (Vec<u8>, Vec<u8>) {
     static BYTES: OnceLock<(Vec<u8>, Vec<u8>)> = OnceLock::new();
     BYTES.get_or_init(|| {
-        let gzipped = std::fs::read(excerpt_path()).unwrap();
+        let gzipped = std::fs::read(common::intel_excerpt()).unwrap();
         let mut text = String::new();
         flate2::read::GzDecoder::new(&gzipped[..])
             .read_to_string(&mut text)
@@ -44,56 +42,6 @@ fn excerpt() -> &'static (Vec<u8>, Vec<u8>) {
             .collect();
         (gzipped, (head.join("\n") + "\n").into_bytes())
     })
-}
-
-/// A change to a file: cut at a point, bytes overwritten, a span removed or repeated.
-#[derive(Clone, Debug)]
-enum Mutation {
-    Cut(usize),
-    Overwrite(usize, Vec<u8>),
-    Remove(usize, usize),
-    Repeat(usize, usize),
-}
-
-fn mutation() -> impl Strategy<Value = Mutation> {
-    prop_oneof![
-        any::<usize>().prop_map(Mutation::Cut),
-        (
-            any::<usize>(),
-            proptest::collection::vec(any::<u8>(), 1..16)
-        )
-            .prop_map(|(at, bytes)| Mutation::Overwrite(at, bytes)),
-        (any::<usize>(), 1usize..4096).prop_map(|(at, n)| Mutation::Remove(at, n)),
-        (any::<usize>(), 1usize..4096).prop_map(|(at, n)| Mutation::Repeat(at, n)),
-    ]
-}
-
-fn mutate(bytes: &[u8], mutations: &[Mutation]) -> Vec<u8> {
-    let mut out = bytes.to_vec();
-    for mutation in mutations {
-        let len = out.len();
-        if len == 0 {
-            break;
-        }
-        match mutation {
-            Mutation::Cut(at) => out.truncate(at % len),
-            Mutation::Overwrite(at, new) => {
-                for (k, byte) in new.iter().enumerate() {
-                    out[(at % len + k) % len] = *byte;
-                }
-            }
-            Mutation::Remove(at, n) => {
-                let start = at % len;
-                out.drain(start..(start + n).min(len));
-            }
-            Mutation::Repeat(at, n) => {
-                let start = at % len;
-                let span = out[start..(start + n).min(len)].to_vec();
-                out.splice(start..start, span);
-            }
-        }
-    }
-    out
 }
 
 /// Reads a log from bytes and turns it into frames, as `map` does.
@@ -151,14 +99,14 @@ proptest! {
 
     #[test]
     fn mutated_gzipped_log_reads_up_to_the_damage(
-        mutations in proptest::collection::vec(mutation(), 1..4)
+        mutations in proptest::collection::vec(mutation(4096), 1..4)
     ) {
         read_log(&mutate(&excerpt().0, &mutations));
     }
 
     #[test]
     fn mutated_log_text_reads_up_to_the_damage(
-        mutations in proptest::collection::vec(mutation(), 1..6)
+        mutations in proptest::collection::vec(mutation(4096), 1..6)
     ) {
         read_log(&mutate(&excerpt().1, &mutations));
     }
