@@ -45,6 +45,27 @@ fn real_map_file() -> &'static Vec<u8> {
     })
 }
 
+/// The map file of `real_map_file` with its encoded contents (before compression) mutated,
+/// then compressed and checksummed again: what reaches the decoder and the graph's checks.
+fn with_mutated_contents(mutations: &[common::mutation::Mutation]) -> Vec<u8> {
+    use std::io::{Read, Write};
+    let file = real_map_file();
+    let (header, payload) = file.split_at(24);
+    let mut encoded = Vec::new();
+    flate2::read::DeflateDecoder::new(payload)
+        .read_to_end(&mut encoded)
+        .unwrap();
+    let mutated = mutate(&encoded, mutations);
+    let mut encoder = flate2::write::DeflateEncoder::new(Vec::new(), flate2::Compression::fast());
+    encoder.write_all(&mutated).unwrap();
+    let payload = encoder.finish().unwrap();
+    let mut bytes = header[..12].to_vec();
+    bytes.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
+    bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+    bytes.extend_from_slice(&payload);
+    bytes
+}
+
 /// A map that decodes is usable: a localizer starts from it and takes a frame.
 fn use_map(bytes: &[u8]) {
     let Ok(contents) = map_file::from_bytes(bytes, Path::new("fuzzed.prism")) else {
@@ -131,6 +152,13 @@ proptest! {
         mutations in proptest::collection::vec(mutation(256), 1..4)
     ) {
         use_map(&mutate(real_map_file(), &mutations));
+    }
+
+    #[test]
+    fn maps_with_mutated_contents_and_a_valid_checksum_are_refused_or_usable(
+        mutations in proptest::collection::vec(mutation(256), 1..4)
+    ) {
+        use_map(&with_mutated_contents(&mutations));
     }
 
     #[test]

@@ -94,7 +94,9 @@ fn cell_at(bytes: &[u8], index: usize) -> Cell {
 impl From<WholeGrid> for PackedGrid {
     fn from(whole: WholeGrid) -> Self {
         let geometry = whole.geometry;
-        let cells = geometry.size.checked_mul(geometry.size);
+        // A grid without cells, or whose bytes do not hold its cells, comes from a damaged
+        // file: it is kept as inconsistent, and the map's checks refuse it.
+        let cells = geometry.size.checked_mul(geometry.size).filter(|c| *c > 0);
         if cells.is_none_or(|cells| whole.bytes.len() != cells.div_ceil(CELLS_PER_BYTE)) {
             return PackedGrid {
                 geometry,
@@ -128,6 +130,19 @@ impl From<PackedGrid> for WholeGrid {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_stored_grid_without_cells_is_inconsistent() {
+        let geometry = GridGeometry {
+            resolution: 0.1,
+            size: 0,
+        };
+        let whole = WholeGrid {
+            geometry,
+            bytes: Vec::new(),
+        };
+        assert!(!PackedGrid::from(whole).is_consistent());
+    }
 
     #[test]
     fn pack_round_trip_and_size() {
