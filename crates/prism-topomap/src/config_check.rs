@@ -128,6 +128,68 @@ const COUNT: &str = "an integer ≥ 1";
 /// Every value of `config` within its range: finite, and positive, non-negative, a share in
 /// `[0, 1]` or a count ≥ 1 as its meaning requires.
 pub fn check_ranges(config: &Config) -> Result<(), ConfigError> {
+    for (section, m) in [
+        ("scan_matching", &config.scan_matching),
+        ("scan_matching_along_edge", &config.scan_matching_along_edge),
+    ] {
+        if m.outlier_thresholds.is_empty() {
+            return Err(ConfigError::OutOfRange {
+                key: format!("{section}.outlier_thresholds"),
+                value: "[]".into(),
+                allowed: "at least one threshold, each > 0",
+            });
+        }
+    }
+    for check in ranges(config) {
+        if !check.value.is_finite() || !(check.holds)(check.value) {
+            return Err(ConfigError::OutOfRange {
+                key: check.key,
+                value: check.value.to_string(),
+                allowed: check.allowed,
+            });
+        }
+    }
+    let g = &config.grid;
+    if g.floor_height >= g.ceiling_height
+        || !g.floor_height.is_finite()
+        || !g.ceiling_height.is_finite()
+    {
+        return Err(ConfigError::OutOfRange {
+            key: "grid.floor_height".into(),
+            value: g.floor_height.to_string(),
+            allowed: "finite and below grid.ceiling_height",
+        });
+    }
+    Ok(())
+}
+
+/// The allowed range of every checked key (`section.key`), for the configuration reference.
+pub fn allowed_ranges() -> Vec<(String, &'static str)> {
+    let mut allowed: Vec<(String, &'static str)> = ["scan_matching", "scan_matching_along_edge"]
+        .iter()
+        .map(|section| {
+            let key = format!("{section}.outlier_thresholds");
+            (key, "at least one threshold, each > 0")
+        })
+        .collect();
+    for check in ranges(&Config::default()) {
+        if !allowed.iter().any(|(key, _)| *key == check.key) {
+            allowed.push((check.key, check.allowed));
+        }
+    }
+    allowed.push((
+        "grid.floor_height".into(),
+        "finite and below grid.ceiling_height",
+    ));
+    allowed.push((
+        "grid.ceiling_height".into(),
+        "finite and above grid.floor_height",
+    ));
+    allowed
+}
+
+/// The range checks of `config`'s values.
+fn ranges(config: &Config) -> Vec<Range> {
     let range = |key: &str, value, allowed, holds| Range {
         key: key.to_string(),
         value,
@@ -332,13 +394,6 @@ pub fn check_ranges(config: &Config) -> Result<(), ConfigError> {
                 positive,
             ),
         ]);
-        if m.outlier_thresholds.is_empty() {
-            return Err(ConfigError::OutOfRange {
-                key: key("outlier_thresholds"),
-                value: "[]".into(),
-                allowed: "at least one threshold, each > 0",
-            });
-        }
         for value in &m.outlier_thresholds {
             checks.push(range(
                 &key("outlier_thresholds"),
@@ -348,26 +403,7 @@ pub fn check_ranges(config: &Config) -> Result<(), ConfigError> {
             ));
         }
     }
-    for check in checks {
-        if !check.value.is_finite() || !(check.holds)(check.value) {
-            return Err(ConfigError::OutOfRange {
-                key: check.key,
-                value: check.value.to_string(),
-                allowed: check.allowed,
-            });
-        }
-    }
-    if g.floor_height >= g.ceiling_height
-        || !g.floor_height.is_finite()
-        || !g.ceiling_height.is_finite()
-    {
-        return Err(ConfigError::OutOfRange {
-            key: "grid.floor_height".into(),
-            value: g.floor_height.to_string(),
-            allowed: "finite and below grid.ceiling_height",
-        });
-    }
-    Ok(())
+    checks
 }
 
 #[cfg(test)]

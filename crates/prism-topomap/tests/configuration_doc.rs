@@ -105,6 +105,7 @@ fn generate() -> String {
         parse_structs(source, &mut structs);
     }
     let defaults: toml::Table = toml::from_str(&Config::default().to_toml()).unwrap();
+    let allowed = prism_topomap::config_check::allowed_ranges();
     let mut text = String::from(
         "# Configuration reference\n\n\
          Generated from the doc comments and defaults of `crates/prism-topomap/src/config.rs` and\n\
@@ -127,15 +128,21 @@ fn generate() -> String {
         if !fields.doc.is_empty() && fields.doc != doc {
             text += &format!(" {}", fields.doc);
         }
-        text += "\n\n| key | default | meaning |\n|---|---|---|\n";
+        text += "\n\n| key | default | allowed | meaning |\n|---|---|---|---|\n";
         for field in &fields.fields {
             let default = table
                 .get(&field.name)
                 .map_or_else(|| "–".to_string(), |v| v.to_string());
+            let key = format!("{section}.{}", field.name);
+            let allowed = allowed
+                .iter()
+                .find(|(k, _)| *k == key)
+                .map_or("any value of its type", |(_, a)| *a);
             text += &format!(
-                "| `{}` | `{}` | {} |\n",
+                "| `{}` | `{}` | {} | {} |\n",
                 field.name,
                 cell(&default),
+                allowed,
                 cell(&field.doc)
             );
         }
