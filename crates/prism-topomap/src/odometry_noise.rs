@@ -111,13 +111,16 @@ impl OdometryNoiser {
             self.heading_bias += steps.sqrt() * self.angular.sample(&mut self.rng);
             self.speed_bias = self.linear.sample(&mut self.rng);
             self.next_update = stamp + NOISE_UPDATE_INTERVAL;
-        }
-        let mut stepwise = 0.0;
-        while stamp >= self.next_update && stepwise < MAX_STEPWISE_UPDATES {
-            self.heading_bias += self.angular.sample(&mut self.rng);
-            self.speed_bias = self.linear.sample(&mut self.rng);
-            self.next_update += NOISE_UPDATE_INTERVAL;
-            stepwise += 1.0;
+        } else {
+            // Capped: at stamps where adding the interval no longer changes a float (or an
+            // infinite one), `next_update` would never pass `stamp`.
+            let mut stepwise = 0.0;
+            while stamp >= self.next_update && stepwise < MAX_STEPWISE_UPDATES {
+                self.heading_bias += self.angular.sample(&mut self.rng);
+                self.speed_bias = self.linear.sample(&mut self.rng);
+                self.next_update += NOISE_UPDATE_INTERVAL;
+                stepwise += 1.0;
+            }
         }
         let scale = if length > 1e-9 {
             (length + self.speed_bias * dt).max(0.0) / length

@@ -202,17 +202,15 @@ impl LocalizationJob {
         let mut computed = Vec::new();
         let mut retrieved = self.retrieved;
         let mut matched = Vec::new();
-        let has_global = self
-            .candidates
-            .iter()
-            .any(|c| matches!(c.search, Search::Global(_)));
-        let snapshot_features = has_global.then(|| self.global_matcher.features(grid));
+        // The snapshot's own features, computed at the first global candidate.
+        let mut snapshot_features = None;
         for candidate in &self.candidates {
             let Search::Global(region) = candidate.search else {
                 continue;
             };
             let features = candidate.features_or_compute(&self.global_matcher, true, &mut computed);
-            let snapshot_features = snapshot_features.as_ref().expect("computed for global");
+            let snapshot_features =
+                snapshot_features.get_or_insert_with(|| self.global_matcher.features(grid));
             match self.global_matcher.align_features_in(
                 grid,
                 snapshot_features,

@@ -507,7 +507,7 @@ impl Mapper {
         let collected = self.collect_localization();
         let mut localization_seconds = collected.as_ref().map(|c| c.seconds);
         let mut localization_latency_seconds = collected.as_ref().map(|c| c.latency);
-        let mut here = 0.0;
+        let mut localized_here = 0.0;
         if grid.known_cells() == 0 {
             tracing::debug!("frame {frame_index}: empty scan, odometry only");
         } else {
@@ -523,7 +523,7 @@ impl Mapper {
             {
                 (localization_seconds, localization_latency_seconds) =
                     (Some(seconds), Some(seconds));
-                here = seconds;
+                localized_here = seconds;
             }
             self.maintain_graph(&snapshot, frame, frame_index, &mut events);
             self.remember_frame(snapshot, frame, frame_index);
@@ -536,7 +536,7 @@ impl Mapper {
                 .tracking
                 .map_or(Pose2::IDENTITY, |t| t.location_from_base),
             events,
-            update_seconds: total - here - collected.map_or(0.0, |c| c.waited),
+            update_seconds: total - localized_here - collected.map_or(0.0, |c| c.waited),
             localization_seconds,
             localization_latency_seconds,
         })
