@@ -1,0 +1,60 @@
+//! Decompression of bag chunks: zstd and lz4 (MCAP), bz2 and lz4 (ROS 1), all pure Rust.
+
+use std::io::Read;
+
+/// Chunks larger than this once decompressed are refused as corrupt (a recorder writes chunks
+/// of a few MB).
+pub const MAX_CHUNK_BYTES: u64 = 1 << 30;
+
+/// Decompresses one chunk. `codec` is the name the file gives ("" or "none" for stored
+/// chunks); the output must be `expected` bytes long.
+pub fn decompress(codec: &str, bytes: &[u8], expected: u64) -> Result<Vec<u8>, String> {
+    if expected > MAX_CHUNK_BYTES {
+        return Err(format!("a chunk of {expected} bytes is beyond any recorder's"));
+    }
+    let mut output = Vec::with_capacity(expected.min(64 << 20) as usize);
+    let limit = expected + 1;
+    let read = match codec {
+        "" | "none" => return Ok(bytes.to_vec()),
+        "zstd" => ruzstd::decoding::StreamingDecoder::new(bytes)
+            .map_err(|error| format!("zstd: {error}"))?
+            .take(limit)
+            .read_to_end(&mut output),
+        "lz4" => lz4_flex::frame::FrameDecoder::new(bytes)
+            .take(limit)
+            .read_to_end(&mut output),
+        "bz2" => bzip2::read::MultiBzDecoder::new(bytes)
+            .take(limit)
+            .read_to_end(&mut output),
+        other => return Err(format!("unknown chunk compression {other:?}")),
+    };
+    read.map_err(|error| format!("{codec}: {error}"))?;
+    if output.len() as u64 != expected {
+        return Err(format!(
+            "{codec} chunk holds {} bytes, its header says {expected}",
+            output.len()
+        ));
+    }
+    Ok(output)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lz4_frames_decompress_and_sizes_are_checked() {
+        let data: Vec<u8> = (0..10_000u32).flat_map(|v| (v % 97).to_le_bytes()).collect();
+        let mut compressed = Vec::new();
+        {
+            let mut encoder = lz4_flex::frame::FrameEncoder::new(&mut compressed);
+            std::io::Write::write_all(&mut encoder, &data).unwrap();
+            encoder.finish().unwrap();
+        }
+        assert_eq!(decompress("lz4", &compressed, data.len() as u64).unwrap(), data);
+        assert!(decompress("lz4", &compressed, 10).is_err());
+        assert!(decompress("lz4", &compressed[..compressed.len() / 2], data.len() as u64).is_err());
+        assert!(decompress("zstd", b"not zstd", 4).is_err());
+        assert!(decompress("snappy", b"", 0).is_err());
+    }
+}
