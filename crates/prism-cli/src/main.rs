@@ -58,8 +58,9 @@ enum Kind {
 
 #[derive(clap::Args, Clone)]
 struct LogArgs {
-    /// CARMEN log (`.clf`, `.log` or gzipped), or a run folder written by `sim` (which
-    /// carries its own odometry: --kind, --noise and --seed do not apply to it).
+    /// CARMEN log (`.clf`, `.log` or gzipped), a run folder written by `sim`, or a ROS bag:
+    /// ROS 1 `.bag`, ROS 2 `.mcap`, or a ROS 2 bag folder (`metadata.yaml`). Run folders and
+    /// bags carry their own odometry: --kind, --noise and --seed do not apply to them.
     log: PathBuf,
     /// What the log's FLASER poses are.
     #[arg(long, value_enum, default_value = "auto")]
@@ -70,9 +71,38 @@ struct LogArgs {
     /// Seed of the odometry noise.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Bags: the scan topic (sensor_msgs/LaserScan or PointCloud2); detected when the bag
+    /// has one.
+    #[arg(long, help_heading = "ROS bags")]
+    scan_topic: Option<String>,
+    /// Bags: the odometry topic (nav_msgs/Odometry), or `/tf` for odometry from transforms;
+    /// detected when the bag has one Odometry topic, else /tf is used.
+    #[arg(long, help_heading = "ROS bags")]
+    odom_topic: Option<String>,
+    /// Bags: the robot's base frame (default: the odometry's child frame, else base_link,
+    /// base_footprint or base); the sensor's mounting comes from /tf_static.
+    #[arg(long, help_heading = "ROS bags")]
+    base_frame: Option<String>,
+    /// Bags: a topic with reference poses (nav_msgs/Odometry or geometry_msgs/PoseStamped,
+    /// e.g. from a motion-capture system or an offline SLAM), for `eval-log` and the figures.
+    #[arg(long, help_heading = "ROS bags")]
+    reference_topic: Option<String>,
 }
 
 impl LogArgs {
+    fn bag_options(&self) -> prism_io::BagOptions {
+        prism_io::BagOptions {
+            scan_topic: self.scan_topic.clone(),
+            odom_topic: self.odom_topic.clone(),
+            base_frame: self.base_frame.clone(),
+            reference_topic: self.reference_topic.clone(),
+        }
+    }
+
+    fn load(&self, clock: &prism_topomap::clock::ClockConfig) -> Result<run_log::LoadedLog> {
+        run_log::load_input(&self.log, self.source(), &self.bag_options(), clock)
+    }
+
     fn source(&self) -> OdometrySource {
         let kind = match self.kind {
             Kind::Auto => LogKind::from_path(&self.log),
@@ -457,7 +487,7 @@ fn map_log(
     continue_from: Option<&Path>,
     quiet: bool,
 ) -> Result<()> {
-    let loaded = run_log::load(&args.log, args.source(), &config.clock)?;
+    let loaded = args.load(&config.clock)?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let mut mapper = match continue_from {
         Some(path) => {
@@ -524,7 +554,7 @@ fn localize(
     quiet: bool,
 ) -> Result<()> {
     let contents = prism_topomap::map_file::load(map_path)?;
-    let loaded = run_log::load(&args.log, args.source(), &config.clock)?;
+    let loaded = args.load(&config.clock)?;
     let mut mapper =
         Mapper::from_contents(config, contents, Mode::Localization).map_err(anyhow::Error::msg)?;
     let record = run_log::run(
@@ -782,8 +812,13 @@ fn demo(config: Config, out: &Path, seed: u64) -> Result<()> {
 }
 
 fn eval_log(config: Config, args: &LogArgs, json: bool, diagnose: bool) -> Result<()> {
-    let source = args.source();
-    let loaded = run_log::load(&args.log, source, &config.clock)?;
+    let loaded = args.load(&config.clock)?;
+    if !loaded.has_reference() {
+        bail!(
+            "{} has no reference poses: eval-log needs a corrected log, a run folder with poses.txt, or a bag with --reference-topic",
+            args.log.display()
+        );
+    }
     let mut mapper = Mapper::new(config);
     let started = std::time::Instant::now();
     let mut traces = Vec::new();

@@ -1,9 +1,10 @@
-//! Running the mapper over a CARMEN log, with a progress bar and per-frame timings.
+//! Running the mapper over a CARMEN log, a run folder or a ROS bag, with a progress bar and
+//! per-frame timings.
 
 use crate::metrics::FrameRecord;
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
-use prism_io::{CarmenLog, LogKind};
+use prism_io::{BagOptions, BagRun, CarmenLog, LogKind};
 use prism_topomap::clock::ClockConfig;
 use prism_topomap::odometry_noise::{NoiseLevel, OdometryNoiser};
 use prism_topomap::{Frame, Mapper, Pose2};
@@ -27,6 +28,8 @@ pub enum FrameSource {
     Log(Vec<Frame>),
     /// A run folder whose clouds are read one frame at a time.
     Folder(prism_io::KittiRun),
+    /// A ROS bag streamed from its file, one scan at a time.
+    Bag(BagRun, ClockConfig),
 }
 
 /// A log or run folder ready to be fed to the mapper.
@@ -41,6 +44,7 @@ impl LoadedLog {
         match &self.source {
             FrameSource::Log(frames) => frames.len(),
             FrameSource::Folder(run) => run.len(),
+            FrameSource::Bag(bag, _) => bag.len(),
         }
     }
 
@@ -54,21 +58,52 @@ impl LoadedLog {
         match &self.source {
             FrameSource::Log(frames) => Box::new(frames.iter().map(Cow::Borrowed)),
             FrameSource::Folder(run) => Box::new(run.frames().map(Cow::Owned)),
+            FrameSource::Bag(bag, clock) => Box::new(bag.frames(clock).map(Cow::Owned)),
         }
     }
 
-    /// The frames held in memory (none for a folder): what [`crate::picture`] draws.
+    /// The frames held in memory (none for a folder or a bag): what [`crate::picture`] draws.
     pub fn in_memory(&self) -> &[Frame] {
         match &self.source {
             FrameSource::Log(frames) => frames,
-            FrameSource::Folder(_) => &[],
+            FrameSource::Folder(_) | FrameSource::Bag(..) => &[],
+        }
+    }
+
+    /// Whether the frames carry reference poses (a corrected log, a run folder with
+    /// `poses.txt`, a bag read with a reference topic), which `eval-log` needs.
+    pub fn has_reference(&self) -> bool {
+        match &self.source {
+            FrameSource::Log(frames) => frames.iter().all(|f| f.truth.is_some()),
+            FrameSource::Folder(run) => run.truth().is_some(),
+            FrameSource::Bag(bag, _) => bag.has_reference(),
         }
     }
 }
 
-/// Reads a log, or opens a run folder written by `sim`. A run folder carries its own
-/// odometry, so `source` is not used for it. `clock` repairs a log's unusable stamps.
+/// Reads a log, or opens a run folder written by `sim`, with the topics of a bag detected.
 pub fn load(path: &Path, source: OdometrySource, clock: &ClockConfig) -> Result<LoadedLog> {
+    load_input(path, source, &BagOptions::default(), clock)
+}
+
+/// Reads a CARMEN log, or opens a run folder written by `sim` or a ROS bag (`.bag`, `.mcap`,
+/// a ROS 2 bag folder). Run folders and bags carry their own odometry, so `source` is not used
+/// for them; `bag` chooses a bag's topics and frames. `clock` repairs unusable stamps.
+pub fn load_input(
+    path: &Path,
+    source: OdometrySource,
+    bag: &BagOptions,
+    clock: &ClockConfig,
+) -> Result<LoadedLog> {
+    if !path.exists() {
+        anyhow::bail!("{} does not exist", path.display());
+    }
+    if prism_io::bag::is_bag(path) {
+        let run = BagRun::open(path, bag)?;
+        return Ok(LoadedLog {
+            source: FrameSource::Bag(run, clock.clone()),
+        });
+    }
     if prism_io::kitti::is_run_folder(path) {
         let run = prism_io::KittiRun::open(path)
             .with_context(|| format!("reading run folder {}", path.display()))?;

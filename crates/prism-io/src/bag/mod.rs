@@ -798,8 +798,13 @@ fn choose_odometry(
         .as_deref()
         .is_some_and(|t| t == "/tf" || t == "tf");
     if !use_tf {
+        let candidates: Vec<TopicSummary> = topics
+            .iter()
+            .filter(|t| Some(&t.connection.topic) != options.reference_topic.as_ref())
+            .cloned()
+            .collect();
         let odometry = choose_topic(
-            topics,
+            &candidates,
             options.odom_topic.as_deref(),
             &[MessageKind::Odometry],
             "odometry",
