@@ -118,3 +118,164 @@ fn mapping_a_bag_gives_the_graph_of_its_log() {
         assert_same_graph(mapped.map(), log.map(), &bag.display().to_string());
     }
 }
+
+/// A temporary folder for written bags.
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("prism-bags-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// An MCAP bag of the excerpt's first 30 scans on each of `scan_topics`, with `/odom` when
+/// `odometry` is set.
+fn write_mcap(path: &std::path::Path, scan_topics: &[&str], odometry: bool) {
+    use prism_io::bag::mcap_write::McapWriter;
+    use prism_io::bag::messages::{Header, LaserScanMsg, StampedTransform, Transform3};
+    let file = std::fs::File::create(path).unwrap();
+    let mut writer = McapWriter::new(std::io::BufWriter::new(file), "ros2").unwrap();
+    let scan_schema = writer.add_schema("sensor_msgs/msg/LaserScan", "ros2msg", b"");
+    let odom_schema = writer.add_schema("nav_msgs/msg/Odometry", "ros2msg", b"");
+    let scans: Vec<u16> = scan_topics
+        .iter()
+        .map(|topic| writer.add_channel(scan_schema, topic, "cdr"))
+        .collect();
+    let odom = writer.add_channel(odom_schema, "/odom", "cdr");
+    for frame in source_log().frames().take(30) {
+        let stamp_ns = (frame.stamp * 1e9) as i64;
+        let header = Header {
+            stamp_ns,
+            frame_id: "base_link".into(),
+        };
+        let s = scan(&frame);
+        let message = LaserScanMsg {
+            header: header.clone(),
+            angle_min: s.angle_min as f32,
+            angle_max: 0.0,
+            angle_increment: s.angle_increment as f32,
+            range_min: 0.0,
+            range_max: s.range_max,
+            ranges: s.ranges.clone(),
+        };
+        for &channel in &scans {
+            writer.write(channel, stamp_ns as u64, &message.encode()).unwrap();
+        }
+        if odometry {
+            let odometry = StampedTransform {
+                header: Header {
+                    frame_id: "odom".into(),
+                    ..header
+                },
+                child_frame: "base_link".into(),
+                transform: Transform3::from_pose2(frame.odom_from_base),
+            };
+            writer.write(odom, stamp_ns as u64, &odometry.encode_odometry()).unwrap();
+        }
+    }
+    writer.finish().unwrap();
+}
+
+fn open_error(path: &std::path::Path, options: &BagOptions) -> String {
+    let source = OdometrySource {
+        kind: LogKind::Raw,
+        noise: NoiseLevel::Zero,
+        seed: 0,
+    };
+    match run_log::load_input(path, source, options, &Config::default().clock) {
+        Ok(_) => panic!("{} opened", path.display()),
+        Err(error) => format!("{error:#}"),
+    }
+}
+
+#[test]
+fn a_bag_without_odometry_says_so_and_lists_its_topics() {
+    let path = scratch("no-odometry").join("scans.mcap");
+    write_mcap(&path, &["/scan"], false);
+    let error = open_error(&path, &BagOptions::default());
+    assert!(error.contains("no odometry"), "{error}");
+    assert!(error.contains("/scan [sensor_msgs/msg/LaserScan] 30 messages"), "{error}");
+}
+
+#[test]
+fn two_scan_topics_need_a_choice() {
+    let path = scratch("two-scans").join("two.mcap");
+    write_mcap(&path, &["/scan_front", "/scan_rear"], true);
+    let error = open_error(&path, &BagOptions::default());
+    assert!(error.contains("2 candidate scan topics (/scan_front, /scan_rear)"), "{error}");
+    assert!(error.contains("--scan-topic"), "{error}");
+    let chosen = BagOptions {
+        scan_topic: Some("/scan_rear".into()),
+        ..BagOptions::default()
+    };
+    assert_eq!(load_bag(&path, &chosen).frames().count(), 30);
+}
+
+#[test]
+fn a_topic_of_the_wrong_type_is_refused() {
+    let bag = common::fixture("intel-excerpt.bag");
+    let wrong_scan = BagOptions {
+        scan_topic: Some("/odom".into()),
+        ..BagOptions::default()
+    };
+    let error = open_error(&bag, &wrong_scan);
+    assert!(error.contains("/odom carries nav_msgs/Odometry, not a scan message"), "{error}");
+    let wrong_odometry = BagOptions {
+        odom_topic: Some("/scan".into()),
+        ..BagOptions::default()
+    };
+    let error = open_error(&bag, &wrong_odometry);
+    assert!(error.contains("/scan carries sensor_msgs/LaserScan, not a odometry message"), "{error}");
+    let missing = BagOptions {
+        scan_topic: Some("/front_laser".into()),
+        ..BagOptions::default()
+    };
+    assert!(open_error(&bag, &missing).contains("no topic /front_laser"));
+    let not_a_bag = scratch("not-a-bag").join("log.bag");
+    std::fs::write(&not_a_bag, "FLASER 3 1 2 3\n").unwrap();
+    assert!(open_error(&not_a_bag, &BagOptions::default()).contains("a ROS 1 .bag or a ROS 2 MCAP bag was expected"));
+}
+
+#[test]
+fn a_cut_bag_maps_what_is_readable_and_says_so() {
+    for name in ["intel-excerpt.bag", "intel-excerpt-ros2/intel-excerpt-ros2.mcap"] {
+        let bytes = std::fs::read(common::fixture(name)).unwrap();
+        let path = scratch("cut").join(name.rsplit('/').next().unwrap());
+        std::fs::write(&path, &bytes[..bytes.len() * 7 / 10]).unwrap();
+        let source = OdometrySource {
+            kind: LogKind::Raw,
+            noise: NoiseLevel::Zero,
+            seed: 0,
+        };
+        let loaded = run_log::load_input(&path, source, &with_reference(), &Config::default().clock)
+            .unwrap();
+        let run_log::FrameSource::Bag(bag, _) = &loaded.source else {
+            panic!("not read as a bag");
+        };
+        assert!(bag.truncated.as_deref().unwrap_or("").contains("cut"), "{:?}", bag.truncated);
+        let frames = loaded.frames().count();
+        assert!((100..300).contains(&frames), "{name}: {frames} frames");
+        let mapper = map(loaded.frames().map(|f| f.into_owned()));
+        assert!(mapper.map().len() > 3, "{name}");
+    }
+    // The mcap library's bag is one zstd chunk: cut, nothing of it is readable, and the error
+    // says why.
+    let bytes = std::fs::read(common::fixture("intel-excerpt-mcap-py.mcap")).unwrap();
+    let path = scratch("cut").join("zstd.mcap");
+    std::fs::write(&path, &bytes[..bytes.len() * 7 / 10]).unwrap();
+    let error = open_error(&path, &BagOptions::default());
+    assert!(error.contains("reading stopped early") && error.contains("cut"), "{error}");
+}
+
+#[test]
+fn a_point_cloud_topic_maps_too() {
+    let options = BagOptions {
+        scan_topic: Some("/points".into()),
+        odom_topic: Some("/odom".into()),
+        ..BagOptions::default()
+    };
+    let loaded = load_bag(&common::fixture("intel-excerpt.bag"), &options);
+    assert_eq!(loaded.len(), 60);
+    let frames: Vec<Frame> = loaded.frames().map(|f| f.into_owned()).collect();
+    assert!(frames.iter().all(|f| matches!(&f.range, RangeData::Cloud(c) if c.points.len() > 50)));
+    let mapper = map(frames.into_iter());
+    assert!(!mapper.map().is_empty());
+}

@@ -8,6 +8,7 @@
 mod common;
 
 use common::mutation::{mutate, mutation};
+use prism_io::bag::inspect_bytes;
 use prism_io::{CarmenLog, KittiRun, LogKind};
 use prism_topomap::clock::ClockConfig;
 use prism_topomap::odometry_noise::{NoiseLevel, OdometryNoiser};
@@ -173,6 +174,57 @@ proptest! {
             for frame in run.frames() {
                 prop_assert!(frame.stamp.is_finite());
             }
+        }
+    }
+}
+
+/// The fixture bags' bytes: ROS 1 (lz4 chunks), MCAP (stored chunks), MCAP (zstd chunks).
+fn bags() -> &'static [Vec<u8>; 3] {
+    static BYTES: OnceLock<[Vec<u8>; 3]> = OnceLock::new();
+    BYTES.get_or_init(|| {
+        [
+            "intel-excerpt.bag",
+            "intel-excerpt-ros2/intel-excerpt-ros2.mcap",
+            "intel-excerpt-mcap-py.mcap",
+        ]
+        .map(|name| std::fs::read(common::fixture(name)).unwrap())
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(cases()))]
+
+    #[test]
+    fn random_bytes_are_no_bag(
+        ros1 in any::<bool>(),
+        bytes in proptest::collection::vec(any::<u8>(), 0..4096),
+    ) {
+        let magic: &[u8] = if ros1 { b"#ROSBAG V2.0\n" } else { b"\x89MCAP0\r\n" };
+        let _ = inspect_bytes(&[magic, &bytes].concat());
+        let _ = inspect_bytes(&bytes);
+    }
+
+    #[test]
+    fn mutated_bags_read_up_to_the_damage(
+        which in 0usize..3,
+        mutations in proptest::collection::vec(mutation(4096), 1..4),
+    ) {
+        let original = &bags()[which];
+        let bytes = mutate(original, &mutations);
+        if let Ok(summary) = inspect_bytes(&bytes) {
+            prop_assert!(summary.decoded <= summary.messages);
+        }
+    }
+
+    #[test]
+    fn a_bag_cut_anywhere_keeps_the_messages_before_the_cut(which in 0usize..3, at in any::<usize>()) {
+        let original = &bags()[which];
+        let whole = inspect_bytes(original).unwrap();
+        prop_assert!(whole.damage.is_none(), "{:?}", whole.damage);
+        let cut = at % original.len();
+        if let Ok(part) = inspect_bytes(&original[..cut]) {
+            prop_assert!(part.messages <= whole.messages);
+            prop_assert!(part.damage.is_some() || part.messages == whole.messages);
         }
     }
 }

@@ -38,6 +38,36 @@ pub fn decompress(codec: &str, bytes: &[u8], expected: u64) -> Result<Vec<u8>, S
     Ok(output)
 }
 
+/// What a cut chunk still yields: its bytes decompressed up to the cut (stored chunks as
+/// they are), at most `expected` bytes. A zstd chunk yields nothing: the decoder keeps its
+/// window (usually the whole chunk) until the frame ends.
+pub fn decompress_partial(codec: &str, bytes: &[u8], expected: u64) -> Vec<u8> {
+    let limit = expected.min(MAX_CHUNK_BYTES);
+    let mut output = Vec::new();
+    let mut read_some = |mut reader: Box<dyn Read + '_>| {
+        let mut buffer = [0u8; 4096];
+        while (output.len() as u64) < limit {
+            match reader.read(&mut buffer) {
+                Ok(0) | Err(_) => break,
+                Ok(n) => output.extend_from_slice(&buffer[..n]),
+            }
+        }
+    };
+    match codec {
+        "" | "none" => return bytes[..bytes.len().min(limit as usize)].to_vec(),
+        "zstd" => {
+            if let Ok(decoder) = ruzstd::decoding::StreamingDecoder::new(bytes) {
+                read_some(Box::new(decoder));
+            }
+        }
+        "lz4" => read_some(Box::new(lz4_flex::frame::FrameDecoder::new(bytes))),
+        "bz2" => read_some(Box::new(bzip2::read::MultiBzDecoder::new(bytes))),
+        _ => {}
+    }
+    output.truncate(limit as usize);
+    output
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -8,7 +8,7 @@
 //! indexes and summary: it reads files that were never finished, and a cut file yields every
 //! message before the cut.
 
-use super::compression::decompress;
+use super::compression::{decompress, decompress_partial};
 use super::{BagEvent, Connection};
 use crate::bag::wire::Wire;
 use std::collections::HashMap;
@@ -41,6 +41,8 @@ pub struct McapReader<R: Read> {
     chunk_position: usize,
     schemas: HashMap<u16, (String, String)>,
     done: bool,
+    /// The chunk in memory is the readable part of a cut one: its last record may be partial.
+    cut_chunk: bool,
 }
 
 impl<R: Read> McapReader<R> {
@@ -60,6 +62,7 @@ impl<R: Read> McapReader<R> {
             chunk_position: 0,
             schemas: HashMap::new(),
             done: false,
+            cut_chunk: false,
         })
     }
 
@@ -77,7 +80,8 @@ impl<R: Read> McapReader<R> {
                     }
                     None => {
                         self.chunk_position = chunk.len();
-                        Some(Err("a record runs past the end of its chunk".into()))
+                        (!self.cut_chunk)
+                            .then(|| Err("a record runs past the end of its chunk".into()))
                     }
                 };
                 self.chunk = chunk;
@@ -95,8 +99,11 @@ impl<R: Read> McapReader<R> {
                     self.done = true;
                     return Some(Err("the file ends without its footer (cut short?)".into()));
                 }
-                Err(error) => {
+                Err((error, cut)) => {
                     self.done = true;
+                    if let Some((op::CHUNK, body)) = cut {
+                        self.salvage_chunk(&body);
+                    }
                     return Some(Err(error));
                 }
             };
@@ -119,31 +126,33 @@ impl<R: Read> McapReader<R> {
         }
     }
 
-    /// One record from the file: `Ok(None)` at a clean end of file.
-    fn read_record(&mut self) -> Result<Option<(u8, Vec<u8>)>, String> {
+    /// One record from the file: `Ok(None)` at a clean end of file; a record cut short is an
+    /// error with what was read of it.
+    #[allow(clippy::type_complexity)]
+    fn read_record(&mut self) -> Result<Option<(u8, Vec<u8>)>, (String, Option<(u8, Vec<u8>)>)> {
         let mut head = [0u8; 9];
         let mut filled = 0;
         while filled < head.len() {
             match self.source.read(&mut head[filled..]) {
                 Ok(0) if filled == 0 => return Ok(None),
-                Ok(0) => return Err(format!("cut inside the record at byte {}", self.offset)),
+                Ok(0) => return Err((format!("cut inside the record at byte {}", self.offset), None)),
                 Ok(read) => filled += read,
                 Err(error) if error.kind() == std::io::ErrorKind::Interrupted => {}
-                Err(error) => return Err(format!("read error at byte {}: {error}", self.offset)),
+                Err(error) => {
+                    return Err((format!("read error at byte {}: {error}", self.offset), None));
+                }
             }
         }
         let length = u64::from_le_bytes(head[1..].try_into().expect("8 bytes"));
         let mut body = Vec::new();
-        (&mut self.source)
-            .take(length)
-            .read_to_end(&mut body)
-            .map_err(|error| format!("read error at byte {}: {error}", self.offset))?;
-        if (body.len() as u64) < length {
-            return Err(format!(
+        let read = (&mut self.source).take(length).read_to_end(&mut body);
+        if read.is_err() || (body.len() as u64) < length {
+            let reason = format!(
                 "cut inside the record at byte {} ({} of {length} bytes there)",
                 self.offset,
                 body.len()
-            ));
+            );
+            return Err((reason, Some((head[0], body))));
         }
         self.offset += 9 + length;
         Ok(Some((head[0], body)))
@@ -164,6 +173,25 @@ impl<R: Read> McapReader<R> {
         self.chunk = records;
         self.chunk_position = 0;
         Ok(())
+    }
+
+    /// Keeps the complete records of a chunk cut short.
+    fn salvage_chunk(&mut self, body: &[u8]) {
+        let mut fields = Fields::new(body);
+        let header = (|| {
+            fields.u64()?;
+            fields.u64()?;
+            let size = fields.u64()?;
+            fields.u32()?;
+            let compression = fields.string()?;
+            fields.u64()?;
+            Ok::<_, String>((size, compression))
+        })();
+        if let Ok((size, compression)) = header {
+            self.chunk = decompress_partial(&compression, fields.rest(), size);
+            self.chunk_position = 0;
+            self.cut_chunk = true;
+        }
     }
 
     /// The event of a schema, channel or message record; `None` for the others.

@@ -13,7 +13,7 @@ mod compression;
 pub mod mcap_read;
 pub mod mcap_write;
 pub mod messages;
-mod ros1;
+pub mod ros1;
 pub mod ros2_write;
 pub mod trajectory;
 pub mod wire;
@@ -286,7 +286,7 @@ impl EventStream {
                 }
                 Some(Err(reason)) => {
                     let file = self.files[self.next_file - 1].display().to_string();
-                    self.truncated = Some(format!("{file}: {reason}"));
+                    self.truncated.get_or_insert(format!("{file}: {reason}"));
                 }
                 None => match self.open_next() {
                     Ok(true) => {}
@@ -372,7 +372,10 @@ impl BagRun {
         truncated: Option<String>,
     ) -> Result<BagRun, BagError> {
         let topics: Vec<TopicSummary> = pass.topics.values().cloned().collect();
-        let contents = describe(&topics, &pass.static_tree, &pass.dynamic_tf);
+        let mut contents = describe(&topics, &pass.static_tree, &pass.dynamic_tf);
+        if let Some(reason) = &truncated {
+            contents.push_str(&format!("\n  (reading stopped early: {reason})"));
+        }
         let fail = |reason: String| BagError::Contents {
             path: path.to_path_buf(),
             reason,
@@ -905,4 +908,66 @@ fn describe(topics: &[TopicSummary], tree: &StaticTree, dynamic: &[StampedTransf
         text.push_str(&format!("\n  /tf_static: {}", statics.join(", ")));
     }
     text
+}
+
+/// What [`inspect_bytes`] found.
+#[derive(Clone, Debug, Default)]
+pub struct BytesSummary {
+    /// Connections (channels) seen.
+    pub connections: usize,
+    /// Messages seen.
+    pub messages: usize,
+    /// Messages of a known kind that decoded.
+    pub decoded: usize,
+    /// Why reading stopped early or skipped a chunk, if it did.
+    pub damage: Option<String>,
+}
+
+/// Reads a bag held in memory (ROS 1 or MCAP, from its magic) and decodes every message of a
+/// kind the mapper reads: the readers' whole path on bytes, for the property tests.
+pub fn inspect_bytes(bytes: &[u8]) -> Result<BytesSummary, String> {
+    enum Reader<'a> {
+        Mcap(mcap_read::McapReader<&'a [u8]>),
+        Ros1(ros1::Ros1Reader<&'a [u8]>),
+    }
+    let mut reader = if bytes.starts_with(&ros1::MAGIC[..9]) {
+        Reader::Ros1(ros1::Ros1Reader::new(bytes)?)
+    } else {
+        Reader::Mcap(mcap_read::McapReader::new(bytes)?)
+    };
+    let mut summary = BytesSummary::default();
+    let mut kinds: BTreeMap<u32, (MessageKind, Option<Wire>)> = BTreeMap::new();
+    loop {
+        let event = match &mut reader {
+            Reader::Mcap(r) => r.next_event(),
+            Reader::Ros1(r) => r.next_event(),
+        };
+        match event {
+            None => return Ok(summary),
+            Some(Err(reason)) => summary.damage = Some(reason),
+            Some(Ok(BagEvent::Connection(id, connection))) => {
+                summary.connections += 1;
+                kinds.insert(id, (connection.kind, connection.wire));
+            }
+            Some(Ok(BagEvent::Message {
+                connection, data, ..
+            })) => {
+                summary.messages += 1;
+                let Some(&(kind, Some(wire))) = kinds.get(&connection) else {
+                    continue;
+                };
+                let decoded = match kind {
+                    MessageKind::LaserScan => LaserScanMsg::decode(&data, wire).is_ok(),
+                    MessageKind::PointCloud2 => PointCloudMsg::decode(&data, wire).is_ok(),
+                    MessageKind::Odometry => StampedTransform::decode_odometry(&data, wire).is_ok(),
+                    MessageKind::PoseStamped => {
+                        StampedTransform::decode_pose_stamped(&data, wire).is_ok()
+                    }
+                    MessageKind::Tf => StampedTransform::decode_tf(&data, wire).is_ok(),
+                    MessageKind::Other => false,
+                };
+                summary.decoded += usize::from(decoded);
+            }
+        }
+    }
 }

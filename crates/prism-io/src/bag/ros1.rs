@@ -8,7 +8,7 @@
 //! time, and ignores the index records: unindexed bags read too, and a cut bag yields every
 //! message before the cut.
 
-use super::compression::decompress;
+use super::compression::{decompress, decompress_partial};
 use super::{BagEvent, Connection};
 use crate::bag::wire::Wire;
 use std::collections::HashMap;
@@ -20,6 +20,7 @@ pub const MAGIC: &[u8; 13] = b"#ROSBAG V2.0\n";
 /// Record types (the `op` field).
 mod op {
     pub const MESSAGE_DATA: u8 = 0x02;
+    pub const BAG_HEADER: u8 = 0x03;
     pub const CHUNK: u8 = 0x05;
     pub const CONNECTION: u8 = 0x07;
 }
@@ -34,6 +35,11 @@ pub struct Ros1Reader<R: Read> {
     chunk: Vec<u8>,
     chunk_position: usize,
     done: bool,
+    /// Where the bag header says the index section starts (0 while the bag is being
+    /// recorded): a clean end of file before it means the bag was cut.
+    index_position: u64,
+    /// The chunk in memory is the readable part of a cut one: its last record may be partial.
+    cut_chunk: bool,
 }
 
 impl<R: Read> Ros1Reader<R> {
@@ -58,6 +64,8 @@ impl<R: Read> Ros1Reader<R> {
             chunk: Vec::new(),
             chunk_position: 0,
             done: false,
+            index_position: 0,
+            cut_chunk: false,
         })
     }
 
@@ -74,7 +82,8 @@ impl<R: Read> Ros1Reader<R> {
                     }
                     None => {
                         self.chunk_position = chunk.len();
-                        Some(Err("a record runs past the end of its chunk".into()))
+                        (!self.cut_chunk)
+                            .then(|| Err("a record runs past the end of its chunk".into()))
                     }
                 };
                 self.chunk = chunk;
@@ -90,14 +99,30 @@ impl<R: Read> Ros1Reader<R> {
                 Ok(Some(record)) => record,
                 Ok(None) => {
                     self.done = true;
+                    if self.offset < self.index_position {
+                        return Some(Err(format!(
+                            "the bag ends at byte {}, before its index at byte {} (cut short?)",
+                            self.offset, self.index_position
+                        )));
+                    }
                     return None;
                 }
-                Err(error) => {
+                Err((error, cut)) => {
                     self.done = true;
+                    if let Some((header, data)) = cut {
+                        self.salvage_chunk(&header, &data);
+                    }
                     return Some(Err(error));
                 }
             };
-            if header.get("op").and_then(|v| v.first()) == Some(&op::CHUNK) {
+            let opcode = header.get("op").and_then(|v| v.first()).copied();
+            if opcode == Some(op::BAG_HEADER) {
+                self.index_position = header
+                    .get("index_pos")
+                    .and_then(|v| <[u8; 8]>::try_from(v.as_slice()).ok())
+                    .map_or(0, u64::from_le_bytes);
+            }
+            if opcode == Some(op::CHUNK) {
                 if let Err(error) = self.open_chunk(&header, &data) {
                     return Some(Err(format!("chunk before byte {}: {error}; skipped", self.offset)));
                 }
@@ -107,44 +132,69 @@ impl<R: Read> Ros1Reader<R> {
         }
     }
 
-    fn read_block(&mut self, first: bool) -> Result<Option<Vec<u8>>, String> {
+    /// One length-prefixed block; a block cut short is an error with what was read of it.
+    fn read_block(&mut self, first: bool) -> Result<Option<Vec<u8>>, (String, Vec<u8>)> {
         let mut length = [0u8; 4];
         let mut filled = 0;
         while filled < 4 {
             match self.source.read(&mut length[filled..]) {
                 Ok(0) if filled == 0 && first => return Ok(None),
-                Ok(0) => return Err(format!("cut inside the record at byte {}", self.offset)),
+                Ok(0) => {
+                    return Err((format!("cut inside the record at byte {}", self.offset), Vec::new()));
+                }
                 Ok(read) => filled += read,
                 Err(error) if error.kind() == std::io::ErrorKind::Interrupted => {}
-                Err(error) => return Err(format!("read error at byte {}: {error}", self.offset)),
+                Err(error) => {
+                    let reason = format!("read error at byte {}: {error}", self.offset);
+                    return Err((reason, Vec::new()));
+                }
             }
         }
         let length = u32::from_le_bytes(length);
         if length > MAX_BLOCK {
-            return Err(format!("a block of {length} bytes at byte {}: corrupt", self.offset));
+            let reason = format!("a block of {length} bytes at byte {}: corrupt", self.offset);
+            return Err((reason, Vec::new()));
         }
         let mut block = Vec::new();
-        (&mut self.source)
-            .take(u64::from(length))
-            .read_to_end(&mut block)
-            .map_err(|error| format!("read error at byte {}: {error}", self.offset))?;
-        if block.len() < length as usize {
-            return Err(format!("cut inside the record at byte {}", self.offset));
+        let read = (&mut self.source).take(u64::from(length)).read_to_end(&mut block);
+        if read.is_err() || block.len() < length as usize {
+            return Err((format!("cut inside the record at byte {}", self.offset), block));
         }
         self.offset += 4 + u64::from(length);
         Ok(Some(block))
     }
 
-    /// One record: `Ok(None)` at a clean end of file.
-    fn read_record(&mut self) -> Result<Option<(HeaderFields, Vec<u8>)>, String> {
-        let Some(header) = self.read_block(true)? else {
+    /// One record: `Ok(None)` at a clean end of file; a record cut inside its data is an
+    /// error with its header and what was read of the data.
+    #[allow(clippy::type_complexity)]
+    fn read_record(
+        &mut self,
+    ) -> Result<Option<(HeaderFields, Vec<u8>)>, (String, Option<(HeaderFields, Vec<u8>)>)> {
+        let Some(header) = self.read_block(true).map_err(|(reason, _)| (reason, None))? else {
             return Ok(None);
         };
         let header = parse_header(&header).ok_or_else(|| {
-            format!("a record header before byte {} does not parse", self.offset)
+            (format!("a record header before byte {} does not parse", self.offset), None)
         })?;
-        let data = self.read_block(false)?.expect("not the first block");
-        Ok(Some((header, data)))
+        match self.read_block(false) {
+            Ok(data) => Ok(Some((header, data.unwrap_or_default()))),
+            Err((reason, partial)) => Err((reason, Some((header, partial)))),
+        }
+    }
+
+    /// Keeps the complete records of a chunk cut short.
+    fn salvage_chunk(&mut self, header: &HeaderFields, data: &[u8]) {
+        if header.get("op").and_then(|v| v.first()) != Some(&op::CHUNK) {
+            return;
+        }
+        let compression = header
+            .get("compression")
+            .map(|v| String::from_utf8_lossy(v).into_owned())
+            .unwrap_or_default();
+        let size = field_u32(header, "size").unwrap_or(0);
+        self.chunk = decompress_partial(&compression, data, u64::from(size));
+        self.chunk_position = 0;
+        self.cut_chunk = true;
     }
 
     fn open_chunk(&mut self, header: &HeaderFields, data: &[u8]) -> Result<(), String> {
