@@ -1,7 +1,8 @@
 //! `prism-topomap`: online topological mapping from laser logs and simulated robots.
 
 use prism_cli::{
-    benchmarks, diagnosis, eval_matrix, export, metrics, picture, plan_picture, run_log, sim_run,
+    benchmarks, convert, diagnosis, eval_matrix, export, foxglove, metrics, picture, plan_picture,
+    run_log, sim_run,
 };
 
 use anyhow::{Context, Result, bail};
@@ -142,6 +143,10 @@ enum Command {
         /// Continue this map instead of starting from scratch.
         #[arg(long)]
         map: Option<PathBuf>,
+        /// Also write the run for Foxglove (MCAP with foxglove.SceneUpdate of the graph,
+        /// FrameTransform, Grid and LaserScan).
+        #[arg(long)]
+        mcap_out: Option<PathBuf>,
         /// Hide the progress bar.
         #[arg(long)]
         quiet: bool,
@@ -156,6 +161,22 @@ enum Command {
         /// Write frames.csv (the location and pose of every frame) here.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Also write the run for Foxglove (as for `map`).
+        #[arg(long)]
+        mcap_out: Option<PathBuf>,
+        /// Hide the progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Write a log, run folder or bag as a ROS 2 bag in MCAP (/scan or /points, /odom, /tf,
+    /// /tf_static, and /ground_truth when the input has reference poses), for ROS tools and
+    /// Foxglove. A corrected log's odometry is synthesized with --noise and --seed, as `map`
+    /// would see it.
+    Convert {
+        #[command(flatten)]
+        log: LogArgs,
+        /// Output file (.mcap).
+        out: PathBuf,
         /// Hide the progress bar.
         #[arg(long)]
         quiet: bool,
@@ -397,15 +418,23 @@ fn run(cli: Cli) -> Result<()> {
             log,
             out,
             map,
+            mcap_out,
             quiet,
-        } => map_log(config, &log, &out, map.as_deref(), quiet),
+        } => map_log(config, &log, &out, map.as_deref(), mcap_out.as_deref(), quiet),
         Command::Localize {
             map,
             log,
             out,
+            mcap_out,
             quiet,
-        } => localize(config, &map, &log, out.as_deref(), quiet),
+        } => localize(config, &map, &log, out.as_deref(), mcap_out.as_deref(), quiet),
         Command::Info { map } => info(&map),
+        Command::Convert { log, out, quiet } => {
+            let loaded = log.load(&config.clock)?;
+            let written = convert::convert(&loaded, &out, !quiet)?;
+            println!("wrote {written} frames to {} (ROS 2 MCAP)", out.display());
+            Ok(())
+        }
         Command::Sim {
             world,
             out,
@@ -485,9 +514,11 @@ fn map_log(
     args: &LogArgs,
     out: &Path,
     continue_from: Option<&Path>,
+    mcap_out: Option<&Path>,
     quiet: bool,
 ) -> Result<()> {
     let loaded = args.load(&config.clock)?;
+    let mut foxglove = mcap_out.map(foxglove::FoxgloveWriter::create).transpose()?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let mut mapper = match continue_from {
         Some(path) => {
@@ -505,6 +536,9 @@ fn map_log(
         loaded.len(),
         !quiet,
         |mapper, frame| {
+            if let Some(writer) = foxglove.as_mut() {
+                writer.frame(mapper, frame)?;
+            }
             if autosave_period > 0.0
                 && frame.stamp - last_save >= autosave_period
                 && !mapper.map().is_empty()
@@ -521,6 +555,10 @@ fn map_log(
         },
     )?;
     prism_topomap::map_file::save(&map_path, &mapper.map_contents())?;
+    if let (Some(writer), Some(path)) = (foxglove, mcap_out) {
+        writer.finish(&mapper)?;
+        println!("wrote {} (open it in Foxglove)", path.display());
+    }
     export::write_graph_json(mapper.map(), &out.join("graph.json"))?;
     export::write_frames_csv(&record.frames, &out.join("frames.csv"))?;
     match sim_run::read_world(&args.log) {
@@ -551,19 +589,28 @@ fn localize(
     map_path: &Path,
     args: &LogArgs,
     out: Option<&Path>,
+    mcap_out: Option<&Path>,
     quiet: bool,
 ) -> Result<()> {
     let contents = prism_topomap::map_file::load(map_path)?;
     let loaded = args.load(&config.clock)?;
     let mut mapper =
         Mapper::from_contents(config, contents, Mode::Localization).map_err(anyhow::Error::msg)?;
+    let mut foxglove = mcap_out.map(foxglove::FoxgloveWriter::create).transpose()?;
     let record = run_log::run(
         &mut mapper,
         loaded.frames(),
         loaded.len(),
         !quiet,
-        |_, _| Ok(()),
+        |mapper, frame| match foxglove.as_mut() {
+            Some(writer) => writer.frame(mapper, frame),
+            None => Ok(()),
+        },
     )?;
+    if let (Some(writer), Some(path)) = (foxglove, mcap_out) {
+        writer.finish(&mapper)?;
+        println!("wrote {} (open it in Foxglove)", path.display());
+    }
     let localized = record
         .frames
         .iter()

@@ -73,13 +73,19 @@ fn every_bag_holds_the_frames_of_its_log() {
     }
 }
 
-/// The log's frames as a bag stores them: beam angles in `float32`, the pose itself as the
-/// odometry.
-fn as_stored_in_a_bag(mut frame: Frame) -> Frame {
+/// A frame's beam angles in `float32`, as `sensor_msgs/LaserScan` stores them.
+fn angles_as_float32(mut frame: Frame) -> Frame {
     if let RangeData::Scan(scan) = &mut frame.range {
         scan.angle_min = f64::from(scan.angle_min as f32);
         scan.angle_increment = f64::from(scan.angle_increment as f32);
     }
+    frame
+}
+
+/// The log's frames as the fixture bags store them: beam angles in `float32`, the pose itself
+/// as the odometry.
+fn as_stored_in_a_bag(frame: Frame) -> Frame {
+    let mut frame = angles_as_float32(frame);
     frame.odom_from_base = frame.truth.unwrap();
     frame
 }
@@ -278,4 +284,31 @@ fn a_point_cloud_topic_maps_too() {
     assert!(frames.iter().all(|f| matches!(&f.range, RangeData::Cloud(c) if c.points.len() > 50)));
     let mapper = map(frames.into_iter());
     assert!(!mapper.map().is_empty());
+}
+
+#[test]
+fn a_converted_log_reads_back_as_the_log() {
+    let source = OdometrySource {
+        kind: LogKind::Corrected,
+        noise: NoiseLevel::Large,
+        seed: 0,
+    };
+    let log = run_log::load(&common::intel_excerpt(), source, &Config::default().clock).unwrap();
+    let path = scratch("convert").join("intel.mcap");
+    let written = prism_cli::convert::convert(&log, &path, false).unwrap();
+    assert_eq!(written, log.len());
+    let bag = load_bag(&path, &with_reference());
+    let frames: Vec<Frame> = bag.frames().map(|f| f.into_owned()).collect();
+    let expected: Vec<Frame> = log.frames().map(|f| f.into_owned()).collect();
+    assert_eq!(frames.len(), expected.len());
+    for (a, b) in frames.iter().zip(&expected) {
+        assert!((a.stamp - b.stamp).abs() < 1e-6);
+        assert!(a.odom_from_base.distance_to(&b.odom_from_base) < 1e-9);
+        assert!(a.odom_from_base.angle_to(&b.odom_from_base) < 1e-9);
+        assert!(a.truth.unwrap().distance_to(&b.truth.unwrap()) < 1e-9);
+        assert_eq!(scan(a).ranges, scan(b).ranges);
+    }
+    let from_log = map(expected.into_iter().map(angles_as_float32));
+    let from_bag = map(frames.into_iter());
+    assert_same_graph(from_bag.map(), from_log.map(), "converted");
 }

@@ -1,5 +1,5 @@
-//! An MCAP writer (<https://mcap.dev/spec>): stored (uncompressed) chunks of about 1 MB, each
-//! followed by its message indexes, and a summary section (schemas, channels, statistics,
+//! An MCAP writer (<https://mcap.dev/spec>): chunks of about 1 MB (stored, or zstd-compressed
+//! with [`McapWriter::compressed`]), each followed by its message indexes, and a summary section (schemas, channels, statistics,
 //! chunk indexes, summary offsets) so that viewers such as Foxglove seek in the file.
 
 use super::mcap_read::{MAGIC, op};
@@ -83,6 +83,8 @@ pub struct McapWriter<W: Write + Seek> {
     time_span: Option<(u64, u64)>,
     /// Schemas and channels written into the current chunk already.
     announced: (Vec<bool>, Vec<bool>),
+    /// Chunks are zstd-compressed.
+    zstd: bool,
 }
 
 impl<W: Write + Seek> McapWriter<W> {
@@ -102,7 +104,14 @@ impl<W: Write + Seek> McapWriter<W> {
             sequence: 0,
             time_span: None,
             announced: (Vec::new(), Vec::new()),
+            zstd: false,
         })
+    }
+
+    /// Compresses the chunks with zstd (pure Rust, its fastest level).
+    pub fn compressed(mut self) -> Self {
+        self.zstd = true;
+        self
     }
 
     /// Registers a schema (`name`, e.g. `sensor_msgs/msg/LaserScan`; `encoding`, e.g.
@@ -206,15 +215,21 @@ impl<W: Write + Seek> McapWriter<W> {
         self.announced.0.iter_mut().for_each(|a| *a = false);
         self.announced.1.iter_mut().for_each(|a| *a = false);
         let chunk_start = self.out.stream_position()?;
+        let (compression, stored) = if self.zstd {
+            let level = ruzstd::encoding::CompressionLevel::Fastest;
+            ("zstd", ruzstd::encoding::compress_to_vec(&chunk.records[..], level))
+        } else {
+            ("", chunk.records.clone())
+        };
         let mut fields = Record::default();
         fields
             .u64(chunk.start)
             .u64(chunk.end)
             .u64(chunk.records.len() as u64)
             .u32(crc32fast::hash(&chunk.records))
-            .string("")
-            .u64(chunk.records.len() as u64)
-            .bytes(&chunk.records);
+            .string(compression)
+            .u64(stored.len() as u64)
+            .bytes(&stored);
         let chunk_record = record(op::CHUNK, &fields);
         self.out.write_all(&chunk_record)?;
         let index_start = chunk_start + chunk_record.len() as u64;
@@ -240,8 +255,8 @@ impl<W: Write + Seek> McapWriter<W> {
             .u32(index_offsets.0.len() as u32)
             .bytes(&index_offsets.0)
             .u64(written)
-            .string("")
-            .u64(chunk.records.len() as u64)
+            .string(compression)
+            .u64(stored.len() as u64)
             .u64(chunk.records.len() as u64);
         self.chunk_indexes.push(record(op::CHUNK_INDEX, &chunk_index));
         Ok(())
