@@ -312,3 +312,30 @@ fn a_converted_log_reads_back_as_the_log() {
     let from_bag = map(frames.into_iter());
     assert_same_graph(from_bag.map(), from_log.map(), "converted");
 }
+
+#[test]
+fn a_bag_localizes_in_the_map_of_its_log() {
+    let mapper = map(source_log().frames().map(|f| as_stored_in_a_bag(f.into_owned())));
+    let contents = mapper.map_contents();
+    let mut localizer =
+        Mapper::from_contents(Config::default(), contents, prism_topomap::Mode::Localization)
+            .unwrap();
+    let bag = load_bag(&common::fixture("intel-excerpt-ros2"), &with_reference());
+    let record = run_log::run(&mut localizer, bag.frames(), bag.len(), false, |_, _| Ok(())).unwrap();
+    let reference = record.reference().unwrap();
+    // Placed within 1 m of the reference: the location's reference pose composed with the
+    // tracked pose in it.
+    let placed = record
+        .frames
+        .iter()
+        .zip(&reference)
+        .filter(|(f, truth)| {
+            f.location.is_some_and(|l| {
+                let world_from_location = localizer.map().locations()[l].truth.unwrap();
+                (world_from_location * f.location_from_base).distance_to(truth) < 1.0
+            })
+        })
+        .count();
+    assert_eq!(localizer.map().len(), mapper.map().len(), "localization adds no location");
+    assert!(placed as f64 >= 0.95 * record.frames.len() as f64, "{placed} of {}", record.frames.len());
+}
