@@ -213,8 +213,9 @@ enum Command {
     /// parallel. Prints Markdown tables; writes OUT/results.json, OUT/table_v.md,
     /// OUT/table_vi.md and one picture per run.
     Eval {
-        /// Worlds, comma-separated (procedural[:SEED], house_expo:ID, PNG plans, HouseExpo
-        /// .json). Default: procedural:0,1,2 and the built-in house_expo:0000,1451.
+        /// Worlds, comma-separated (procedural[:SEED], house_expo:ID, PNG plans as
+        /// PLAN.png@WIDTHxHEIGHT in metres, ROS map_server maps (.yaml), HouseExpo .json).
+        /// Default: procedural:0,1,2 and the built-in house_expo:0000,1451.
         #[arg(long, value_delimiter = ',')]
         worlds: Vec<String>,
         /// Noise levels, comma-separated.
@@ -310,7 +311,8 @@ enum BenchTarget {
 #[derive(clap::Args, Clone)]
 struct WorldArgs {
     /// The building: `procedural[:SEED]`, a built-in HouseExpo plan (`house_expo:0000`,
-    /// `house_expo:1451`), a PNG floor plan (dark = wall) or a HouseExpo .json.
+    /// `house_expo:1451`), a PNG floor plan (dark = wall; `PLAN.png@WxH` or --size), a ROS
+    /// map_server map (`map.yaml` with its PGM or PNG) or a HouseExpo .json.
     #[arg(default_value = "procedural:0")]
     world: String,
     /// Metric size of a PNG plan, WIDTHxHEIGHT in metres (known for the plans in

@@ -11,6 +11,7 @@ mod appearance;
 mod clutter;
 pub mod floorplan;
 pub mod house_expo;
+pub mod ros_map;
 pub mod procedural;
 pub mod spec;
 mod workspace;

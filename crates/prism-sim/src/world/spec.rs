@@ -1,5 +1,6 @@
 //! Worlds named by a spec string: `procedural[:SEED]`, a built-in HouseExpo plan
-//! (`house_expo:ID`), a PNG plan or a HouseExpo `.json`.
+//! (`house_expo:ID`), a PNG plan (`PLAN.png`, or `PLAN.png@WxH` with its metric size), a ROS
+//! `map_server` map (`.yaml`) or a HouseExpo `.json`.
 
 use super::procedural::{ProceduralConfig, generate};
 use super::{World, WorldError, floorplan, house_expo};
@@ -34,7 +35,10 @@ pub fn load(
     }
     let mut world = match spec.strip_prefix("house_expo:") {
         Some(id) => house_expo::load_built_in(id, PLAN_RESOLUTION)?,
-        None => load_plan(Path::new(spec), size)?,
+        None => {
+            let (path, spec_size) = split_size(spec).map_err(invalid)?;
+            load_plan(Path::new(path), size.or(spec_size))?
+        }
     };
     if max_clutter_per_room > 0 {
         world.add_clutter(max_clutter_per_room, clutter_seed);
@@ -42,7 +46,22 @@ pub fn load(
     Ok(world)
 }
 
-/// A PNG plan (metric `size` in metres, or known) or a HouseExpo `.json` file.
+/// `PLAN.png@WxH` → (`PLAN.png`, its size in metres); other specs are returned as they are.
+fn split_size(spec: &str) -> Result<(&str, Option<[f64; 2]>), String> {
+    let Some((path, size)) = spec.rsplit_once('@') else {
+        return Ok((spec, None));
+    };
+    let (w, h) = size
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("{size:?}: expected PLAN.png@WIDTHxHEIGHT in metres"))?;
+    let parse = |v: &str| v.trim().parse::<f64>().ok().filter(|v| v.is_finite() && *v > 0.0);
+    match (parse(w), parse(h)) {
+        (Some(w), Some(h)) => Ok((path, Some([w, h]))),
+        _ => Err(format!("{size:?}: expected positive metres, e.g. 40x18")),
+    }
+}
+
+/// A PNG plan (metric `size` in metres, or known), a ROS map (`.yaml`) or a HouseExpo `.json`.
 fn load_plan(path: &Path, size: Option<[f64; 2]>) -> Result<World, WorldError> {
     let invalid = |reason: String| WorldError::Invalid {
         path: path.display().to_string(),
@@ -60,11 +79,12 @@ fn load_plan(path: &Path, size: Option<[f64; 2]>) -> Result<World, WorldError> {
             floorplan::load_png(path, size, PLAN_RESOLUTION)
         }
         "json" => house_expo::load_json(path, PLAN_RESOLUTION),
+        "yaml" | "yml" => super::ros_map::load(path),
         _ => Err(invalid(unknown())),
     }
 }
 
 fn unknown() -> String {
-    "unknown world: expected procedural[:SEED], house_expo:ID, a .png plan or a HouseExpo .json"
+    "unknown world: expected procedural[:SEED], house_expo:ID, a .png plan (PLAN.png@WxH), a ROS map_server .yaml or a HouseExpo .json"
         .into()
 }
