@@ -116,11 +116,9 @@ fn assert_same_graph(a: &TopoMap, b: &TopoMap, what: &str) {
 fn mapping_a_bag_gives_the_graph_of_its_log() {
     let log = map(source_log().frames().map(|f| as_stored_in_a_bag(f.into_owned())));
     for bag in bags() {
-        let options = BagOptions {
-            odom_topic: Some("/odom".into()),
-            ..BagOptions::default()
-        };
-        let mapped = map(load_bag(&bag, &options).frames().map(|f| f.into_owned()));
+        // Detected: /odom is the one Odometry topic in an odometry frame (/ground_truth's
+        // poses are in `map`).
+        let mapped = map(load_bag(&bag, &BagOptions::default()).frames().map(|f| f.into_owned()));
         assert_same_graph(mapped.map(), log.map(), &bag.display().to_string());
     }
 }

@@ -801,11 +801,14 @@ fn choose_odometry(
         .as_deref()
         .is_some_and(|t| t == "/tf" || t == "tf");
     if !use_tf {
-        let candidates: Vec<TopicSummary> = topics
+        let mut candidates: Vec<TopicSummary> = topics
             .iter()
             .filter(|t| Some(&t.connection.topic) != options.reference_topic.as_ref())
             .cloned()
             .collect();
+        if options.odom_topic.is_none() {
+            prefer_odom_frame(&mut candidates, pass);
+        }
         let odometry = choose_topic(
             &candidates,
             options.odom_topic.as_deref(),
@@ -835,6 +838,25 @@ fn choose_odometry(
         }
     }
     odometry_from_tf(pass, options)
+}
+
+/// Among several `Odometry` topics, keeps only the one whose poses are given in an odometry
+/// frame (`odom`, `…/odom`, REP 105) when exactly one is: the others (in `map`, `world`, …)
+/// are global poses such as a reference or a localization's output.
+fn prefer_odom_frame(candidates: &mut Vec<TopicSummary>, pass: &FirstPass) {
+    let in_odom_frame = |t: &TopicSummary| {
+        pass.odometry
+            .get(&t.connection.topic)
+            .and_then(|messages| messages.first())
+            .is_some_and(|m| m.header.frame_id.trim_start_matches('/').ends_with("odom"))
+    };
+    let odometry: Vec<&TopicSummary> = candidates
+        .iter()
+        .filter(|t| t.connection.kind == MessageKind::Odometry && t.count > 0)
+        .collect();
+    if odometry.len() > 1 && odometry.iter().filter(|t| in_odom_frame(t)).count() == 1 {
+        candidates.retain(|t| t.connection.kind != MessageKind::Odometry || in_odom_frame(t));
+    }
 }
 
 /// Odometry from `/tf`: the dynamic transform whose child is the base frame, or a frame the
