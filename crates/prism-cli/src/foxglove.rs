@@ -56,7 +56,8 @@ impl FoxgloveWriter {
     /// Creates the file (written as `PATH.partial`, renamed by [`FoxgloveWriter::finish`]).
     pub fn create(path: &Path) -> Result<Self> {
         let partial = path.with_extension("mcap.partial");
-        let file = File::create(&partial).with_context(|| format!("creating {}", partial.display()))?;
+        let file =
+            File::create(&partial).with_context(|| format!("creating {}", partial.display()))?;
         let mut writer = McapWriter::new(BufWriter::new(file), "")?.compressed();
         let mut channel = |name: &str, schema: Value, topic: &str| {
             let id = writer.add_schema(name, "jsonschema", schema.to_string().as_bytes());
@@ -128,8 +129,16 @@ impl FoxgloveWriter {
         let layout = self.publish_graph(map, stamp, false)?;
         if let Some((location, location_from_base)) = mapper.current() {
             let graph_from_location = layout[location];
-            self.write(self.tf, stamp, &transform(stamp, "graph", "location", graph_from_location))?;
-            self.write(self.tf, stamp, &transform(stamp, "location", "base_link", location_from_base))?;
+            self.write(
+                self.tf,
+                stamp,
+                &transform(stamp, "graph", "location", graph_from_location),
+            )?;
+            self.write(
+                self.tf,
+                stamp,
+                &transform(stamp, "location", "base_link", location_from_base),
+            )?;
             if self.shown_location != Some(location) {
                 self.shown_location = Some(location);
                 self.publish_grid(map, location, stamp)?;
@@ -140,7 +149,13 @@ impl FoxgloveWriter {
             let ranges: Vec<Value> = scan
                 .ranges
                 .iter()
-                .map(|&r| if r.is_finite() && r < scan.range_max { json!(r) } else { json!(0.0) })
+                .map(|&r| {
+                    if r.is_finite() && r < scan.range_max {
+                        json!(r)
+                    } else {
+                        json!(0.0)
+                    }
+                })
                 .collect();
             let message = json!({
                 "timestamp": time(stamp),

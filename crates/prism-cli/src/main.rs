@@ -88,6 +88,11 @@ struct LogArgs {
     /// e.g. from a motion-capture system or an offline SLAM), for `eval-log` and the figures.
     #[arg(long, help_heading = "ROS bags")]
     reference_topic: Option<String>,
+    /// Bags: a camera topic (sensor_msgs/Image or CompressedImage, PNG or JPEG) whose latest
+    /// image within 0.5 s of each scan goes with its frame, for place recognition with
+    /// images; repeat it for several cameras.
+    #[arg(long = "image-topic", help_heading = "ROS bags")]
+    image_topics: Vec<String>,
 }
 
 impl LogArgs {
@@ -97,6 +102,7 @@ impl LogArgs {
             odom_topic: self.odom_topic.clone(),
             base_frame: self.base_frame.clone(),
             reference_topic: self.reference_topic.clone(),
+            image_topics: self.image_topics.clone(),
         }
     }
 
@@ -422,14 +428,28 @@ fn run(cli: Cli) -> Result<()> {
             map,
             mcap_out,
             quiet,
-        } => map_log(config, &log, &out, map.as_deref(), mcap_out.as_deref(), quiet),
+        } => map_log(
+            config,
+            &log,
+            &out,
+            map.as_deref(),
+            mcap_out.as_deref(),
+            quiet,
+        ),
         Command::Localize {
             map,
             log,
             out,
             mcap_out,
             quiet,
-        } => localize(config, &map, &log, out.as_deref(), mcap_out.as_deref(), quiet),
+        } => localize(
+            config,
+            &map,
+            &log,
+            out.as_deref(),
+            mcap_out.as_deref(),
+            quiet,
+        ),
         Command::Info { map } => info(&map),
         Command::Convert { log, out, quiet } => {
             let loaded = log.load(&config.clock)?;

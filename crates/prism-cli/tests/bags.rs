@@ -5,8 +5,8 @@ mod common;
 
 use prism_cli::run_log::{self, LoadedLog, OdometrySource};
 use prism_io::{BagOptions, LogKind};
-use prism_topomap::odometry_noise::NoiseLevel;
 use prism_topomap::graph::TopoMap;
+use prism_topomap::odometry_noise::NoiseLevel;
 use prism_topomap::{Config, Frame, Mapper, RangeData};
 use std::path::PathBuf;
 
@@ -36,7 +36,7 @@ fn source_log() -> LoadedLog {
     run_log::load(&common::intel_excerpt(), source, &Config::default().clock).unwrap()
 }
 
-fn load_bag(path: &PathBuf, options: &BagOptions) -> LoadedLog {
+fn load_bag(path: &std::path::Path, options: &BagOptions) -> LoadedLog {
     let source = OdometrySource {
         kind: LogKind::Raw,
         noise: NoiseLevel::Zero,
@@ -56,7 +56,10 @@ fn scan(frame: &Frame) -> &prism_topomap::LaserScan {
 fn every_bag_holds_the_frames_of_its_log() {
     let log: Vec<Frame> = source_log().frames().map(|f| f.into_owned()).collect();
     for bag in bags() {
-        let frames: Vec<Frame> = load_bag(&bag, &with_reference()).frames().map(|f| f.into_owned()).collect();
+        let frames: Vec<Frame> = load_bag(&bag, &with_reference())
+            .frames()
+            .map(|f| f.into_owned())
+            .collect();
         assert_eq!(frames.len(), log.len(), "{}", bag.display());
         let mut worst = [0.0f64; 5];
         for (a, b) in frames.iter().zip(&log) {
@@ -65,11 +68,17 @@ fn every_bag_holds_the_frames_of_its_log() {
             worst[0] = worst[0].max((a.stamp - b.stamp).abs());
             worst[1] = worst[1].max(a.odom_from_base.distance_to(&b.odom_from_base));
             worst[2] = worst[2].max(a.odom_from_base.angle_to(&b.odom_from_base));
-            worst[3] = worst[3].max((sa.angle_min - sb.angle_min).abs() + (sa.angle_increment - sb.angle_increment).abs());
+            worst[3] = worst[3].max(
+                (sa.angle_min - sb.angle_min).abs()
+                    + (sa.angle_increment - sb.angle_increment).abs(),
+            );
             worst[4] = worst[4].max(a.truth.unwrap().distance_to(&b.truth.unwrap()));
             assert_eq!(sa.range_max, sb.range_max);
         }
-        eprintln!("{}: stamp, odom m, odom rad, angles, truth m: {worst:?}", bag.display());
+        eprintln!(
+            "{}: stamp, odom m, odom rad, angles, truth m: {worst:?}",
+            bag.display()
+        );
     }
 }
 
@@ -114,11 +123,15 @@ fn assert_same_graph(a: &TopoMap, b: &TopoMap, what: &str) {
 
 #[test]
 fn mapping_a_bag_gives_the_graph_of_its_log() {
-    let log = map(source_log().frames().map(|f| as_stored_in_a_bag(f.into_owned())));
+    let log = map(source_log()
+        .frames()
+        .map(|f| as_stored_in_a_bag(f.into_owned())));
     for bag in bags() {
         // Detected: /odom is the one Odometry topic in an odometry frame (/ground_truth's
         // poses are in `map`).
-        let mapped = map(load_bag(&bag, &BagOptions::default()).frames().map(|f| f.into_owned()));
+        let mapped = map(load_bag(&bag, &BagOptions::default())
+            .frames()
+            .map(|f| f.into_owned()));
         assert_same_graph(mapped.map(), log.map(), &bag.display().to_string());
     }
 }
@@ -130,9 +143,35 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
+/// A CDR `sensor_msgs/Image` (`rgb8`, 2 × 1 pixels) or, `compressed`, a
+/// `sensor_msgs/CompressedImage` of the same pixels as PNG.
+fn camera_message(stamp_ns: i64, compressed: bool) -> Vec<u8> {
+    let pixels = vec![200, 10, 10, 10, 200, 10];
+    let mut encoder = prism_io::bag::wire::Encoder::new();
+    encoder.time_ns(stamp_ns);
+    encoder.string("camera");
+    if compressed {
+        let mut png = Vec::new();
+        image::RgbImage::from_raw(2, 1, pixels)
+            .unwrap()
+            .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+            .unwrap();
+        encoder.string("png");
+        encoder.bytes(&png);
+    } else {
+        encoder.u32(1);
+        encoder.u32(2);
+        encoder.string("rgb8");
+        encoder.u8(0);
+        encoder.u32(6);
+        encoder.bytes(&pixels);
+    }
+    encoder.finish()
+}
+
 /// An MCAP bag of the excerpt's first 30 scans on each of `scan_topics`, with `/odom` when
-/// `odometry` is set.
-fn write_mcap(path: &std::path::Path, scan_topics: &[&str], odometry: bool) {
+/// `odometry` is set and, with `cameras`, `/camera/raw` and `/camera/compressed` images.
+fn write_mcap(path: &std::path::Path, scan_topics: &[&str], odometry: bool, cameras: bool) {
     use prism_io::bag::mcap_write::McapWriter;
     use prism_io::bag::messages::{Header, LaserScanMsg, StampedTransform, Transform3};
     let file = std::fs::File::create(path).unwrap();
@@ -144,6 +183,10 @@ fn write_mcap(path: &std::path::Path, scan_topics: &[&str], odometry: bool) {
         .map(|topic| writer.add_channel(scan_schema, topic, "cdr"))
         .collect();
     let odom = writer.add_channel(odom_schema, "/odom", "cdr");
+    let raw_schema = writer.add_schema("sensor_msgs/msg/Image", "ros2msg", b"");
+    let compressed_schema = writer.add_schema("sensor_msgs/msg/CompressedImage", "ros2msg", b"");
+    let raw = writer.add_channel(raw_schema, "/camera/raw", "cdr");
+    let compressed = writer.add_channel(compressed_schema, "/camera/compressed", "cdr");
     for frame in source_log().frames().take(30) {
         let stamp_ns = (frame.stamp * 1e9) as i64;
         let header = Header {
@@ -160,8 +203,18 @@ fn write_mcap(path: &std::path::Path, scan_topics: &[&str], odometry: bool) {
             range_max: s.range_max,
             ranges: s.ranges.clone(),
         };
+        if cameras {
+            writer
+                .write(raw, stamp_ns as u64, &camera_message(stamp_ns, false))
+                .unwrap();
+            writer
+                .write(compressed, stamp_ns as u64, &camera_message(stamp_ns, true))
+                .unwrap();
+        }
         for &channel in &scans {
-            writer.write(channel, stamp_ns as u64, &message.encode()).unwrap();
+            writer
+                .write(channel, stamp_ns as u64, &message.encode())
+                .unwrap();
         }
         if odometry {
             let odometry = StampedTransform {
@@ -172,7 +225,9 @@ fn write_mcap(path: &std::path::Path, scan_topics: &[&str], odometry: bool) {
                 child_frame: "base_link".into(),
                 transform: Transform3::from_pose2(frame.odom_from_base),
             };
-            writer.write(odom, stamp_ns as u64, &odometry.encode_odometry()).unwrap();
+            writer
+                .write(odom, stamp_ns as u64, &odometry.encode_odometry())
+                .unwrap();
         }
     }
     writer.finish().unwrap();
@@ -193,18 +248,24 @@ fn open_error(path: &std::path::Path, options: &BagOptions) -> String {
 #[test]
 fn a_bag_without_odometry_says_so_and_lists_its_topics() {
     let path = scratch("no-odometry").join("scans.mcap");
-    write_mcap(&path, &["/scan"], false);
+    write_mcap(&path, &["/scan"], false, false);
     let error = open_error(&path, &BagOptions::default());
     assert!(error.contains("no odometry"), "{error}");
-    assert!(error.contains("/scan [sensor_msgs/msg/LaserScan] 30 messages"), "{error}");
+    assert!(
+        error.contains("/scan [sensor_msgs/msg/LaserScan] 30 messages"),
+        "{error}"
+    );
 }
 
 #[test]
 fn two_scan_topics_need_a_choice() {
     let path = scratch("two-scans").join("two.mcap");
-    write_mcap(&path, &["/scan_front", "/scan_rear"], true);
+    write_mcap(&path, &["/scan_front", "/scan_rear"], true, false);
     let error = open_error(&path, &BagOptions::default());
-    assert!(error.contains("2 candidate scan topics (/scan_front, /scan_rear)"), "{error}");
+    assert!(
+        error.contains("2 candidate scan topics (/scan_front, /scan_rear)"),
+        "{error}"
+    );
     assert!(error.contains("--scan-topic"), "{error}");
     let chosen = BagOptions {
         scan_topic: Some("/scan_rear".into()),
@@ -221,13 +282,19 @@ fn a_topic_of_the_wrong_type_is_refused() {
         ..BagOptions::default()
     };
     let error = open_error(&bag, &wrong_scan);
-    assert!(error.contains("/odom carries nav_msgs/Odometry, not a scan message"), "{error}");
+    assert!(
+        error.contains("/odom carries nav_msgs/Odometry, not a scan message"),
+        "{error}"
+    );
     let wrong_odometry = BagOptions {
         odom_topic: Some("/scan".into()),
         ..BagOptions::default()
     };
     let error = open_error(&bag, &wrong_odometry);
-    assert!(error.contains("/scan carries sensor_msgs/LaserScan, not a odometry message"), "{error}");
+    assert!(
+        error.contains("/scan carries sensor_msgs/LaserScan, not a odometry message"),
+        "{error}"
+    );
     let missing = BagOptions {
         scan_topic: Some("/front_laser".into()),
         ..BagOptions::default()
@@ -235,12 +302,18 @@ fn a_topic_of_the_wrong_type_is_refused() {
     assert!(open_error(&bag, &missing).contains("no topic /front_laser"));
     let not_a_bag = scratch("not-a-bag").join("log.bag");
     std::fs::write(&not_a_bag, "FLASER 3 1 2 3\n").unwrap();
-    assert!(open_error(&not_a_bag, &BagOptions::default()).contains("a ROS 1 .bag or a ROS 2 MCAP bag was expected"));
+    assert!(
+        open_error(&not_a_bag, &BagOptions::default())
+            .contains("a ROS 1 .bag or a ROS 2 MCAP bag was expected")
+    );
 }
 
 #[test]
 fn a_cut_bag_maps_what_is_readable_and_says_so() {
-    for name in ["intel-excerpt.bag", "intel-excerpt-ros2/intel-excerpt-ros2.mcap"] {
+    for name in [
+        "intel-excerpt.bag",
+        "intel-excerpt-ros2/intel-excerpt-ros2.mcap",
+    ] {
         let bytes = std::fs::read(common::fixture(name)).unwrap();
         let path = scratch("cut").join(name.rsplit('/').next().unwrap());
         std::fs::write(&path, &bytes[..bytes.len() * 7 / 10]).unwrap();
@@ -249,12 +322,17 @@ fn a_cut_bag_maps_what_is_readable_and_says_so() {
             noise: NoiseLevel::Zero,
             seed: 0,
         };
-        let loaded = run_log::load_input(&path, source, &with_reference(), &Config::default().clock)
-            .unwrap();
+        let loaded =
+            run_log::load_input(&path, source, &with_reference(), &Config::default().clock)
+                .unwrap();
         let run_log::FrameSource::Bag(bag, _) = &loaded.source else {
             panic!("not read as a bag");
         };
-        assert!(bag.truncated.as_deref().unwrap_or("").contains("cut"), "{:?}", bag.truncated);
+        assert!(
+            bag.truncated.as_deref().unwrap_or("").contains("cut"),
+            "{:?}",
+            bag.truncated
+        );
         let frames = loaded.frames().count();
         assert!((100..300).contains(&frames), "{name}: {frames} frames");
         let mapper = map(loaded.frames().map(|f| f.into_owned()));
@@ -266,7 +344,10 @@ fn a_cut_bag_maps_what_is_readable_and_says_so() {
     let path = scratch("cut").join("zstd.mcap");
     std::fs::write(&path, &bytes[..bytes.len() * 7 / 10]).unwrap();
     let error = open_error(&path, &BagOptions::default());
-    assert!(error.contains("reading stopped early") && error.contains("cut"), "{error}");
+    assert!(
+        error.contains("reading stopped early") && error.contains("cut"),
+        "{error}"
+    );
 }
 
 #[test]
@@ -279,7 +360,11 @@ fn a_point_cloud_topic_maps_too() {
     let loaded = load_bag(&common::fixture("intel-excerpt.bag"), &options);
     assert_eq!(loaded.len(), 60);
     let frames: Vec<Frame> = loaded.frames().map(|f| f.into_owned()).collect();
-    assert!(frames.iter().all(|f| matches!(&f.range, RangeData::Cloud(c) if c.points.len() > 50)));
+    assert!(
+        frames
+            .iter()
+            .all(|f| matches!(&f.range, RangeData::Cloud(c) if c.points.len() > 50))
+    );
     let mapper = map(frames.into_iter());
     assert!(!mapper.map().is_empty());
 }
@@ -313,13 +398,25 @@ fn a_converted_log_reads_back_as_the_log() {
 
 #[test]
 fn a_bag_localizes_in_the_map_of_its_log() {
-    let mapper = map(source_log().frames().map(|f| as_stored_in_a_bag(f.into_owned())));
+    let mapper = map(source_log()
+        .frames()
+        .map(|f| as_stored_in_a_bag(f.into_owned())));
     let contents = mapper.map_contents();
-    let mut localizer =
-        Mapper::from_contents(Config::default(), contents, prism_topomap::Mode::Localization)
-            .unwrap();
+    let mut localizer = Mapper::from_contents(
+        Config::default(),
+        contents,
+        prism_topomap::Mode::Localization,
+    )
+    .unwrap();
     let bag = load_bag(&common::fixture("intel-excerpt-ros2"), &with_reference());
-    let record = run_log::run(&mut localizer, bag.frames(), bag.len(), false, |_, _| Ok(())).unwrap();
+    let record = run_log::run(
+        &mut localizer,
+        bag.frames(),
+        bag.len(),
+        false,
+        |_, _| Ok(()),
+    )
+    .unwrap();
     let reference = record.reference().unwrap();
     // Placed within 1 m of the reference: the location's reference pose composed with the
     // tracked pose in it.
@@ -334,6 +431,49 @@ fn a_bag_localizes_in_the_map_of_its_log() {
             })
         })
         .count();
-    assert_eq!(localizer.map().len(), mapper.map().len(), "localization adds no location");
-    assert!(placed as f64 >= 0.95 * record.frames.len() as f64, "{placed} of {}", record.frames.len());
+    assert_eq!(
+        localizer.map().len(),
+        mapper.map().len(),
+        "localization adds no location"
+    );
+    assert!(
+        placed as f64 >= 0.95 * record.frames.len() as f64,
+        "{placed} of {}",
+        record.frames.len()
+    );
+}
+
+#[test]
+fn camera_topics_attach_their_images_to_the_frames() {
+    let path = scratch("cameras").join("cameras.mcap");
+    write_mcap(&path, &["/scan"], true, true);
+    let without = load_bag(&path, &BagOptions::default());
+    assert!(
+        without.frames().all(|f| f.images.is_empty()),
+        "no image unless asked for"
+    );
+    let options = BagOptions {
+        image_topics: vec!["/camera/raw".into(), "/camera/compressed".into()],
+        ..BagOptions::default()
+    };
+    let frames: Vec<Frame> = load_bag(&path, &options)
+        .frames()
+        .map(|f| f.into_owned())
+        .collect();
+    assert_eq!(frames.len(), 30);
+    for frame in &frames {
+        let names: Vec<&str> = frame.images.iter().map(|i| i.name.as_str()).collect();
+        assert_eq!(names, ["/camera/compressed", "/camera/raw"]);
+        assert!(
+            frame
+                .images
+                .iter()
+                .all(|i| i.rgb == [200, 10, 10, 10, 200, 10])
+        );
+    }
+    let wrong = BagOptions {
+        image_topics: vec!["/odom".into()],
+        ..BagOptions::default()
+    };
+    assert!(open_error(&path, &wrong).contains("not a camera message"));
 }

@@ -42,7 +42,9 @@ fn a_run_written_for_foxglove_reads_back_with_its_schemas() {
                 assert_eq!(connection.encoding, "json");
                 topics.insert(id, (connection.topic, connection.type_name));
             }
-            BagEvent::Message { connection, data, .. } => {
+            BagEvent::Message {
+                connection, data, ..
+            } => {
                 let (topic, _) = &topics[&connection];
                 let value: serde_json::Value = serde_json::from_slice(&data).unwrap();
                 messages.entry(topic.clone()).or_default().push(value);
@@ -60,15 +62,25 @@ fn a_run_written_for_foxglove_reads_back_with_its_schemas() {
     assert_eq!(schemas["/scan"], "foxglove.LaserScan");
 
     let frames = record.frames.len();
-    let localized = record.frames.iter().filter(|f| f.location.is_some()).count();
+    let localized = record
+        .frames
+        .iter()
+        .filter(|f| f.location.is_some())
+        .count();
     assert_eq!(messages["/scan"].len(), frames);
     assert_eq!(messages["/tf"].len(), 2 * localized);
-    assert_eq!(counts, [0, 1, 2, 3].map(|i| messages[["/graph", "/tf", "/location_grid", "/scan"][i]].len()));
+    assert_eq!(
+        counts,
+        [0, 1, 2, 3].map(|i| messages[["/graph", "/tf", "/location_grid", "/scan"][i]].len())
+    );
     // Every location has been entered, so each grid has been shown at least once.
     assert!(messages["/location_grid"].len() >= mapper.map().len());
     let last_graph = messages["/graph"].last().unwrap();
     let entity = &last_graph["entities"][0];
-    assert_eq!(entity["spheres"].as_array().unwrap().len(), mapper.map().len());
+    assert_eq!(
+        entity["spheres"].as_array().unwrap().len(),
+        mapper.map().len()
+    );
     assert_eq!(
         entity["lines"][0]["points"].as_array().unwrap().len(),
         2 * mapper.map().edge_count()

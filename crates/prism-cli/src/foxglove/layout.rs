@@ -18,8 +18,14 @@ pub fn lay_out(map: &TopoMap) -> Vec<Pose2> {
             continue;
         }
         let component = breadth_first(map, root, &mut poses);
-        let min_x = component.iter().map(|&i| poses[i].unwrap().x).fold(f64::INFINITY, f64::min);
-        let max_x = component.iter().map(|&i| poses[i].unwrap().x).fold(f64::NEG_INFINITY, f64::max);
+        let min_x = component
+            .iter()
+            .map(|&i| poses[i].unwrap().x)
+            .fold(f64::INFINITY, f64::min);
+        let max_x = component
+            .iter()
+            .map(|&i| poses[i].unwrap().x)
+            .fold(f64::NEG_INFINITY, f64::max);
         let shift = Pose2::new(next_x - min_x, 0.0, 0.0);
         for &i in &component {
             poses[i] = poses[i].map(|p| shift * p);

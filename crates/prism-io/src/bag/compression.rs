@@ -10,7 +10,9 @@ pub const MAX_CHUNK_BYTES: u64 = 1 << 30;
 /// chunks); the output must be `expected` bytes long.
 pub fn decompress(codec: &str, bytes: &[u8], expected: u64) -> Result<Vec<u8>, String> {
     if expected > MAX_CHUNK_BYTES {
-        return Err(format!("a chunk of {expected} bytes is beyond any recorder's"));
+        return Err(format!(
+            "a chunk of {expected} bytes is beyond any recorder's"
+        ));
     }
     let mut output = Vec::with_capacity(expected.min(64 << 20) as usize);
     let limit = expected + 1;
@@ -74,16 +76,28 @@ mod tests {
 
     #[test]
     fn lz4_frames_decompress_and_sizes_are_checked() {
-        let data: Vec<u8> = (0..10_000u32).flat_map(|v| (v % 97).to_le_bytes()).collect();
+        let data: Vec<u8> = (0..10_000u32)
+            .flat_map(|v| (v % 97).to_le_bytes())
+            .collect();
         let mut compressed = Vec::new();
         {
             let mut encoder = lz4_flex::frame::FrameEncoder::new(&mut compressed);
             std::io::Write::write_all(&mut encoder, &data).unwrap();
             encoder.finish().unwrap();
         }
-        assert_eq!(decompress("lz4", &compressed, data.len() as u64).unwrap(), data);
+        assert_eq!(
+            decompress("lz4", &compressed, data.len() as u64).unwrap(),
+            data
+        );
         assert!(decompress("lz4", &compressed, 10).is_err());
-        assert!(decompress("lz4", &compressed[..compressed.len() / 2], data.len() as u64).is_err());
+        assert!(
+            decompress(
+                "lz4",
+                &compressed[..compressed.len() / 2],
+                data.len() as u64
+            )
+            .is_err()
+        );
         assert!(decompress("zstd", b"not zstd", 4).is_err());
         assert!(decompress("snappy", b"", 0).is_err());
     }

@@ -110,7 +110,10 @@ impl<R: Read> McapReader<R> {
             match opcode {
                 op::CHUNK => {
                     if let Err(error) = self.open_chunk(&body) {
-                        return Some(Err(format!("chunk at byte {}: {error}; skipped", self.offset)));
+                        return Some(Err(format!(
+                            "chunk at byte {}: {error}; skipped",
+                            self.offset
+                        )));
                     }
                 }
                 op::DATA_END | op::FOOTER => {
@@ -135,7 +138,12 @@ impl<R: Read> McapReader<R> {
         while filled < head.len() {
             match self.source.read(&mut head[filled..]) {
                 Ok(0) if filled == 0 => return Ok(None),
-                Ok(0) => return Err((format!("cut inside the record at byte {}", self.offset), None)),
+                Ok(0) => {
+                    return Err((
+                        format!("cut inside the record at byte {}", self.offset),
+                        None,
+                    ));
+                }
                 Ok(read) => filled += read,
                 Err(error) if error.kind() == std::io::ErrorKind::Interrupted => {}
                 Err(error) => {
@@ -269,15 +277,21 @@ impl<'a> Fields<'a> {
     }
 
     pub(crate) fn u16(&mut self) -> Result<u16, String> {
-        Ok(u16::from_le_bytes(self.take(2)?.try_into().expect("2 bytes")))
+        Ok(u16::from_le_bytes(
+            self.take(2)?.try_into().expect("2 bytes"),
+        ))
     }
 
     pub(crate) fn u32(&mut self) -> Result<u32, String> {
-        Ok(u32::from_le_bytes(self.take(4)?.try_into().expect("4 bytes")))
+        Ok(u32::from_le_bytes(
+            self.take(4)?.try_into().expect("4 bytes"),
+        ))
     }
 
     pub(crate) fn u64(&mut self) -> Result<u64, String> {
-        Ok(u64::from_le_bytes(self.take(8)?.try_into().expect("8 bytes")))
+        Ok(u64::from_le_bytes(
+            self.take(8)?.try_into().expect("8 bytes"),
+        ))
     }
 
     pub(crate) fn string(&mut self) -> Result<String, String> {

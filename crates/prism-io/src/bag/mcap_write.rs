@@ -194,7 +194,9 @@ impl<W: Write + Seek> McapWriter<W> {
             .u64(log_time_ns)
             .u64(log_time_ns)
             .bytes(data);
-        self.chunk.records.extend_from_slice(&record(op::MESSAGE, &fields));
+        self.chunk
+            .records
+            .extend_from_slice(&record(op::MESSAGE, &fields));
         self.sequence = self.sequence.wrapping_add(1);
         *self.counts.entry(channel).or_default() += 1;
         self.time_span = Some(match self.time_span {
@@ -217,7 +219,10 @@ impl<W: Write + Seek> McapWriter<W> {
         let chunk_start = self.out.stream_position()?;
         let (compression, stored) = if self.zstd {
             let level = ruzstd::encoding::CompressionLevel::Fastest;
-            ("zstd", ruzstd::encoding::compress_to_vec(&chunk.records[..], level))
+            (
+                "zstd",
+                ruzstd::encoding::compress_to_vec(&chunk.records[..], level),
+            )
         } else {
             ("", chunk.records.clone())
         };
@@ -258,14 +263,16 @@ impl<W: Write + Seek> McapWriter<W> {
             .string(compression)
             .u64(stored.len() as u64)
             .u64(chunk.records.len() as u64);
-        self.chunk_indexes.push(record(op::CHUNK_INDEX, &chunk_index));
+        self.chunk_indexes
+            .push(record(op::CHUNK_INDEX, &chunk_index));
         Ok(())
     }
 
     /// Closes the last chunk and writes the summary and footer; returns the output.
     pub fn finish(mut self) -> io::Result<W> {
         self.flush_chunk()?;
-        self.out.write_all(&record(op::DATA_END, Record::default().u32(0)))?;
+        self.out
+            .write_all(&record(op::DATA_END, Record::default().u32(0)))?;
         let summary_start = self.out.stream_position()?;
         let mut groups: Vec<(u8, u64, u64)> = Vec::new();
         let mut group = |out: &mut W, opcode: u8, records: Vec<Vec<u8>>| -> io::Result<()> {
@@ -279,9 +286,13 @@ impl<W: Write + Seek> McapWriter<W> {
             groups.push((opcode, start, out.stream_position()? - start));
             Ok(())
         };
-        let schemas = (1..=self.schemas.len() as u16).map(|id| self.schema_record(id)).collect();
+        let schemas = (1..=self.schemas.len() as u16)
+            .map(|id| self.schema_record(id))
+            .collect();
         group(&mut self.out, op::SCHEMA, schemas)?;
-        let channels = (0..self.channels.len() as u16).map(|id| self.channel_record(id)).collect();
+        let channels = (0..self.channels.len() as u16)
+            .map(|id| self.channel_record(id))
+            .collect();
         group(&mut self.out, op::CHANNEL, channels)?;
         let (start, end) = self.time_span.unwrap_or((0, 0));
         let mut statistics = Record::default();
@@ -298,7 +309,11 @@ impl<W: Write + Seek> McapWriter<W> {
         for (&channel, &count) in &self.counts {
             statistics.u16(channel).u64(count);
         }
-        group(&mut self.out, op::STATISTICS, vec![record(op::STATISTICS, &statistics)])?;
+        group(
+            &mut self.out,
+            op::STATISTICS,
+            vec![record(op::STATISTICS, &statistics)],
+        )?;
         let chunk_indexes = std::mem::take(&mut self.chunk_indexes);
         group(&mut self.out, op::CHUNK_INDEX, chunk_indexes)?;
         let summary_offset_start = self.out.stream_position()?;

@@ -81,9 +81,15 @@ impl Transform3 {
         };
         let [px, py, pz] = point;
         let rotated = [
-            (1.0 - 2.0 * (y * y + z * z)) * px + 2.0 * (x * y - w * z) * py + 2.0 * (x * z + w * y) * pz,
-            2.0 * (x * y + w * z) * px + (1.0 - 2.0 * (x * x + z * z)) * py + 2.0 * (y * z - w * x) * pz,
-            2.0 * (x * z - w * y) * px + 2.0 * (y * z + w * x) * py + (1.0 - 2.0 * (x * x + y * y)) * pz,
+            (1.0 - 2.0 * (y * y + z * z)) * px
+                + 2.0 * (x * y - w * z) * py
+                + 2.0 * (x * z + w * y) * pz,
+            2.0 * (x * y + w * z) * px
+                + (1.0 - 2.0 * (x * x + z * z)) * py
+                + 2.0 * (y * z - w * x) * pz,
+            2.0 * (x * z - w * y) * px
+                + 2.0 * (y * z + w * x) * py
+                + (1.0 - 2.0 * (x * x + y * y)) * pz,
         ];
         [
             rotated[0] + self.translation[0],
@@ -110,12 +116,20 @@ impl Transform3 {
 
     /// True when every number is finite.
     pub fn is_finite(&self) -> bool {
-        self.translation.iter().chain(&self.rotation).all(|v| v.is_finite())
+        self.translation
+            .iter()
+            .chain(&self.rotation)
+            .all(|v| v.is_finite())
     }
 
     fn decode(decoder: &mut Decoder) -> Result<Transform3, WireError> {
         let translation = [decoder.f64()?, decoder.f64()?, decoder.f64()?];
-        let rotation = [decoder.f64()?, decoder.f64()?, decoder.f64()?, decoder.f64()?];
+        let rotation = [
+            decoder.f64()?,
+            decoder.f64()?,
+            decoder.f64()?,
+            decoder.f64()?,
+        ];
         Ok(Transform3 {
             translation,
             rotation,
@@ -268,7 +282,13 @@ impl PointCloudMsg {
         let points = data
             .chunks_exact(point_step)
             .take(count)
-            .map(|point| [read(point, fields[0]), read(point, fields[1]), read(point, fields[2])])
+            .map(|point| {
+                [
+                    read(point, fields[0]),
+                    read(point, fields[1]),
+                    read(point, fields[2]),
+                ]
+            })
             .collect();
         Ok(PointCloudMsg { header, points })
     }
@@ -401,7 +421,10 @@ mod tests {
             range_max: 30.0,
             ranges: vec![1.0, 2.0, f32::INFINITY, 4.0, 5.0, 6.0, 7.0],
         };
-        assert_eq!(LaserScanMsg::decode(&scan.encode(), Wire::Cdr).unwrap(), scan);
+        assert_eq!(
+            LaserScanMsg::decode(&scan.encode(), Wire::Cdr).unwrap(),
+            scan
+        );
         let cloud = PointCloudMsg {
             header: header.clone(),
             points: vec![[1.0, 2.0, 3.0], [-1.0, 0.5, f32::NAN]],
@@ -415,8 +438,8 @@ mod tests {
             child_frame: "base_link".into(),
             transform: Transform3::from_pose2(pose),
         };
-        let decoded = StampedTransform::decode_odometry(&odometry.encode_odometry(), Wire::Cdr)
-            .unwrap();
+        let decoded =
+            StampedTransform::decode_odometry(&odometry.encode_odometry(), Wire::Cdr).unwrap();
         assert_eq!(decoded.child_frame, "base_link");
         let back = decoded.transform.to_pose2();
         assert!(back.distance_to(&pose) < 1e-12 && back.angle_to(&pose) < 1e-12);

@@ -10,6 +10,7 @@
 //!    odometry interpolated at the scan's stamp and the range data in the base frame.
 
 mod compression;
+pub mod images;
 pub mod mcap_read;
 pub mod mcap_write;
 pub mod messages;
@@ -20,7 +21,7 @@ pub mod wire;
 
 use messages::{LaserScanMsg, PointCloudMsg, StampedTransform, Transform3};
 use prism_topomap::clock::{Clock, ClockConfig};
-use prism_topomap::{Frame, LaserScan, PointCloud, Pose2, RangeData};
+use prism_topomap::{CameraImage, Frame, LaserScan, PointCloud, Pose2, RangeData};
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufReader;
@@ -31,6 +32,8 @@ use wire::Wire;
 
 /// Odometry is used up to this far beyond its first or last sample, nanoseconds.
 const ODOMETRY_TOLERANCE_NS: i64 = 200_000_000;
+/// An image is attached to a scan up to this far from the scan's stamp, nanoseconds.
+const IMAGE_TOLERANCE_NS: i64 = 500_000_000;
 /// Base frames tried, in order, when neither the odometry nor the options name one.
 const BASE_FRAMES: [&str; 3] = ["base_link", "base_footprint", "base"];
 
@@ -47,6 +50,10 @@ pub enum MessageKind {
     PoseStamped,
     /// `tf2_msgs/TFMessage` (ROS 1: also `tf/tfMessage`).
     Tf,
+    /// `sensor_msgs/Image`.
+    Image,
+    /// `sensor_msgs/CompressedImage`.
+    CompressedImage,
     /// Anything else (read past).
     Other,
 }
@@ -61,6 +68,8 @@ impl MessageKind {
             "nav_msgs/Odometry" => MessageKind::Odometry,
             "geometry_msgs/PoseStamped" => MessageKind::PoseStamped,
             "tf2_msgs/TFMessage" | "tf/tfMessage" => MessageKind::Tf,
+            "sensor_msgs/Image" => MessageKind::Image,
+            "sensor_msgs/CompressedImage" => MessageKind::CompressedImage,
             _ => MessageKind::Other,
         }
     }
@@ -151,6 +160,9 @@ pub struct BagOptions {
     pub base_frame: Option<String>,
     /// A topic (`Odometry` or `PoseStamped`) with the reference trajectory for evaluation.
     pub reference_topic: Option<String>,
+    /// Camera topics (`Image` or `CompressedImage`) whose latest image within 0.5 s of each
+    /// scan is attached to its frame, for place recognition with images; none by default.
+    pub image_topics: Vec<String>,
 }
 
 /// Whether `path` is a bag: a `.bag` or `.mcap` file, a file with either magic, or a ROS 2
@@ -190,7 +202,10 @@ fn bag_files(path: &Path) -> Result<Vec<PathBuf>, BagError> {
         .cloned()
         .collect();
     if mcap.is_empty() {
-        let reason = if files.iter().any(|f| f.extension().is_some_and(|e| e == "db3")) {
+        let reason = if files
+            .iter()
+            .any(|f| f.extension().is_some_and(|e| e == "db3"))
+        {
             "a ROS 2 bag in SQLite storage (.db3) is not read; convert it with \
              `ros2 bag convert` to the MCAP storage (the default since ROS 2 Iron)"
         } else {
@@ -254,7 +269,9 @@ impl EventStream {
             FileReader::Ros1(ros1::Ros1Reader::new(source).map_err(format)?)
         } else {
             FileReader::Mcap(mcap_read::McapReader::new(source).map_err(|reason| {
-                format(format!("{reason}; a ROS 1 .bag or a ROS 2 MCAP bag was expected"))
+                format(format!(
+                    "{reason}; a ROS 1 .bag or a ROS 2 MCAP bag was expected"
+                ))
             })?)
         });
         Ok(true)
@@ -336,6 +353,7 @@ pub struct BagRun {
     pub odometry_source: String,
     /// The base frame.
     pub base_frame: String,
+    image_topics: Vec<String>,
     odometry: Trajectory,
     reference: Option<Trajectory>,
     static_tree: StaticTree,
@@ -414,6 +432,16 @@ impl BagRun {
         if odometry.is_empty() {
             return Err(fail(format!("{odometry_source} holds no usable pose")));
         }
+        for topic in &options.image_topics {
+            choose_topic(
+                &topics,
+                Some(topic),
+                &[MessageKind::Image, MessageKind::CompressedImage],
+                "camera",
+                "--image-topic",
+            )
+            .map_err(&fail)?;
+        }
         tracing::info!(
             "{}: scans from {} ({}), odometry from {odometry_source}, base frame {base_frame}",
             path.display(),
@@ -427,6 +455,7 @@ impl BagRun {
             topics,
             odometry_source,
             base_frame,
+            image_topics: options.image_topics.clone(),
             odometry,
             reference,
             static_tree: pass.static_tree,
@@ -461,14 +490,22 @@ impl BagRun {
             run: self,
             stream,
             scan_ids: Vec::new(),
+            image_ids: BTreeMap::new(),
+            latest_images: BTreeMap::new(),
             clock: Clock::new(clock.clone(), "bag"),
             previous: None,
             skipped: Skipped::default(),
             mounts: BTreeMap::new(),
+            last_stamp_ns: 0,
         }
     }
 
-    fn frame(&self, connection: &Connection, data: &[u8], log_time_ns: i64) -> Result<RawFrame, Skip> {
+    fn frame(
+        &self,
+        connection: &Connection,
+        data: &[u8],
+        log_time_ns: i64,
+    ) -> Result<RawFrame, Skip> {
         let wire = connection.wire.ok_or(Skip::Decode)?;
         let (header, range) = match self.scan_kind {
             MessageKind::LaserScan => {
@@ -545,21 +582,35 @@ struct Skipped {
     no_odometry: usize,
     no_reference: usize,
     no_mount: Vec<String>,
+    images: usize,
 }
 
 struct FrameIter<'a> {
     run: &'a BagRun,
     stream: Option<EventStream>,
     scan_ids: Vec<u32>,
+    /// Camera connections: their topic and kind.
+    image_ids: BTreeMap<u32, (String, MessageKind, Option<Wire>)>,
+    /// The latest image of each camera topic, with its stamp.
+    latest_images: BTreeMap<String, (i64, CameraImage)>,
     clock: Clock,
     previous: Option<Pose2>,
     skipped: Skipped,
     mounts: BTreeMap<String, Option<Transform3>>,
+    /// The stamp of the last scan made into a frame, nanoseconds.
+    last_stamp_ns: i64,
 }
 
 impl FrameIter<'_> {
     fn finish(&mut self) {
         let s = &self.skipped;
+        if s.images > 0 {
+            tracing::warn!(
+                "{}: {} camera images did not decode",
+                self.run.path.display(),
+                s.images
+            );
+        }
         let total = s.decode + s.no_odometry + s.no_reference + s.no_mount.len();
         if total > 0 {
             tracing::warn!(
@@ -580,6 +631,7 @@ impl FrameIter<'_> {
     }
 
     fn apply_mount(&mut self, raw: RawFrame) -> Result<Frame, Skip> {
+        self.last_stamp_ns = raw.stamp_ns;
         let mount = *self
             .mounts
             .entry(raw.sensor_frame.clone())
@@ -634,6 +686,12 @@ impl Iterator for FrameIter<'_> {
                     if connection.topic == self.run.scan_topic {
                         self.scan_ids.push(id);
                     }
+                    if self.run.image_topics.contains(&connection.topic) {
+                        let Connection {
+                            topic, kind, wire, ..
+                        } = connection;
+                        self.image_ids.insert(id, (topic, kind, wire));
+                    }
                     continue;
                 }
                 BagEvent::Message {
@@ -642,6 +700,21 @@ impl Iterator for FrameIter<'_> {
                     data,
                 } => (connection, log_time_ns, data),
             };
+            if let Some((topic, kind, wire)) = self.image_ids.get(&id) {
+                let decoded = match (kind, wire) {
+                    (MessageKind::Image, Some(wire)) => images::decode_raw(&data, *wire, topic),
+                    (_, Some(wire)) => images::decode_compressed(&data, *wire, topic),
+                    _ => continue,
+                };
+                match decoded {
+                    Ok((stamp_ns, image)) => {
+                        let stamp_ns = if stamp_ns > 0 { stamp_ns } else { log_time_ns };
+                        self.latest_images.insert(topic.clone(), (stamp_ns, image));
+                    }
+                    Err(_) => self.skipped.images += 1,
+                }
+                continue;
+            }
             if !self.scan_ids.contains(&id) {
                 continue;
             }
@@ -657,7 +730,16 @@ impl Iterator for FrameIter<'_> {
                 .frame(connection, &data, log_time_ns)
                 .and_then(|raw| self.apply_mount(raw));
             match frame {
-                Ok(frame) => return Some(frame),
+                Ok(mut frame) => {
+                    let stamp_ns = self.last_stamp_ns;
+                    frame.images = self
+                        .latest_images
+                        .values()
+                        .filter(|(t, _)| (t - stamp_ns).abs() <= IMAGE_TOLERANCE_NS)
+                        .map(|(_, image)| image.clone())
+                        .collect();
+                    return Some(frame);
+                }
                 Err(Skip::Decode) => self.skipped.decode += 1,
                 Err(Skip::NoOdometry) => self.skipped.no_odometry += 1,
                 Err(Skip::NoReference) => self.skipped.no_reference += 1,
@@ -695,7 +777,9 @@ impl FirstPass {
                 let topic = topic.clone();
                 let is_reference = options.reference_topic.as_deref() == Some(topic.as_str());
                 let decoded = match kind {
-                    MessageKind::Odometry => StampedTransform::decode_odometry(&data, wire).map(|m| vec![m]),
+                    MessageKind::Odometry => {
+                        StampedTransform::decode_odometry(&data, wire).map(|m| vec![m])
+                    }
                     MessageKind::PoseStamped if is_reference => {
                         StampedTransform::decode_pose_stamped(&data, wire).map(|m| vec![m])
                     }
@@ -719,8 +803,11 @@ impl FirstPass {
                     }
                     MessageKind::Tf if topic.ends_with("tf_static") => {
                         for m in messages {
-                            self.static_tree
-                                .insert(&m.header.frame_id, &m.child_frame, m.transform);
+                            self.static_tree.insert(
+                                &m.header.frame_id,
+                                &m.child_frame,
+                                m.transform,
+                            );
                         }
                     }
                     MessageKind::Tf => self.dynamic_tf.extend(messages),
@@ -763,7 +850,10 @@ fn choose_topic<'a>(
             [] => continue,
             [one] => return Ok(one),
             several => {
-                let names: Vec<&str> = several.iter().map(|t| t.connection.topic.as_str()).collect();
+                let names: Vec<&str> = several
+                    .iter()
+                    .map(|t| t.connection.topic.as_str())
+                    .collect();
                 return Err(format!(
                     "{} candidate {what} topics ({}): choose one with {flag}",
                     several.len(),
@@ -784,6 +874,8 @@ fn kind_names(kinds: &[MessageKind]) -> String {
             MessageKind::Odometry => "nav_msgs/Odometry",
             MessageKind::PoseStamped => "geometry_msgs/PoseStamped",
             MessageKind::Tf => "tf2_msgs/TFMessage",
+            MessageKind::Image => "sensor_msgs/Image",
+            MessageKind::CompressedImage => "sensor_msgs/CompressedImage",
             MessageKind::Other => "other",
         })
         .collect();
@@ -890,7 +982,10 @@ fn odometry_from_tf(
     }
     Err(format!(
         "no odometry: no nav_msgs/Odometry topic, and no /tf transform to {} (--odom-topic, --base-frame)",
-        options.base_frame.as_deref().unwrap_or("base_link, base_footprint or base")
+        options
+            .base_frame
+            .as_deref()
+            .unwrap_or("base_link, base_footprint or base")
     ))
 }
 
@@ -986,6 +1081,10 @@ pub fn inspect_bytes(bytes: &[u8]) -> Result<BytesSummary, String> {
                         StampedTransform::decode_pose_stamped(&data, wire).is_ok()
                     }
                     MessageKind::Tf => StampedTransform::decode_tf(&data, wire).is_ok(),
+                    MessageKind::Image => images::decode_raw(&data, wire, "").is_ok(),
+                    MessageKind::CompressedImage => {
+                        images::decode_compressed(&data, wire, "").is_ok()
+                    }
                     MessageKind::Other => false,
                 };
                 summary.decoded += usize::from(decoded);

@@ -124,7 +124,10 @@ impl<R: Read> Ros1Reader<R> {
             }
             if opcode == Some(op::CHUNK) {
                 if let Err(error) = self.open_chunk(&header, &data) {
-                    return Some(Err(format!("chunk before byte {}: {error}; skipped", self.offset)));
+                    return Some(Err(format!(
+                        "chunk before byte {}: {error}; skipped",
+                        self.offset
+                    )));
                 }
             } else if let Some(event) = event(&header, &data) {
                 return Some(event);
@@ -140,7 +143,10 @@ impl<R: Read> Ros1Reader<R> {
             match self.source.read(&mut length[filled..]) {
                 Ok(0) if filled == 0 && first => return Ok(None),
                 Ok(0) => {
-                    return Err((format!("cut inside the record at byte {}", self.offset), Vec::new()));
+                    return Err((
+                        format!("cut inside the record at byte {}", self.offset),
+                        Vec::new(),
+                    ));
                 }
                 Ok(read) => filled += read,
                 Err(error) if error.kind() == std::io::ErrorKind::Interrupted => {}
@@ -156,9 +162,14 @@ impl<R: Read> Ros1Reader<R> {
             return Err((reason, Vec::new()));
         }
         let mut block = Vec::new();
-        let read = (&mut self.source).take(u64::from(length)).read_to_end(&mut block);
+        let read = (&mut self.source)
+            .take(u64::from(length))
+            .read_to_end(&mut block);
         if read.is_err() || block.len() < length as usize {
-            return Err((format!("cut inside the record at byte {}", self.offset), block));
+            return Err((
+                format!("cut inside the record at byte {}", self.offset),
+                block,
+            ));
         }
         self.offset += 4 + u64::from(length);
         Ok(Some(block))
@@ -170,11 +181,17 @@ impl<R: Read> Ros1Reader<R> {
     fn read_record(
         &mut self,
     ) -> Result<Option<(HeaderFields, Vec<u8>)>, (String, Option<(HeaderFields, Vec<u8>)>)> {
-        let Some(header) = self.read_block(true).map_err(|(reason, _)| (reason, None))? else {
+        let Some(header) = self
+            .read_block(true)
+            .map_err(|(reason, _)| (reason, None))?
+        else {
             return Ok(None);
         };
         let header = parse_header(&header).ok_or_else(|| {
-            (format!("a record header before byte {} does not parse", self.offset), None)
+            (
+                format!("a record header before byte {} does not parse", self.offset),
+                None,
+            )
         })?;
         match self.read_block(false) {
             Ok(data) => Ok(Some((header, data.unwrap_or_default()))),

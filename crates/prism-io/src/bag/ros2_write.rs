@@ -83,7 +83,9 @@ impl<W: Write + Seek> Ros2BagWriter<W> {
             "ros2msg",
             definition(
                 ODOMETRY,
-                &[HEADER, TIME, POSE_COV, POSE, POINT, QUATERNION, TWIST_COV, TWIST, VECTOR3],
+                &[
+                    HEADER, TIME, POSE_COV, POSE, POINT, QUATERNION, TWIST_COV, TWIST, VECTOR3,
+                ],
             )
             .as_bytes(),
         );
@@ -92,7 +94,14 @@ impl<W: Write + Seek> Ros2BagWriter<W> {
             "ros2msg",
             definition(
                 TF_MESSAGE,
-                &[TRANSFORM_STAMPED, HEADER, TIME, TRANSFORM, VECTOR3, QUATERNION],
+                &[
+                    TRANSFORM_STAMPED,
+                    HEADER,
+                    TIME,
+                    TRANSFORM,
+                    VECTOR3,
+                    QUATERNION,
+                ],
             )
             .as_bytes(),
         );

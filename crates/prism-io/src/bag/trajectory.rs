@@ -124,8 +124,16 @@ mod tests {
     #[test]
     fn static_transforms_compose_up_the_tree() {
         let mut tree = StaticTree::default();
-        tree.insert("base_link", "mount", Transform3::from_pose2(Pose2::new(1.0, 0.0, 0.5)));
-        tree.insert("mount", "laser", Transform3::from_pose2(Pose2::new(0.2, 0.0, 0.0)));
+        tree.insert(
+            "base_link",
+            "mount",
+            Transform3::from_pose2(Pose2::new(1.0, 0.0, 0.5)),
+        );
+        tree.insert(
+            "mount",
+            "laser",
+            Transform3::from_pose2(Pose2::new(0.2, 0.0, 0.0)),
+        );
         let base_from_laser = tree.resolve("base_link", "laser").unwrap().to_pose2();
         let expected = Pose2::new(1.0, 0.0, 0.5) * Pose2::new(0.2, 0.0, 0.0);
         assert!(base_from_laser.distance_to(&expected) < 1e-12);

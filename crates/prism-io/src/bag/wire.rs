@@ -210,7 +210,7 @@ impl Encoder {
     }
 
     fn align(&mut self, size: usize) {
-        while (self.bytes.len() - 4) % size != 0 {
+        while !(self.bytes.len() - 4).is_multiple_of(size) {
             self.bytes.push(0);
         }
     }

@@ -11,8 +11,8 @@ mod appearance;
 mod clutter;
 pub mod floorplan;
 pub mod house_expo;
-pub mod ros_map;
 pub mod procedural;
+pub mod ros_map;
 pub mod spec;
 mod workspace;
 

@@ -48,8 +48,7 @@ pub fn load(path: &Path) -> Result<World, WorldError> {
     let image = fields
         .get("image")
         .ok_or_else(|| invalid("no `image:` key (a ROS map_server YAML names its image)".into()))?;
-    let resolution = number("resolution")?
-        .ok_or_else(|| invalid("no `resolution:` key".into()))?;
+    let resolution = number("resolution")?.ok_or_else(|| invalid("no `resolution:` key".into()))?;
     if !(resolution.is_finite() && resolution > 0.0) {
         return Err(invalid(format!("resolution {resolution} must be positive")));
     }
@@ -87,7 +86,15 @@ pub fn load(path: &Path) -> Result<World, WorldError> {
     let name = path
         .file_stem()
         .map_or_else(|| "map".to_string(), |s| s.to_string_lossy().into_owned());
-    World::from_walls(name, resolution, width, height, &walls, Vec::<Room>::new(), 0)
+    World::from_walls(
+        name,
+        resolution,
+        width,
+        height,
+        &walls,
+        Vec::<Room>::new(),
+        0,
+    )
 }
 
 /// `key: value` lines of a flat YAML map; comments and quotes removed.
@@ -113,7 +120,11 @@ mod tests {
             for x in 5..35 {
                 let border = x == 5 || y == 5 || x == 34 || y == 24;
                 let value: u8 = if border { 0 } else { 254 };
-                image.put_pixel(x, y, image::Luma([if negate { 255 - value } else { value }]));
+                image.put_pixel(
+                    x,
+                    y,
+                    image::Luma([if negate { 255 - value } else { value }]),
+                );
             }
         }
         image.save(dir.join("room.pgm")).unwrap();
@@ -134,7 +145,11 @@ mod tests {
             assert_eq!(world.dimensions(), (40, 30));
             assert_eq!(world.resolution(), 0.1);
             // The room's inside (28 × 18 pixels) is the free space.
-            assert!((world.free_area() - 28.0 * 18.0 * 0.01).abs() < 1e-9, "{}", world.free_area());
+            assert!(
+                (world.free_area() - 28.0 * 18.0 * 0.01).abs() < 1e-9,
+                "{}",
+                world.free_area()
+            );
             assert!(world.is_free_point([2.0, 1.5]));
         }
         std::fs::write(dir.join("bad.yaml"), "resolution: 0.1\n").unwrap();

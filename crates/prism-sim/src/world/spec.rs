@@ -54,7 +54,12 @@ fn split_size(spec: &str) -> Result<(&str, Option<[f64; 2]>), String> {
     let (w, h) = size
         .split_once(['x', 'X'])
         .ok_or_else(|| format!("{size:?}: expected PLAN.png@WIDTHxHEIGHT in metres"))?;
-    let parse = |v: &str| v.trim().parse::<f64>().ok().filter(|v| v.is_finite() && *v > 0.0);
+    let parse = |v: &str| {
+        v.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite() && *v > 0.0)
+    };
     match (parse(w), parse(h)) {
         (Some(w), Some(h)) => Ok((path, Some([w, h]))),
         _ => Err(format!("{size:?}: expected positive metres, e.g. 40x18")),
