@@ -172,6 +172,17 @@ fn camera_message(stamp_ns: i64, compressed: bool) -> Vec<u8> {
 /// An MCAP bag of the excerpt's first 30 scans on each of `scan_topics`, with `/odom` when
 /// `odometry` is set and, with `cameras`, `/camera/raw` and `/camera/compressed` images.
 fn write_mcap(path: &std::path::Path, scan_topics: &[&str], odometry: bool, cameras: bool) {
+    write_mcap_in(path, scan_topics, odometry, cameras, "base_link");
+}
+
+/// As [`write_mcap`], the scans in `scan_frame` (with no `/tf_static`).
+fn write_mcap_in(
+    path: &std::path::Path,
+    scan_topics: &[&str],
+    odometry: bool,
+    cameras: bool,
+    scan_frame: &str,
+) {
     use prism_io::bag::mcap_write::McapWriter;
     use prism_io::bag::messages::{Header, LaserScanMsg, StampedTransform, Transform3};
     let file = std::fs::File::create(path).unwrap();
@@ -195,7 +206,10 @@ fn write_mcap(path: &std::path::Path, scan_topics: &[&str], odometry: bool, came
         };
         let s = scan(&frame);
         let message = LaserScanMsg {
-            header: header.clone(),
+            header: Header {
+                frame_id: scan_frame.into(),
+                ..header.clone()
+            },
             angle_min: s.angle_min as f32,
             angle_max: 0.0,
             angle_increment: s.angle_increment as f32,
@@ -255,6 +269,22 @@ fn a_bag_without_odometry_says_so_and_lists_its_topics() {
         error.contains("/scan [sensor_msgs/msg/LaserScan] 30 messages"),
         "{error}"
     );
+}
+
+#[test]
+fn a_sensor_frame_without_its_mounting_says_so() {
+    let path = scratch("no-mount").join("laser.mcap");
+    write_mcap_in(&path, &["/scan"], true, false, "laser");
+    let error = open_error(&path, &BagOptions::default());
+    assert!(
+        error.contains("no /tf_static transform from base_link to laser"),
+        "{error}"
+    );
+    let in_laser_frame = BagOptions {
+        base_frame: Some("laser".into()),
+        ..BagOptions::default()
+    };
+    assert_eq!(load_bag(&path, &in_laser_frame).frames().count(), 30);
 }
 
 #[test]

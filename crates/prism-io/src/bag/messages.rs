@@ -19,6 +19,11 @@ pub struct Header {
 }
 
 impl Header {
+    /// The header that opens a serialized message.
+    pub fn decode_bytes(bytes: &[u8], wire: Wire) -> Result<Header, WireError> {
+        Header::decode(&mut Decoder::new(bytes, wire)?)
+    }
+
     fn decode(decoder: &mut Decoder) -> Result<Header, WireError> {
         if decoder.wire() == Wire::Ros1 {
             decoder.u32()?; // seq

@@ -337,6 +337,8 @@ struct FirstPass {
     references: Vec<StampedTransform>,
     dynamic_tf: Vec<StampedTransform>,
     static_tree: StaticTree,
+    /// The frame of the first message of each scan or cloud topic.
+    sensor_frames: BTreeMap<String, String>,
     undecodable: usize,
     problems: Vec<String>,
 }
@@ -431,6 +433,16 @@ impl BagRun {
             .transpose()?;
         if odometry.is_empty() {
             return Err(fail(format!("{odometry_source} holds no usable pose")));
+        }
+        if let Some(frame) = pass.sensor_frames.get(&scan.connection.topic)
+            && !frame.is_empty()
+            && *frame != base_frame
+            && pass.static_tree.resolve(&base_frame, frame).is_none()
+        {
+            return Err(fail(format!(
+                "no /tf_static transform from {base_frame} to {frame}, the frame of {}: the sensor's mounting is unknown (--base-frame {frame} maps in the sensor's frame)",
+                scan.connection.topic
+            )));
         }
         for topic in &options.image_topics {
             choose_topic(
@@ -775,6 +787,12 @@ impl FirstPass {
                     return;
                 };
                 let topic = topic.clone();
+                if matches!(kind, MessageKind::LaserScan | MessageKind::PointCloud2)
+                    && !self.sensor_frames.contains_key(&topic)
+                    && let Ok(header) = messages::Header::decode_bytes(&data, wire)
+                {
+                    self.sensor_frames.insert(topic.clone(), header.frame_id);
+                }
                 let is_reference = options.reference_topic.as_deref() == Some(topic.as_str());
                 let decoded = match kind {
                     MessageKind::Odometry => {
