@@ -225,6 +225,35 @@ pub struct PointCloudMsg {
 const FLOAT32: u8 = 7;
 const FLOAT64: u8 = 8;
 
+/// The `(offset, size)` of the `x`, `y` and `z` fields among a cloud's `PointField`s.
+fn xyz_fields(decoder: &mut Decoder) -> Result<[(usize, usize); 3], WireError> {
+    let field_count = decoder.count(9)?;
+    let mut fields: [Option<(usize, usize)>; 3] = [None; 3];
+    for _ in 0..field_count {
+        let name = decoder.string()?;
+        let offset = decoder.u32()? as usize;
+        let datatype = decoder.u8()?;
+        let _count = decoder.u32()?;
+        let Some(axis) = ["x", "y", "z"].iter().position(|axis| *axis == name) else {
+            continue;
+        };
+        let size = match datatype {
+            FLOAT32 => 4,
+            FLOAT64 => 8,
+            other => {
+                return Err(WireError(format!(
+                    "point cloud coordinates of datatype {other} (float32 or float64 expected)"
+                )));
+            }
+        };
+        fields[axis] = Some((offset, size));
+    }
+    match fields {
+        [Some(x), Some(y), Some(z)] => Ok([x, y, z]),
+        _ => Err(WireError("the point cloud has no x, y and z fields".into())),
+    }
+}
+
 impl PointCloudMsg {
     /// Decodes one message; the `x`, `y`, `z` fields must be `float32` or `float64`.
     pub fn decode(bytes: &[u8], wire: Wire) -> Result<Self, WireError> {
@@ -232,42 +261,17 @@ impl PointCloudMsg {
         let header = Header::decode(&mut decoder)?;
         let height = decoder.u32()? as usize;
         let width = decoder.u32()? as usize;
-        let field_count = decoder.count(9)?;
-        let mut offsets: [Option<(usize, u8)>; 3] = [None; 3];
-        for _ in 0..field_count {
-            let name = decoder.string()?;
-            let offset = decoder.u32()? as usize;
-            let datatype = decoder.u8()?;
-            let _count = decoder.u32()?;
-            let axis = match name.as_str() {
-                "x" => 0,
-                "y" => 1,
-                "z" => 2,
-                _ => continue,
-            };
-            offsets[axis] = Some((offset, datatype));
-        }
+        let fields = xyz_fields(&mut decoder)?;
         let big_endian = decoder.bool()?;
         let point_step = decoder.u32()? as usize;
         let _row_step = decoder.u32()?;
         let data = decoder.bytes()?;
-        let Some(fields) = offsets.iter().copied().collect::<Option<Vec<_>>>() else {
-            return Err(WireError("the point cloud has no x, y and z fields".into()));
-        };
         let count = height.saturating_mul(width);
-        for &(offset, datatype) in &fields {
-            let size = match datatype {
-                FLOAT32 => 4,
-                FLOAT64 => 8,
-                other => {
-                    return Err(WireError(format!(
-                        "point cloud coordinates of datatype {other} (float32 or float64 expected)"
-                    )));
-                }
-            };
-            if offset + size > point_step {
-                return Err(WireError("a point field lies outside point_step".into()));
-            }
+        if fields
+            .iter()
+            .any(|&(offset, size)| offset + size > point_step)
+        {
+            return Err(WireError("a point field lies outside point_step".into()));
         }
         if point_step == 0 || count.saturating_mul(point_step) > data.len() {
             return Err(WireError(format!(
@@ -275,25 +279,19 @@ impl PointCloudMsg {
                 data.len()
             )));
         }
-        let read = |point: &[u8], (offset, datatype): (usize, u8)| -> f32 {
-            let field = &point[offset..];
-            match (datatype, big_endian) {
-                (FLOAT32, false) => f32::from_le_bytes(field[..4].try_into().unwrap()),
-                (FLOAT32, true) => f32::from_be_bytes(field[..4].try_into().unwrap()),
-                (_, false) => f64::from_le_bytes(field[..8].try_into().unwrap()) as f32,
-                (_, true) => f64::from_be_bytes(field[..8].try_into().unwrap()) as f32,
+        let read = |point: &[u8], (offset, size): (usize, usize)| -> f32 {
+            let field = &point[offset..offset + size];
+            match (size, big_endian) {
+                (4, false) => f32::from_le_bytes(field.try_into().expect("4 bytes")),
+                (4, true) => f32::from_be_bytes(field.try_into().expect("4 bytes")),
+                (_, false) => f64::from_le_bytes(field.try_into().expect("8 bytes")) as f32,
+                (_, true) => f64::from_be_bytes(field.try_into().expect("8 bytes")) as f32,
             }
         };
         let points = data
             .chunks_exact(point_step)
             .take(count)
-            .map(|point| {
-                [
-                    read(point, fields[0]),
-                    read(point, fields[1]),
-                    read(point, fields[2]),
-                ]
-            })
+            .map(|point| fields.map(|field| read(point, field)))
             .collect();
         Ok(PointCloudMsg { header, points })
     }

@@ -69,14 +69,7 @@ pub fn load(path: &Path) -> Result<World, WorldError> {
         .map_err(|error| invalid(format!("{}: {error}", image_path.display())))?
         .to_luma8();
     let (width, height) = (pixels.width() as usize, pixels.height() as usize);
-    let mut walls = vec![true; width * height];
-    for (x, y, pixel) in pixels.enumerate_pixels() {
-        let value = f64::from(pixel.0[0]) / 255.0;
-        let occupancy = if negate { value } else { 1.0 - value };
-        // Image rows run top-down, world rows bottom-up.
-        let row = height - 1 - y as usize;
-        walls[row * width + x as usize] = occupancy >= free;
-    }
+    let walls = walls(&pixels, negate, free);
     if let Some(origin) = fields.get("origin") {
         tracing::info!(
             "{}: map origin {origin} (not applied: the world starts at the image corner)",
@@ -95,6 +88,20 @@ pub fn load(path: &Path) -> Result<World, WorldError> {
         Vec::<Room>::new(),
         0,
     )
+}
+
+/// The wall raster of a map image (row 0 at the bottom): every pixel not free, `p ≥ free`.
+fn walls(pixels: &image::GrayImage, negate: bool, free: f64) -> Vec<bool> {
+    let (width, height) = (pixels.width() as usize, pixels.height() as usize);
+    let mut walls = vec![true; width * height];
+    for (x, y, pixel) in pixels.enumerate_pixels() {
+        let value = f64::from(pixel.0[0]) / 255.0;
+        let occupancy = if negate { value } else { 1.0 - value };
+        // Image rows run top-down, world rows bottom-up.
+        let row = height - 1 - y as usize;
+        walls[row * width + x as usize] = occupancy >= free;
+    }
+    walls
 }
 
 /// `key: value` lines of a flat YAML map; comments and quotes removed.
