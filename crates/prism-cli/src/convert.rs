@@ -14,6 +14,7 @@ pub fn convert(loaded: &LoadedLog, out: &Path, progress: bool) -> Result<usize> 
     if out.extension().is_none_or(|e| e != "mcap") {
         bail!("{}: the output must be an .mcap file", out.display());
     }
+    crate::export::create_parent(out)?;
     let partial = out.with_extension("mcap.partial");
     let file = File::create(&partial).with_context(|| format!("creating {}", partial.display()))?;
     let mut writer = Ros2BagWriter::new(BufWriter::new(file))?;

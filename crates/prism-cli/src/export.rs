@@ -30,6 +30,15 @@ struct EdgeJson {
     covariance: [[f64; 3]; 3],
 }
 
+/// Creates the folder `path` is to be written in, if missing.
+pub fn create_parent(path: &Path) -> Result<()> {
+    match path.parent() {
+        Some(parent) if !parent.as_os_str().is_empty() => std::fs::create_dir_all(parent)
+            .with_context(|| format!("creating {}", parent.display())),
+        _ => Ok(()),
+    }
+}
+
 /// Writes `graph.json`.
 pub fn write_graph_json(map: &TopoMap, path: &Path) -> Result<()> {
     let graph = GraphJson {

@@ -55,6 +55,7 @@ pub struct FoxgloveWriter {
 impl FoxgloveWriter {
     /// Creates the file (written as `PATH.partial`, renamed by [`FoxgloveWriter::finish`]).
     pub fn create(path: &Path) -> Result<Self> {
+        crate::export::create_parent(path)?;
         let partial = path.with_extension("mcap.partial");
         let file =
             File::create(&partial).with_context(|| format!("creating {}", partial.display()))?;
