@@ -8,6 +8,7 @@
 //! indexes and summary: it reads files that were never finished, and a cut file yields every
 //! message before the cut.
 
+use super::chunk::Chunk;
 use super::compression::{decompress, decompress_partial};
 use super::{BagEvent, Connection};
 use crate::bag::wire::Wire;
@@ -36,13 +37,10 @@ pub(crate) mod op {
 pub struct McapReader<R: Read> {
     source: R,
     offset: u64,
-    /// The records of the chunk being read, and the position in them.
-    chunk: Vec<u8>,
-    chunk_position: usize,
+    /// The chunk being read.
+    chunk: Chunk,
     schemas: HashMap<u16, (String, String)>,
     done: bool,
-    /// The chunk in memory is the readable part of a cut one: its last record may be partial.
-    cut_chunk: bool,
 }
 
 impl<R: Read> McapReader<R> {
@@ -58,11 +56,9 @@ impl<R: Read> McapReader<R> {
         Ok(McapReader {
             source,
             offset: 8,
-            chunk: Vec::new(),
-            chunk_position: 0,
+            chunk: Chunk::default(),
             schemas: HashMap::new(),
             done: false,
-            cut_chunk: false,
         })
     }
 
@@ -70,25 +66,12 @@ impl<R: Read> McapReader<R> {
     /// is corrupt (a corrupt chunk is skipped and reading goes on), `None` at the end.
     pub fn next_event(&mut self) -> Option<Result<BagEvent, String>> {
         loop {
-            if self.chunk_position < self.chunk.len() {
-                let chunk = std::mem::take(&mut self.chunk);
-                let parsed = split_record(&chunk[self.chunk_position..]);
-                let event = match parsed {
-                    Some((opcode, body, used)) => {
-                        self.chunk_position += used;
-                        self.event(opcode, body)
-                    }
-                    None => {
-                        self.chunk_position = chunk.len();
-                        (!self.cut_chunk)
-                            .then(|| Err("a record runs past the end of its chunk".into()))
-                    }
-                };
-                self.chunk = chunk;
-                match event {
-                    Some(event) => return Some(event),
-                    None => continue,
-                }
+            let schemas = &mut self.schemas;
+            let event = self.chunk.next_event(split_record, |(opcode, body)| {
+                record_event(schemas, opcode, body)
+            });
+            if event.is_some() {
+                return event;
             }
             if self.done {
                 return None;
@@ -121,7 +104,7 @@ impl<R: Read> McapReader<R> {
                     return None;
                 }
                 _ => {
-                    if let Some(event) = self.event(opcode, &body) {
+                    if let Some(event) = record_event(&mut self.schemas, opcode, &body) {
                         return Some(event);
                     }
                 }
@@ -178,8 +161,7 @@ impl<R: Read> McapReader<R> {
         if uncompressed_crc != 0 && crc32fast::hash(&records) != uncompressed_crc {
             return Err("its CRC does not match".into());
         }
-        self.chunk = records;
-        self.chunk_position = 0;
+        self.chunk.load(records, false);
         Ok(())
     }
 
@@ -196,62 +178,66 @@ impl<R: Read> McapReader<R> {
             Ok::<_, String>((size, compression))
         })();
         if let Ok((size, compression)) = header {
-            self.chunk = decompress_partial(&compression, fields.rest(), size);
-            self.chunk_position = 0;
-            self.cut_chunk = true;
+            self.chunk
+                .load(decompress_partial(&compression, fields.rest(), size), true);
         }
-    }
-
-    /// The event of a schema, channel or message record; `None` for the others.
-    fn event(&mut self, opcode: u8, body: &[u8]) -> Option<Result<BagEvent, String>> {
-        let mut fields = Fields::new(body);
-        let parsed = match opcode {
-            op::SCHEMA => (|| {
-                let id = fields.u16()?;
-                let name = fields.string()?;
-                let encoding = fields.string()?;
-                self.schemas.insert(id, (name, encoding));
-                Ok(None)
-            })(),
-            op::CHANNEL => (|| {
-                let id = fields.u16()?;
-                let schema_id = fields.u16()?;
-                let topic = fields.string()?;
-                let message_encoding = fields.string()?;
-                let (schema, _) = self.schemas.get(&schema_id).cloned().unwrap_or_default();
-                let wire = match message_encoding.as_str() {
-                    "cdr" => Some(Wire::Cdr),
-                    "ros1" => Some(Wire::Ros1),
-                    _ => None,
-                };
-                Ok(Some(BagEvent::Connection(
-                    u32::from(id),
-                    Connection::new(topic, &schema, wire, message_encoding),
-                )))
-            })(),
-            op::MESSAGE => (|| {
-                let channel = fields.u16()?;
-                let _sequence = fields.u32()?;
-                let log_time = fields.u64()?;
-                let _publish_time = fields.u64()?;
-                Ok(Some(BagEvent::Message {
-                    connection: u32::from(channel),
-                    log_time_ns: i64::try_from(log_time).unwrap_or(i64::MAX),
-                    data: fields.rest().to_vec(),
-                }))
-            })(),
-            _ => Ok(None),
-        };
-        parsed.transpose()
     }
 }
 
-/// Splits the first record off `bytes`: (opcode, body, bytes used).
-pub(crate) fn split_record(bytes: &[u8]) -> Option<(u8, &[u8], usize)> {
+/// The event of a schema, channel or message record; `None` for the others. Schemas are kept
+/// in `schemas` for the channels that name them.
+fn record_event(
+    schemas: &mut HashMap<u16, (String, String)>,
+    opcode: u8,
+    body: &[u8],
+) -> Option<Result<BagEvent, String>> {
+    let mut fields = Fields::new(body);
+    let parsed = match opcode {
+        op::SCHEMA => (|| {
+            let id = fields.u16()?;
+            let name = fields.string()?;
+            let encoding = fields.string()?;
+            schemas.insert(id, (name, encoding));
+            Ok(None)
+        })(),
+        op::CHANNEL => (|| {
+            let id = fields.u16()?;
+            let schema_id = fields.u16()?;
+            let topic = fields.string()?;
+            let message_encoding = fields.string()?;
+            let (schema, _) = schemas.get(&schema_id).cloned().unwrap_or_default();
+            let wire = match message_encoding.as_str() {
+                "cdr" => Some(Wire::Cdr),
+                "ros1" => Some(Wire::Ros1),
+                _ => None,
+            };
+            Ok(Some(BagEvent::Connection(
+                u32::from(id),
+                Connection::new(topic, &schema, wire, message_encoding),
+            )))
+        })(),
+        op::MESSAGE => (|| {
+            let channel = fields.u16()?;
+            let _sequence = fields.u32()?;
+            let log_time = fields.u64()?;
+            let _publish_time = fields.u64()?;
+            Ok(Some(BagEvent::Message {
+                connection: u32::from(channel),
+                log_time_ns: i64::try_from(log_time).unwrap_or(i64::MAX),
+                data: fields.rest().to_vec(),
+            }))
+        })(),
+        _ => Ok(None),
+    };
+    parsed.transpose()
+}
+
+/// Splits the first record off `bytes`: ((opcode, body), bytes used).
+fn split_record(bytes: &[u8]) -> Option<((u8, &[u8]), usize)> {
     let opcode = *bytes.first()?;
     let length = u64::from_le_bytes(bytes.get(1..9)?.try_into().ok()?);
     let end = usize::try_from(length).ok()?.checked_add(9)?;
-    Some((opcode, bytes.get(9..end)?, end))
+    Some(((opcode, bytes.get(9..end)?), end))
 }
 
 /// The fields of one record body, read in order.

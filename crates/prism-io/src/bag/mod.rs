@@ -9,6 +9,7 @@
 //! 2. [`BagRun::frames`] reads the scans again and makes one [`Frame`] per scan, with the
 //!    odometry interpolated at the scan's stamp and the range data in the base frame.
 
+mod chunk;
 mod compression;
 mod events;
 mod first_pass;

@@ -8,6 +8,7 @@
 //! time, and ignores the index records: unindexed bags read too, and a cut bag yields every
 //! message before the cut.
 
+use super::chunk::Chunk;
 use super::compression::{decompress, decompress_partial};
 use super::{BagEvent, Connection};
 use crate::bag::wire::Wire;
@@ -32,14 +33,11 @@ const MAX_BLOCK: u32 = 1 << 30;
 pub struct Ros1Reader<R: Read> {
     source: R,
     offset: u64,
-    chunk: Vec<u8>,
-    chunk_position: usize,
+    chunk: Chunk,
     done: bool,
     /// Where the bag header says the index section starts (0 while the bag is being
     /// recorded): a clean end of file before it means the bag was cut.
     index_position: u64,
-    /// The chunk in memory is the readable part of a cut one: its last record may be partial.
-    cut_chunk: bool,
 }
 
 impl<R: Read> Ros1Reader<R> {
@@ -61,11 +59,9 @@ impl<R: Read> Ros1Reader<R> {
         Ok(Ros1Reader {
             source,
             offset: 13,
-            chunk: Vec::new(),
-            chunk_position: 0,
+            chunk: Chunk::default(),
             done: false,
             index_position: 0,
-            cut_chunk: false,
         })
     }
 
@@ -73,24 +69,11 @@ impl<R: Read> Ros1Reader<R> {
     /// (a corrupt chunk is skipped and reading goes on), `None` at the end.
     pub fn next_event(&mut self) -> Option<Result<BagEvent, String>> {
         loop {
-            if self.chunk_position < self.chunk.len() {
-                let chunk = std::mem::take(&mut self.chunk);
-                let event = match split_record(&chunk[self.chunk_position..]) {
-                    Some((header, data, used)) => {
-                        self.chunk_position += used;
-                        event(&header, data)
-                    }
-                    None => {
-                        self.chunk_position = chunk.len();
-                        (!self.cut_chunk)
-                            .then(|| Err("a record runs past the end of its chunk".into()))
-                    }
-                };
-                self.chunk = chunk;
-                match event {
-                    Some(event) => return Some(event),
-                    None => continue,
-                }
+            let next = self
+                .chunk
+                .next_event(split_record, |(header, data)| event(&header, data));
+            if next.is_some() {
+                return next;
             }
             if self.done {
                 return None;
@@ -209,9 +192,10 @@ impl<R: Read> Ros1Reader<R> {
             .map(|v| String::from_utf8_lossy(v).into_owned())
             .unwrap_or_default();
         let size = field_u32(header, "size").unwrap_or(0);
-        self.chunk = decompress_partial(&compression, data, u64::from(size));
-        self.chunk_position = 0;
-        self.cut_chunk = true;
+        self.chunk.load(
+            decompress_partial(&compression, data, u64::from(size)),
+            true,
+        );
     }
 
     fn open_chunk(&mut self, header: &HeaderFields, data: &[u8]) -> Result<(), String> {
@@ -224,8 +208,8 @@ impl<R: Read> Ros1Reader<R> {
             .and_then(|v| <[u8; 4]>::try_from(v.as_slice()).ok())
             .map(u32::from_le_bytes)
             .ok_or("no size field")?;
-        self.chunk = decompress(&compression, data, u64::from(size))?;
-        self.chunk_position = 0;
+        self.chunk
+            .load(decompress(&compression, data, u64::from(size))?, false);
         Ok(())
     }
 }
@@ -249,8 +233,8 @@ fn parse_header(bytes: &[u8]) -> Option<HeaderFields> {
     Some(fields)
 }
 
-/// Splits the first record off a chunk's bytes: (header, data, bytes used).
-fn split_record(bytes: &[u8]) -> Option<(HeaderFields, &[u8], usize)> {
+/// Splits the first record off a chunk's bytes: ((header, data), bytes used).
+fn split_record(bytes: &[u8]) -> Option<((HeaderFields, &[u8]), usize)> {
     let header_length = u32::from_le_bytes(bytes.get(..4)?.try_into().ok()?) as usize;
     let header_end = 4usize.checked_add(header_length)?;
     let header = parse_header(bytes.get(4..header_end)?)?;
@@ -258,7 +242,7 @@ fn split_record(bytes: &[u8]) -> Option<(HeaderFields, &[u8], usize)> {
         u32::from_le_bytes(bytes.get(header_end..header_end + 4)?.try_into().ok()?) as usize;
     let data_end = (header_end + 4).checked_add(data_length)?;
     let data = bytes.get(header_end + 4..data_end)?;
-    Some((header, data, data_end))
+    Some(((header, data), data_end))
 }
 
 fn field_u32(header: &HeaderFields, name: &str) -> Option<u32> {
