@@ -65,21 +65,23 @@ pub fn fit(pairs: &[Correspondence]) -> Option<Pose2> {
     pose.is_finite().then_some(pose)
 }
 
-/// The pairs whose residual `‖R(θ)·p + t − q‖` is under `threshold` (compared squared, with
+/// Whether a pair's residual `‖R(θ)·p + t − q‖` is under `threshold` (compared squared, with
 /// the rotation computed once: this runs for every RANSAC hypothesis).
-fn inliers_of(pose: &Pose2, pairs: &[Correspondence], threshold: f64) -> Vec<Correspondence> {
+fn inlier_test(pose: &Pose2, threshold: f64) -> impl Fn(&&Correspondence) -> bool {
     let (sin, cos) = pose.theta.sin_cos();
+    let (tx, ty) = (pose.x, pose.y);
     let limit = threshold * threshold;
-    pairs
-        .iter()
-        .filter(|pair| {
-            let [x, y] = pair.in_reference;
-            let dx = cos * x - sin * y + pose.x - pair.in_candidate[0];
-            let dy = sin * x + cos * y + pose.y - pair.in_candidate[1];
-            dx * dx + dy * dy < limit
-        })
-        .copied()
-        .collect()
+    move |pair| {
+        let [x, y] = pair.in_reference;
+        let dx = cos * x - sin * y + tx - pair.in_candidate[0];
+        let dy = sin * x + cos * y + ty - pair.in_candidate[1];
+        dx * dx + dy * dy < limit
+    }
+}
+
+/// The pairs whose residual is under `threshold` ([`inlier_test`]).
+fn inliers_of(pose: &Pose2, pairs: &[Correspondence], threshold: f64) -> Vec<Correspondence> {
+    pairs.iter().filter(inlier_test(pose, threshold)).copied().collect()
 }
 
 /// xorshift64*: a tiny deterministic generator, enough to pick sample pairs.
@@ -119,9 +121,9 @@ pub fn ransac_seed(pairs: &[Correspondence], threshold: f64) -> Vec<Corresponden
         let Some(pose) = fit(&sample) else {
             continue;
         };
-        let inliers = inliers_of(&pose, pairs, threshold);
-        if inliers.len() > best.len() {
-            best = inliers;
+        // Counted first, collected only for a new best: the same set, fewer allocations.
+        if pairs.iter().filter(inlier_test(&pose, threshold)).count() > best.len() {
+            best = inliers_of(&pose, pairs, threshold);
         }
     }
     best
