@@ -9,8 +9,7 @@
 //!   `location → base_link` (the tracked `location_from_base`) at every frame;
 //! - `/location_grid` (`foxglove.Grid`): the current location's occupancy grid, cropped to its
 //!   known cells (int8: −1 unknown, 0 free, 100 occupied, Foxglove's "map" colours), in the
-//!   frame `location`, when the robot enters a location whose grid changed since it was last
-//!   shown;
+//!   frame `location`, each time the robot enters a location;
 //! - `/scan` (`foxglove.LaserScan`): each frame's scan in `base_link`.
 //!
 //! The map has no global coordinates. The picture's `graph` frame lays the locations out by
@@ -26,7 +25,6 @@ use prism_io::bag::mcap_write::McapWriter;
 use prism_topomap::graph::{LocationId, TopoMap};
 use prism_topomap::{Cell, Frame, Mapper, Pose2, RangeData};
 use serde_json::{Value, json};
-use std::collections::HashMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
@@ -45,8 +43,6 @@ pub struct FoxgloveWriter {
     /// The graph's size at its last publication, and the stamp of it.
     published_graph: Option<((usize, usize), f64)>,
     shown_location: Option<LocationId>,
-    /// A digest of the grid last published for each location.
-    published_grids: HashMap<LocationId, u32>,
     last_stamp: f64,
     /// Messages written per topic: graph, tf, grid, scan.
     pub counts: [usize; 4],
@@ -77,7 +73,6 @@ impl FoxgloveWriter {
             scan,
             published_graph: None,
             shown_location: None,
-            published_grids: HashMap::new(),
             last_stamp: 0.0,
             counts: [0; 4],
         })
@@ -110,16 +105,12 @@ impl FoxgloveWriter {
         Ok(layout)
     }
 
-    /// Publishes a location's grid unless the same grid was the last published for it.
+    /// Publishes a location's grid (the topic shows one grid: the latest).
     fn publish_grid(&mut self, map: &TopoMap, location: LocationId, stamp: f64) -> Result<()> {
-        let Some(message) = grid(map, location, stamp) else {
-            return Ok(());
-        };
-        let digest = crc32fast::hash(message["data"].as_str().unwrap_or("").as_bytes());
-        if self.published_grids.insert(location, digest) != Some(digest) {
-            self.write(self.grid, stamp, &message)?;
+        match grid(map, location, stamp) {
+            Some(message) => self.write(self.grid, stamp, &message),
+            None => Ok(()),
         }
-        Ok(())
     }
 
     /// Writes what the mapper shows after `frame`.

@@ -507,3 +507,71 @@ fn camera_topics_attach_their_images_to_the_frames() {
     };
     assert!(open_error(&path, &wrong).contains("not a camera message"));
 }
+
+#[test]
+fn a_laser_mounted_upside_down_sweeps_the_other_way() {
+    use prism_io::bag::mcap_write::McapWriter;
+    use prism_io::bag::messages::{Header, LaserScanMsg, StampedTransform, Transform3};
+    let path = scratch("upside-down").join("flipped.mcap");
+    let file = std::fs::File::create(&path).unwrap();
+    let mut writer = McapWriter::new(std::io::BufWriter::new(file), "ros2").unwrap();
+    let scan_schema = writer.add_schema("sensor_msgs/msg/LaserScan", "ros2msg", b"");
+    let odom_schema = writer.add_schema("nav_msgs/msg/Odometry", "ros2msg", b"");
+    let tf_schema = writer.add_schema("tf2_msgs/msg/TFMessage", "ros2msg", b"");
+    let (scans, odom) = (
+        writer.add_channel(scan_schema, "/scan", "cdr"),
+        writer.add_channel(odom_schema, "/odom", "cdr"),
+    );
+    let tf_static = writer.add_channel(tf_schema, "/tf_static", "cdr");
+    let header = |stamp_ns: i64, frame: &str| Header {
+        stamp_ns,
+        frame_id: frame.into(),
+    };
+    // Rolled by π about x: the quaternion (1, 0, 0, 0), mounted 0.2 m ahead, 0.3 m up.
+    let mount = StampedTransform {
+        header: header(1, "base_link"),
+        child_frame: "/laser".into(),
+        transform: Transform3 {
+            translation: [0.2, 0.0, 0.3],
+            rotation: [1.0, 0.0, 0.0, 0.0],
+        },
+    };
+    writer
+        .write(tf_static, 1, &StampedTransform::encode_tf(&[mount]))
+        .unwrap();
+    for k in 1..=3i64 {
+        let stamp = k * 100_000_000;
+        let scan = LaserScanMsg {
+            header: header(stamp, "/laser"),
+            angle_min: -1.5,
+            angle_increment: 0.5,
+            range_max: 30.0,
+            ranges: vec![1.0; 7],
+            ..LaserScanMsg::default()
+        };
+        let odometry = StampedTransform {
+            header: header(stamp, "odom"),
+            child_frame: "base_link".into(),
+            transform: Transform3::default(),
+        };
+        writer.write(scans, stamp as u64, &scan.encode()).unwrap();
+        writer
+            .write(odom, stamp as u64, &odometry.encode_odometry())
+            .unwrap();
+    }
+    writer.finish().unwrap();
+    let frames: Vec<Frame> = load_bag(&path, &BagOptions::default())
+        .frames()
+        .map(|f| f.into_owned())
+        .collect();
+    assert_eq!(frames.len(), 3);
+    let s = scan(&frames[0]);
+    // Beam k at −1.5 + 0.5·k in the laser's frame points at 1.5 − 0.5·k in the base frame.
+    assert_eq!((s.angle_min, s.angle_increment), (1.5, -0.5));
+    assert!(
+        s.base_from_laser
+            .distance_to(&prism_topomap::Pose2::new(0.2, 0.0, 0.0))
+            < 1e-12
+    );
+    assert!(s.base_from_laser.theta.abs() < 1e-12);
+}

@@ -73,7 +73,7 @@ fn a_run_written_for_foxglove_reads_back_with_its_schemas() {
         counts,
         [0, 1, 2, 3].map(|i| messages[["/graph", "/tf", "/location_grid", "/scan"][i]].len())
     );
-    // Every location has been entered, so each grid has been shown at least once.
+    // One grid each time the robot entered a location: at least one per location.
     assert!(messages["/location_grid"].len() >= mapper.map().len());
     let last_graph = messages["/graph"].last().unwrap();
     let entity = &last_graph["entities"][0];

@@ -23,11 +23,22 @@ fn bag_files(path: &Path) -> Result<Vec<PathBuf>, BagError> {
         .filter_map(|entry| entry.ok().map(|e| e.path()))
         .collect();
     files.sort();
-    let mcap: Vec<PathBuf> = files
+    let mut mcap: Vec<PathBuf> = files
         .iter()
         .filter(|f| f.extension().is_some_and(|e| e == "mcap"))
         .cloned()
         .collect();
+    // Split bags: in the order metadata.yaml lists them (`bag_2` before `bag_10`), else in
+    // the order of their trailing numbers.
+    let listed = listed_files(&path.join("metadata.yaml"));
+    mcap.sort_by_key(|f| {
+        let name = f
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let position = listed.iter().position(|l| *l == name).unwrap_or(usize::MAX);
+        (position, trailing_number(&name), name)
+    });
     if mcap.is_empty() {
         let reason = if files
             .iter()
@@ -44,6 +55,41 @@ fn bag_files(path: &Path) -> Result<Vec<PathBuf>, BagError> {
         });
     }
     Ok(mcap)
+}
+
+/// The `relative_file_paths` of a ROS 2 bag's `metadata.yaml` (the `- name` lines under that
+/// key), in order; empty when the file is missing or lists none.
+fn listed_files(metadata: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(metadata).unwrap_or_default();
+    let mut lines = text
+        .lines()
+        .skip_while(|l| l.trim() != "relative_file_paths:")
+        .skip(1);
+    let mut names = Vec::new();
+    while let Some(name) = lines.next().and_then(|l| l.trim().strip_prefix("- ")) {
+        names.push(
+            name.trim()
+                .trim_matches(|c| c == '"' || c == '\'')
+                .to_string(),
+        );
+    }
+    names
+}
+
+/// The number a file name ends with before its extension (`bag_12.mcap` → 12).
+fn trailing_number(name: &str) -> u64 {
+    let stem = name.rsplit_once('.').map_or(name, |(stem, _)| stem);
+    let digits: String = stem
+        .chars()
+        .rev()
+        .take_while(char::is_ascii_digit)
+        .collect();
+    digits
+        .chars()
+        .rev()
+        .collect::<String>()
+        .parse()
+        .unwrap_or(0)
 }
 
 enum FileReader {
@@ -209,5 +255,44 @@ pub fn inspect_bytes(bytes: &[u8]) -> Result<BytesSummary, String> {
                 summary.decoded += usize::from(decoded);
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn split_bags_are_read_in_their_listed_or_numbered_order() {
+        let dir = std::env::temp_dir().join(format!("prism-split-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for name in ["run_10.mcap", "run_2.mcap", "run_1.mcap"] {
+            std::fs::write(dir.join(name), b"").unwrap();
+        }
+        std::fs::write(
+            dir.join("metadata.yaml"),
+            "rosbag2_bagfile_information:\n  version: 9\n",
+        )
+        .unwrap();
+        let names = |files: Vec<PathBuf>| -> Vec<String> {
+            files
+                .iter()
+                .map(|f| f.file_name().unwrap().to_string_lossy().into_owned())
+                .collect()
+        };
+        assert_eq!(
+            names(bag_files(&dir).unwrap()),
+            ["run_1.mcap", "run_2.mcap", "run_10.mcap"]
+        );
+        std::fs::write(
+            dir.join("metadata.yaml"),
+            "  relative_file_paths:\n  - run_2.mcap\n  - run_1.mcap\n  - run_10.mcap\n  starting_time:\n",
+        )
+        .unwrap();
+        assert_eq!(
+            names(bag_files(&dir).unwrap()),
+            ["run_2.mcap", "run_1.mcap", "run_10.mcap"]
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -35,6 +35,14 @@ pub(super) struct FirstPass {
     problems: Vec<String>,
 }
 
+/// One message's kind and stamps, as [`FirstPass::keep`] needs them.
+struct Kept {
+    kind: MessageKind,
+    wire: Wire,
+    is_reference: bool,
+    log_time_ns: i64,
+}
+
 /// What the first pass chose.
 pub(super) struct Choice {
     pub topics: Vec<TopicSummary>,
@@ -115,10 +123,12 @@ impl FirstPass {
             let kinds = [MessageKind::Image, MessageKind::CompressedImage];
             choose_topic(&topics, Some(topic), &kinds, "camera", "--image-topic").map_err(&fail)?;
         }
+        if let Some(topic) = &options.reference_topic {
+            let kinds = [MessageKind::Odometry, MessageKind::PoseStamped];
+            let flag = "--reference-topic";
+            choose_topic(&topics, Some(topic), &kinds, "reference", flag).map_err(&fail)?;
+        }
         let reference = match &options.reference_topic {
-            Some(topic) if !self.topics.contains_key(topic) => {
-                return Err(fail(format!("no reference topic {topic}")));
-            }
             Some(_) => Some(Trajectory::new(
                 self.references
                     .iter()
@@ -166,7 +176,9 @@ impl FirstPass {
                     });
             }
             BagEvent::Message {
-                connection, data, ..
+                connection,
+                data,
+                log_time_ns,
             } => {
                 let Some(topic) = self.ids.get(&connection) else {
                     return;
@@ -178,7 +190,13 @@ impl FirstPass {
                 if let (kind, Some(wire)) = (summary.connection.kind, summary.connection.wire) {
                     let topic = topic.clone();
                     let is_reference = options.reference_topic.as_ref() == Some(&topic);
-                    self.keep(topic, kind, wire, is_reference, &data);
+                    let message = Kept {
+                        kind,
+                        wire,
+                        is_reference,
+                        log_time_ns,
+                    };
+                    self.keep(topic, message, &data);
                 }
             }
         }
@@ -186,14 +204,13 @@ impl FirstPass {
 
     /// Keeps what the first pass needs of one message: the sensor frame of a scan topic's
     /// first message, odometry, transforms and the reference.
-    fn keep(
-        &mut self,
-        topic: String,
-        kind: MessageKind,
-        wire: Wire,
-        is_reference: bool,
-        data: &[u8],
-    ) {
+    fn keep(&mut self, topic: String, message: Kept, data: &[u8]) {
+        let Kept {
+            kind,
+            wire,
+            is_reference,
+            log_time_ns,
+        } = message;
         let decoded = match kind {
             MessageKind::LaserScan | MessageKind::PointCloud2 => {
                 if !self.sensor_frames.contains_key(&topic)
@@ -210,7 +227,7 @@ impl FirstPass {
             MessageKind::Tf => StampedTransform::decode_tf(data, wire),
             _ => return,
         };
-        let messages = match decoded {
+        let mut messages = match decoded {
             Ok(messages) => messages,
             Err(error) => {
                 self.undecodable += 1;
@@ -220,6 +237,12 @@ impl FirstPass {
                 return;
             }
         };
+        // A pose without a stamp is taken at its receive time, as scans are.
+        for m in &mut messages {
+            if m.header.stamp_ns <= 0 {
+                m.header.stamp_ns = log_time_ns;
+            }
+        }
         match kind {
             _ if is_reference => self.references.extend(messages),
             MessageKind::Odometry => self.odometry.entry(topic).or_default().extend(messages),
@@ -331,7 +354,10 @@ fn choose_odometry(
                     .get(&topic.connection.topic)
                     .map(Vec::as_slice)
                     .unwrap_or_default();
-                let base = messages.first().map(|m| m.child_frame.clone());
+                let base = messages
+                    .first()
+                    .map(|m| m.child_frame.clone())
+                    .filter(|frame| !frame.is_empty());
                 let trajectory = Trajectory::new(
                     messages
                         .iter()

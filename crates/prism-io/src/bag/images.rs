@@ -22,7 +22,11 @@ fn to_rgb(
             )));
         }
     };
-    if step < width * channels || data.len() < step.saturating_mul(height) {
+    if width == 0
+        || height == 0
+        || step < width.saturating_mul(channels)
+        || data.len() < step.saturating_mul(height)
+    {
         return Err(WireError(format!(
             "{width}×{height} {encoding} pixels do not fit in {} bytes of step {step}",
             data.len()
@@ -130,6 +134,18 @@ mod tests {
         encoder.u8(0);
         encoder.u32(300);
         encoder.bytes(&[0; 30]);
+        assert!(decode_raw(&encoder.finish(), Wire::Cdr, "/x").is_err());
+
+        // An image of no pixels with a zero step is refused, not a panic.
+        let mut encoder = Encoder::new();
+        encoder.time_ns(5);
+        encoder.string("camera");
+        encoder.u32(3);
+        encoder.u32(0);
+        encoder.string("rgb8");
+        encoder.u8(0);
+        encoder.u32(0);
+        encoder.bytes(&[]);
         assert!(decode_raw(&encoder.finish(), Wire::Cdr, "/x").is_err());
     }
 }

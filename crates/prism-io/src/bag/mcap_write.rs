@@ -60,6 +60,7 @@ struct Channel {
     schema: u16,
     topic: String,
     encoding: String,
+    metadata: Vec<(String, String)>,
 }
 
 #[derive(Default)]
@@ -127,12 +128,31 @@ impl<W: Write + Seek> McapWriter<W> {
     }
 
     /// Registers a channel on `topic` with messages in `encoding` (`cdr`, `json`) and returns
-    /// its id.
+    /// its id; `schema` is an id from [`McapWriter::add_schema`].
     pub fn add_channel(&mut self, schema: u16, topic: &str, encoding: &str) -> u16 {
+        self.add_channel_with(schema, topic, encoding, &[])
+    }
+
+    /// [`McapWriter::add_channel`] with channel metadata (`key`, `value`) pairs.
+    pub fn add_channel_with(
+        &mut self,
+        schema: u16,
+        topic: &str,
+        encoding: &str,
+        metadata: &[(&str, &str)],
+    ) -> u16 {
+        assert!(
+            (1..=self.schemas.len()).contains(&(schema as usize)),
+            "schema {schema} was not added"
+        );
         self.channels.push(Channel {
             schema,
             topic: topic.into(),
             encoding: encoding.into(),
+            metadata: metadata
+                .iter()
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .collect(),
         });
         self.announced.1.push(false);
         (self.channels.len() - 1) as u16
@@ -152,13 +172,18 @@ impl<W: Write + Seek> McapWriter<W> {
 
     fn channel_record(&self, id: u16) -> Vec<u8> {
         let channel = &self.channels[id as usize];
+        let mut metadata = Record::default();
+        for (key, value) in &channel.metadata {
+            metadata.string(key).string(value);
+        }
         let mut fields = Record::default();
         fields
             .u16(id)
             .u16(channel.schema)
             .string(&channel.topic)
             .string(&channel.encoding)
-            .u32(0);
+            .u32(metadata.0.len() as u32)
+            .bytes(&metadata.0);
         record(op::CHANNEL, &fields)
     }
 

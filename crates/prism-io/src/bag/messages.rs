@@ -30,13 +30,21 @@ impl Header {
         }
         Ok(Header {
             stamp_ns: decoder.time_ns()?,
-            frame_id: decoder.string()?,
+            frame_id: frame_name(decoder.string()?),
         })
     }
 
     fn encode(&self, encoder: &mut Encoder) {
         encoder.time_ns(self.stamp_ns);
         encoder.string(&self.frame_id);
+    }
+}
+
+/// A frame id without the leading `/` of ROS 1's tf (`/base_link` is `base_link`).
+fn frame_name(frame: String) -> String {
+    match frame.strip_prefix('/') {
+        Some(stripped) => stripped.to_string(),
+        None => frame,
     }
 }
 
@@ -264,18 +272,27 @@ impl PointCloudMsg {
         let fields = xyz_fields(&mut decoder)?;
         let big_endian = decoder.bool()?;
         let point_step = decoder.u32()? as usize;
-        let _row_step = decoder.u32()?;
+        let row_step = decoder.u32()? as usize;
         let data = decoder.bytes()?;
-        let count = height.saturating_mul(width);
         if fields
             .iter()
             .any(|&(offset, size)| offset + size > point_step)
         {
             return Err(WireError("a point field lies outside point_step".into()));
         }
-        if point_step == 0 || count.saturating_mul(point_step) > data.len() {
+        if height == 0 || width == 0 {
+            return Ok(PointCloudMsg {
+                header,
+                points: Vec::new(),
+            });
+        }
+        // Rows may be padded: `row_step ≥ width · point_step`.
+        if point_step == 0
+            || width.saturating_mul(point_step) > row_step
+            || height.saturating_mul(row_step) > data.len()
+        {
             return Err(WireError(format!(
-                "{count} points of {point_step} bytes do not fit in {} bytes of data",
+                "{height} rows of {width} points ({point_step} bytes each, rows of {row_step}) do not fit in {} bytes of data",
                 data.len()
             )));
         }
@@ -289,8 +306,9 @@ impl PointCloudMsg {
             }
         };
         let points = data
-            .chunks_exact(point_step)
-            .take(count)
+            .chunks_exact(row_step)
+            .take(height)
+            .flat_map(|row| row.chunks_exact(point_step).take(width))
             .map(|point| fields.map(|field| read(point, field)))
             .collect();
         Ok(PointCloudMsg { header, points })
@@ -340,7 +358,7 @@ impl StampedTransform {
     pub fn decode_odometry(bytes: &[u8], wire: Wire) -> Result<Self, WireError> {
         let mut decoder = Decoder::new(bytes, wire)?;
         let header = Header::decode(&mut decoder)?;
-        let child_frame = decoder.string()?;
+        let child_frame = frame_name(decoder.string()?);
         let transform = Transform3::decode(&mut decoder)?;
         Ok(StampedTransform {
             header,
@@ -368,7 +386,7 @@ impl StampedTransform {
         (0..count)
             .map(|_| {
                 let header = Header::decode(&mut decoder)?;
-                let child_frame = decoder.string()?;
+                let child_frame = frame_name(decoder.string()?);
                 let transform = Transform3::decode(&mut decoder)?;
                 Ok(StampedTransform {
                     header,
@@ -452,6 +470,33 @@ mod tests {
         )
         .unwrap();
         assert_eq!(tf, vec![odometry.clone(), odometry]);
+    }
+
+    #[test]
+    fn padded_cloud_rows_are_read_row_by_row() {
+        // Two rows of one float32 point each, rows padded to 16 bytes.
+        let mut encoder = Encoder::new();
+        Header::default().encode(&mut encoder);
+        encoder.u32(2);
+        encoder.u32(1);
+        encoder.u32(3);
+        for (index, name) in ["x", "y", "z"].iter().enumerate() {
+            encoder.string(name);
+            encoder.u32(4 * index as u32);
+            encoder.u8(FLOAT32);
+            encoder.u32(1);
+        }
+        encoder.u8(0);
+        encoder.u32(12);
+        encoder.u32(16);
+        let data: Vec<u8> = [[1.0f32, 2.0, 3.0, 9.0], [4.0, 5.0, 6.0, 9.0]]
+            .iter()
+            .flat_map(|row| row.iter().flat_map(|v| v.to_le_bytes()))
+            .collect();
+        encoder.bytes(&data);
+        encoder.u8(1);
+        let cloud = PointCloudMsg::decode(&encoder.finish(), Wire::Cdr).unwrap();
+        assert_eq!(cloud.points, vec![[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]);
     }
 
     #[test]

@@ -49,6 +49,10 @@ fn definition(main: &str, dependencies: &[&str]) -> String {
     text
 }
 
+/// The QoS `ros2 bag record` stores for a latched topic such as `/tf_static` (reliable,
+/// transient local, keep last 1), so that `ros2 bag play` republishes it to late subscribers.
+const TRANSIENT_LOCAL_QOS: &str = "- history: 1\n  depth: 1\n  reliability: 1\n  durability: 1\n  deadline:\n    sec: 2147483647\n    nsec: 4294967295\n  lifespan:\n    sec: 2147483647\n    nsec: 4294967295\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 2147483647\n    nsec: 4294967295\n  avoid_ros_namespace_conventions: false\n";
+
 /// The shortest range a converted scan claims, metres.
 const RANGE_MIN: f32 = 0.01;
 
@@ -110,7 +114,12 @@ impl<W: Write + Seek> Ros2BagWriter<W> {
             points: writer.add_channel(cloud_schema, "/points", "cdr"),
             odometry: writer.add_channel(odometry_schema, "/odom", "cdr"),
             tf: writer.add_channel(tf_schema, "/tf", "cdr"),
-            tf_static: writer.add_channel(tf_schema, "/tf_static", "cdr"),
+            tf_static: writer.add_channel_with(
+                tf_schema,
+                "/tf_static",
+                "cdr",
+                &[("offered_qos_profiles", TRANSIENT_LOCAL_QOS)],
+            ),
             reference: writer.add_channel(odometry_schema, "/ground_truth", "cdr"),
             writer,
             mount_written: false,

@@ -271,6 +271,14 @@ impl FrameIter<'_> {
         let range = match raw.range {
             RangeData::Scan(mut scan) => {
                 scan.base_from_laser = base_from_sensor.to_pose2();
+                // A laser mounted upside down (its z axis pointing down) sweeps the other way:
+                // beam angle `a` in its frame is `−a` about the base's z axis.
+                if base_from_sensor.transform_point([0.0, 0.0, 1.0])[2]
+                    < base_from_sensor.translation[2]
+                {
+                    scan.angle_min = -scan.angle_min;
+                    scan.angle_increment = -scan.angle_increment;
+                }
                 RangeData::Scan(scan)
             }
             RangeData::Cloud(cloud) => RangeData::Cloud(PointCloud {

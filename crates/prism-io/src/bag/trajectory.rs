@@ -44,15 +44,17 @@ impl Trajectory {
         let previous = after.checked_sub(1).map(|i| self.samples[i]);
         match (previous, next) {
             (Some((t0, a)), Some(&(t1, b))) => {
-                let s = (stamp_ns - t0) as f64 / (t1 - t0) as f64;
+                // In i128: stamps are whatever the bag says, and their differences may not fit.
+                let s = (i128::from(stamp_ns) - i128::from(t0)) as f64
+                    / (i128::from(t1) - i128::from(t0)) as f64;
                 Some(Pose2::new(
                     a.x + s * (b.x - a.x),
                     a.y + s * (b.y - a.y),
                     a.theta + s * wrap_angle(b.theta - a.theta),
                 ))
             }
-            (Some((t0, a)), None) if stamp_ns - t0 <= tolerance_ns => Some(a),
-            (None, Some(&(t1, b))) if t1 - stamp_ns <= tolerance_ns => Some(b),
+            (Some((t0, a)), None) if stamp_ns.saturating_sub(t0) <= tolerance_ns => Some(a),
+            (None, Some(&(t1, b))) if t1.saturating_sub(stamp_ns) <= tolerance_ns => Some(b),
             _ => None,
         }
     }

@@ -54,10 +54,16 @@ impl<'a> Decoder<'a> {
         };
         if wire == Wire::Cdr {
             let header = decoder.take(4)?;
-            decoder.big_endian = match header[1] {
-                0 | 2 => true,
-                1 | 3 => false,
-                other => return Err(WireError(format!("unknown CDR encapsulation {other}"))),
+            // Plain CDR only: big-endian `00 00` or little-endian `00 01` (parameter lists,
+            // PL_CDR, lay fields out otherwise).
+            decoder.big_endian = match (header[0], header[1]) {
+                (0, 0) => true,
+                (0, 1) => false,
+                (a, b) => {
+                    return Err(WireError(format!(
+                        "CDR encapsulation {a:02x} {b:02x} is not plain CDR"
+                    )));
+                }
             };
             decoder.align_origin = Some(4);
         }

@@ -10,8 +10,9 @@
 //! free_thresh: 0.196
 //! ```
 //!
-//! A pixel of value `v` has occupancy `p = (255 − v)/255` (`v/255` when `negate` is 1); it is
-//! a wall when `p > occupied_thresh`, free when `p < free_thresh`, and unknown between. Unknown
+//! A pixel of value `v` has occupancy `p = (255 − v)/255` (`v/255` when `negate` is 1; `v/100`
+//! in `mode: raw`, where values above 100 are unknown); it is a wall when
+//! `p > occupied_thresh`, free when `p < free_thresh`, and unknown between. Unknown
 //! cells (outside what the robot that made the map saw) are walls to the simulator, so that
 //! the simulated robot stays in mapped space. The world keeps the map's resolution; its
 //! coordinates start at the image's bottom-left corner (the YAML `origin` is reported, not
@@ -53,6 +54,15 @@ pub fn load(path: &Path) -> Result<World, WorldError> {
         return Err(invalid(format!("resolution {resolution} must be positive")));
     }
     let negate = number("negate")?.unwrap_or(0.0) != 0.0;
+    let raw = match fields.get("mode").map(String::as_str) {
+        None | Some("trinary") | Some("scale") => false,
+        Some("raw") => true,
+        Some(other) => {
+            return Err(invalid(format!(
+                "mode {other:?} (trinary, scale or raw expected)"
+            )));
+        }
+    };
     let occupied = number("occupied_thresh")?.unwrap_or(DEFAULT_THRESHOLDS.0);
     let free = number("free_thresh")?.unwrap_or(DEFAULT_THRESHOLDS.1);
     if !(0.0..=1.0).contains(&free) || !(0.0..=1.0).contains(&occupied) || free > occupied {
@@ -69,7 +79,7 @@ pub fn load(path: &Path) -> Result<World, WorldError> {
         .map_err(|error| invalid(format!("{}: {error}", image_path.display())))?
         .to_luma8();
     let (width, height) = (pixels.width() as usize, pixels.height() as usize);
-    let walls = walls(&pixels, negate, free);
+    let walls = walls(&pixels, negate, raw, free);
     if let Some(origin) = fields.get("origin") {
         tracing::info!(
             "{}: map origin {origin} (not applied: the world starts at the image corner)",
@@ -90,13 +100,19 @@ pub fn load(path: &Path) -> Result<World, WorldError> {
     )
 }
 
-/// The wall raster of a map image (row 0 at the bottom): every pixel not free, `p ≥ free`.
-fn walls(pixels: &image::GrayImage, negate: bool, free: f64) -> Vec<bool> {
+/// The wall raster of a map image (row 0 at the bottom): every pixel not free, `p ≥ free`. In
+/// `raw` mode a pixel is its occupancy in percent (above 100: unknown).
+fn walls(pixels: &image::GrayImage, negate: bool, raw: bool, free: f64) -> Vec<bool> {
     let (width, height) = (pixels.width() as usize, pixels.height() as usize);
     let mut walls = vec![true; width * height];
     for (x, y, pixel) in pixels.enumerate_pixels() {
-        let value = f64::from(pixel.0[0]) / 255.0;
-        let occupancy = if negate { value } else { 1.0 - value };
+        let value = f64::from(pixel.0[0]);
+        let occupancy = match (raw, negate) {
+            (true, _) if value > 100.0 => 1.0,
+            (true, _) => value / 100.0,
+            (false, true) => value / 255.0,
+            (false, false) => 1.0 - value / 255.0,
+        };
         // Image rows run top-down, world rows bottom-up.
         let row = height - 1 - y as usize;
         walls[row * width + x as usize] = occupancy >= free;
@@ -108,7 +124,13 @@ fn walls(pixels: &image::GrayImage, negate: bool, free: f64) -> Vec<bool> {
 fn parse_fields(text: &str) -> HashMap<String, String> {
     text.lines()
         .filter_map(|line| {
-            let line = line.split('#').next()?.trim();
+            // A comment starts at `#` at the line's start or after a space.
+            let line = match line.find(" #") {
+                Some(at) => &line[..at],
+                None if line.trim_start().starts_with('#') => "",
+                None => line,
+            }
+            .trim();
             let (key, value) = line.split_once(':')?;
             let value = value.trim().trim_matches(|c| c == '"' || c == '\'');
             Some((key.trim().to_string(), value.to_string()))
@@ -159,6 +181,27 @@ mod tests {
             );
             assert!(world.is_free_point([2.0, 1.5]));
         }
+        // mode: raw reads percentages (0 free, 100 wall, 255 unknown); `#` inside the image's
+        // name is no comment.
+        let mut image = image::GrayImage::from_pixel(20, 20, image::Luma([255]));
+        for y in 2..18 {
+            for x in 2..18 {
+                let border = x == 2 || y == 2 || x == 17 || y == 17;
+                image.put_pixel(x, y, image::Luma([if border { 100 } else { 0 }]));
+            }
+        }
+        image.save(dir.join("raw#1.pgm")).unwrap();
+        std::fs::write(
+            dir.join("raw.yaml"),
+            "# a raw map\nimage: raw#1.pgm\nmode: raw # percentages\nresolution: 0.1\n",
+        )
+        .unwrap();
+        let world = load(&dir.join("raw.yaml")).unwrap();
+        assert!(
+            (world.free_area() - 14.0 * 14.0 * 0.01).abs() < 1e-9,
+            "{}",
+            world.free_area()
+        );
         std::fs::write(dir.join("bad.yaml"), "resolution: 0.1\n").unwrap();
         let error = load(&dir.join("bad.yaml")).unwrap_err().to_string();
         assert!(error.contains("image"), "{error}");

@@ -81,7 +81,11 @@ fn inlier_test(pose: &Pose2, threshold: f64) -> impl Fn(&&Correspondence) -> boo
 
 /// The pairs whose residual is under `threshold` ([`inlier_test`]).
 fn inliers_of(pose: &Pose2, pairs: &[Correspondence], threshold: f64) -> Vec<Correspondence> {
-    pairs.iter().filter(inlier_test(pose, threshold)).copied().collect()
+    pairs
+        .iter()
+        .filter(inlier_test(pose, threshold))
+        .copied()
+        .collect()
 }
 
 /// xorshift64*: a tiny deterministic generator, enough to pick sample pairs.
