@@ -72,31 +72,38 @@ struct LogArgs {
     /// Seed of the odometry noise.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Bags: the scan topic (sensor_msgs/LaserScan or PointCloud2); detected when the bag
+    #[command(flatten)]
+    bag: BagArgs,
+}
+
+/// How to read a ROS bag (topics and frames); detected where left out.
+#[derive(clap::Args, Clone)]
+struct BagArgs {
+    /// The scan topic (sensor_msgs/LaserScan or PointCloud2); detected when the bag
     /// has one.
     #[arg(long, help_heading = "ROS bags")]
     scan_topic: Option<String>,
-    /// Bags: the odometry topic (nav_msgs/Odometry), or `/tf` for odometry from transforms;
+    /// The odometry topic (nav_msgs/Odometry), or `/tf` for odometry from transforms;
     /// detected when the bag has one Odometry topic, else /tf is used.
     #[arg(long, help_heading = "ROS bags")]
     odom_topic: Option<String>,
-    /// Bags: the robot's base frame (default: the odometry's child frame, else base_link,
+    /// The robot's base frame (default: the odometry's child frame, else base_link,
     /// base_footprint or base); the sensor's mounting comes from /tf_static.
     #[arg(long, help_heading = "ROS bags")]
     base_frame: Option<String>,
-    /// Bags: a topic with reference poses (nav_msgs/Odometry or geometry_msgs/PoseStamped,
+    /// A topic with reference poses (nav_msgs/Odometry or geometry_msgs/PoseStamped,
     /// e.g. from a motion-capture system or an offline SLAM), for `eval-log` and the figures.
     #[arg(long, help_heading = "ROS bags")]
     reference_topic: Option<String>,
-    /// Bags: a camera topic (sensor_msgs/Image or CompressedImage, PNG or JPEG) whose latest
+    /// A camera topic (sensor_msgs/Image or CompressedImage, PNG or JPEG) whose latest
     /// image within 0.5 s of each scan goes with its frame, for place recognition with
     /// images; repeat it for several cameras.
     #[arg(long = "image-topic", help_heading = "ROS bags")]
     image_topics: Vec<String>,
 }
 
-impl LogArgs {
-    fn bag_options(&self) -> prism_io::BagOptions {
+impl BagArgs {
+    fn options(&self) -> prism_io::BagOptions {
         prism_io::BagOptions {
             scan_topic: self.scan_topic.clone(),
             odom_topic: self.odom_topic.clone(),
@@ -105,9 +112,11 @@ impl LogArgs {
             image_topics: self.image_topics.clone(),
         }
     }
+}
 
+impl LogArgs {
     fn load(&self, clock: &prism_topomap::clock::ClockConfig) -> Result<run_log::LoadedLog> {
-        run_log::load_input(&self.log, self.source(), &self.bag_options(), clock)
+        run_log::load_input(&self.log, self.source(), &self.bag.options(), clock)
     }
 
     fn source(&self) -> OdometrySource {
@@ -187,10 +196,13 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
-    /// Summarise a map file.
+    /// Summarise a map file, or a ROS bag: its topics, transforms and what `map` would take
+    /// from it (the bag options of `map` apply).
     Info {
-        /// Map file.
+        /// Map file, or a bag (.bag, .mcap, ROS 2 bag folder).
         map: PathBuf,
+        #[command(flatten)]
+        bag: BagArgs,
     },
     /// Print the configuration in use (defaults, or --config merged over them) as TOML.
     DumpConfig,
@@ -450,7 +462,11 @@ fn run(cli: Cli) -> Result<()> {
             mcap_out.as_deref(),
             quiet,
         ),
-        Command::Info { map } => info(&map),
+        Command::Info { map, bag } if prism_io::bag::is_bag(&map) => {
+            println!("{}", prism_io::bag::summarize(&map, &bag.options())?);
+            Ok(())
+        }
+        Command::Info { map, .. } => info(&map),
         Command::Convert { log, out, quiet } => {
             let loaded = log.load(&config.clock)?;
             let written = convert::convert(&loaded, &out, !quiet)?;

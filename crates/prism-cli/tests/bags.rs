@@ -288,6 +288,34 @@ fn a_sensor_frame_without_its_mounting_says_so() {
 }
 
 #[test]
+fn info_says_what_a_bag_holds_and_what_map_would_use() {
+    let summary = prism_io::bag::summarize(
+        &common::fixture("intel-excerpt.bag"),
+        &BagOptions::default(),
+    )
+    .unwrap();
+    assert!(
+        summary.contains("/tf_static [tf2_msgs/TFMessage] 1 message\n"),
+        "{summary}"
+    );
+    assert!(
+        summary.contains("/tf_static: base_link → laser"),
+        "{summary}"
+    );
+    assert!(
+        summary.contains("map would use: scans from /scan (sensor_msgs/LaserScan, 300 messages), odometry from /odom, base frame base_link"),
+        "{summary}"
+    );
+    let path = scratch("info").join("scans.mcap");
+    write_mcap(&path, &["/scan"], false, false);
+    let summary = prism_io::bag::summarize(&path, &BagOptions::default()).unwrap();
+    assert!(
+        summary.contains("map cannot use it as it is: no odometry"),
+        "{summary}"
+    );
+}
+
+#[test]
 fn two_scan_topics_need_a_choice() {
     let path = scratch("two-scans").join("two.mcap");
     write_mcap(&path, &["/scan_front", "/scan_rear"], true, false);

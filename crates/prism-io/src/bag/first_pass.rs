@@ -450,8 +450,9 @@ fn describe(topics: &[TopicSummary], tree: &StaticTree, dynamic: &[StampedTransf
         text.push_str(" no topic");
     }
     for topic in topics {
+        let plural = if topic.count == 1 { "" } else { "s" };
         text.push_str(&format!(
-            "\n  {} [{}] {} messages",
+            "\n  {} [{}] {} message{plural}",
             topic.connection.topic, topic.connection.type_name, topic.count
         ));
     }
@@ -467,4 +468,35 @@ fn describe(topics: &[TopicSummary], tree: &StaticTree, dynamic: &[StampedTransf
         text.push_str(&format!("\n  /tf_static: {}", statics.join(", ")));
     }
     text
+}
+
+/// What a bag holds and what `map` would take from it (or why it cannot), for `info`: its
+/// topics with types and counts, its transforms, and the chosen scan topic, odometry source
+/// and base frame under `options`.
+pub fn summarize(path: &Path, options: &BagOptions) -> Result<String, BagError> {
+    let (pass, truncated) = FirstPass::read(path, options)?;
+    let topics: Vec<TopicSummary> = pass.topics.values().cloned().collect();
+    let mut text = describe(&topics, &pass.static_tree, &pass.dynamic_tf);
+    if let Some(reason) = &truncated {
+        text.push_str(&format!("\n  (reading stopped early: {reason})"));
+    }
+    match pass.choose(path, options, truncated.as_deref()) {
+        Ok(choice) => text.push_str(&format!(
+            "\nmap would use: scans from {} ({}, {} messages), odometry from {}, base frame {}",
+            choice.scan.topic,
+            choice.scan.type_name,
+            choice
+                .topics
+                .iter()
+                .find(|t| t.connection.topic == choice.scan.topic)
+                .map_or(0, |t| t.count),
+            choice.odometry_source,
+            choice.base_frame
+        )),
+        Err(BagError::Contents { reason, .. }) => {
+            text.push_str(&format!("\nmap cannot use it as it is: {reason}"));
+        }
+        Err(error) => return Err(error),
+    }
+    Ok(text)
 }

@@ -24,7 +24,7 @@ pub mod trajectory;
 pub mod wire;
 
 pub use events::{BytesSummary, EventStream, inspect_bytes};
-pub use first_pass::TopicSummary;
+pub use first_pass::{TopicSummary, summarize};
 pub use run::BagRun;
 
 use std::fs::File;
