@@ -547,6 +547,35 @@ fn run(cli: Cli) -> Result<()> {
 /// The map file name inside an output folder.
 const MAP_FILE: &str = "map.prism";
 
+/// Saves the map every `topomap.autosave_period` seconds of log time while `map` runs.
+struct Autosave<'a> {
+    path: &'a Path,
+    period: f64,
+    last: f64,
+}
+
+impl<'a> Autosave<'a> {
+    fn new(path: &'a Path, period: f64) -> Self {
+        Autosave {
+            path,
+            period,
+            last: f64::NEG_INFINITY,
+        }
+    }
+
+    /// Saves when the period has passed. A failed autosave (a full disk) keeps the previous
+    /// file and the run goes on; the final save reports its error.
+    fn after(&mut self, mapper: &Mapper, stamp: f64) {
+        if self.period <= 0.0 || stamp - self.last < self.period || mapper.map().is_empty() {
+            return;
+        }
+        self.last = stamp;
+        if let Err(error) = prism_topomap::map_file::save(self.path, &mapper.map_contents()) {
+            tracing::warn!("autosave failed, the previous map is kept: {error}");
+        }
+    }
+}
+
 fn map_log(
     config: Config,
     args: &LogArgs,
@@ -566,8 +595,7 @@ fn map_log(
         None => Mapper::new(config),
     };
     let map_path = out.join(MAP_FILE);
-    let autosave_period = mapper.config().topomap.autosave_period;
-    let mut last_save = f64::NEG_INFINITY;
+    let mut autosave = Autosave::new(&map_path, mapper.config().topomap.autosave_period);
     let record = run_log::run(
         &mut mapper,
         loaded.frames(),
@@ -577,18 +605,7 @@ fn map_log(
             if let Some(writer) = foxglove.as_mut() {
                 writer.frame(mapper, frame)?;
             }
-            if autosave_period > 0.0
-                && frame.stamp - last_save >= autosave_period
-                && !mapper.map().is_empty()
-            {
-                last_save = frame.stamp;
-                // A failed autosave (a full disk) keeps the previous file and the run goes on;
-                // the final save reports its error.
-                if let Err(error) = prism_topomap::map_file::save(&map_path, &mapper.map_contents())
-                {
-                    tracing::warn!("autosave failed, the previous map is kept: {error}");
-                }
-            }
+            autosave.after(mapper, frame.stamp);
             Ok(())
         },
     )?;

@@ -25,6 +25,57 @@ use std::path::Path;
 /// `occupied_thresh` and `free_thresh` when the YAML omits them (map_server's defaults).
 const DEFAULT_THRESHOLDS: (f64, f64) = (0.65, 0.196);
 
+/// What the YAML says of the image: its name and how to read it.
+struct MapSettings {
+    image: String,
+    resolution: f64,
+    negate: bool,
+    raw: bool,
+    free: f64,
+}
+
+impl MapSettings {
+    /// Reads and checks the keys of a map_server YAML; `Err` says what is wrong.
+    fn parse(fields: &HashMap<String, String>) -> Result<Self, String> {
+        let number = |key: &str| -> Result<Option<f64>, String> {
+            fields
+                .get(key)
+                .map(|v| {
+                    v.parse::<f64>()
+                        .map_err(|_| format!("{key}: {v:?} is not a number"))
+                })
+                .transpose()
+        };
+        let image = fields
+            .get("image")
+            .ok_or("no `image:` key (a ROS map_server YAML names its image)")?
+            .clone();
+        let resolution = number("resolution")?.ok_or("no `resolution:` key")?;
+        if !(resolution.is_finite() && resolution > 0.0) {
+            return Err(format!("resolution {resolution} must be positive"));
+        }
+        let raw = match fields.get("mode").map(String::as_str) {
+            None | Some("trinary") | Some("scale") => false,
+            Some("raw") => true,
+            Some(other) => return Err(format!("mode {other:?} (trinary, scale or raw expected)")),
+        };
+        let occupied = number("occupied_thresh")?.unwrap_or(DEFAULT_THRESHOLDS.0);
+        let free = number("free_thresh")?.unwrap_or(DEFAULT_THRESHOLDS.1);
+        if !(0.0..=1.0).contains(&free) || !(0.0..=1.0).contains(&occupied) || free > occupied {
+            return Err(format!(
+                "thresholds free {free}, occupied {occupied}: need 0 ≤ free ≤ occupied ≤ 1"
+            ));
+        }
+        Ok(MapSettings {
+            image,
+            resolution,
+            negate: number("negate")?.unwrap_or(0.0) != 0.0,
+            raw,
+            free,
+        })
+    }
+}
+
 /// Loads the map described by the YAML file at `path`.
 pub fn load(path: &Path) -> Result<World, WorldError> {
     let display = path.display().to_string();
@@ -37,49 +88,23 @@ pub fn load(path: &Path) -> Result<World, WorldError> {
         source,
     })?;
     let fields = parse_fields(&text);
-    let number = |key: &str| -> Result<Option<f64>, WorldError> {
-        fields
-            .get(key)
-            .map(|v| {
-                v.parse::<f64>()
-                    .map_err(|_| invalid(format!("{key}: {v:?} is not a number")))
-            })
-            .transpose()
-    };
-    let image = fields
-        .get("image")
-        .ok_or_else(|| invalid("no `image:` key (a ROS map_server YAML names its image)".into()))?;
-    let resolution = number("resolution")?.ok_or_else(|| invalid("no `resolution:` key".into()))?;
-    if !(resolution.is_finite() && resolution > 0.0) {
-        return Err(invalid(format!("resolution {resolution} must be positive")));
-    }
-    let negate = number("negate")?.unwrap_or(0.0) != 0.0;
-    let raw = match fields.get("mode").map(String::as_str) {
-        None | Some("trinary") | Some("scale") => false,
-        Some("raw") => true,
-        Some(other) => {
-            return Err(invalid(format!(
-                "mode {other:?} (trinary, scale or raw expected)"
-            )));
-        }
-    };
-    let occupied = number("occupied_thresh")?.unwrap_or(DEFAULT_THRESHOLDS.0);
-    let free = number("free_thresh")?.unwrap_or(DEFAULT_THRESHOLDS.1);
-    if !(0.0..=1.0).contains(&free) || !(0.0..=1.0).contains(&occupied) || free > occupied {
-        return Err(invalid(format!(
-            "thresholds free {free}, occupied {occupied}: need 0 ≤ free ≤ occupied ≤ 1"
-        )));
-    }
-    let image_path = path.parent().unwrap_or(Path::new(".")).join(image);
+    let settings = MapSettings::parse(&fields).map_err(invalid)?;
+    let image_path = path
+        .parent()
+        .unwrap_or(Path::new("."))
+        .join(&settings.image);
     let bytes = std::fs::read(&image_path).map_err(|source| WorldError::Io {
         path: image_path.display().to_string(),
         source,
     })?;
     let pixels = image::load_from_memory(&bytes)
-        .map_err(|error| invalid(format!("{}: {error}", image_path.display())))?
+        .map_err(|error| WorldError::Invalid {
+            path: display.clone(),
+            reason: format!("{}: {error}", image_path.display()),
+        })?
         .to_luma8();
     let (width, height) = (pixels.width() as usize, pixels.height() as usize);
-    let walls = walls(&pixels, negate, raw, free);
+    let walls = walls(&pixels, settings.negate, settings.raw, settings.free);
     if let Some(origin) = fields.get("origin") {
         tracing::info!(
             "{}: map origin {origin} (not applied: the world starts at the image corner)",
@@ -91,7 +116,7 @@ pub fn load(path: &Path) -> Result<World, WorldError> {
         .map_or_else(|| "map".to_string(), |s| s.to_string_lossy().into_owned());
     World::from_walls(
         name,
-        resolution,
+        settings.resolution,
         width,
         height,
         &walls,
