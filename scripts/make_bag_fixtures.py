@@ -3,6 +3,7 @@
 with third-party writers, so that the tests read bags that this project did not write:
 
   intel-excerpt.bag                ROS 1 bag, lz4 chunks (rosbags.rosbag1)
+  intel-excerpt-bz2.bag            ROS 1 bag of the first 50 scans, bz2 chunks (rosbags.rosbag1)
   intel-excerpt-ros2/              ROS 2 bag folder, MCAP storage (rosbags.rosbag2)
   intel-excerpt-mcap-py.mcap       ROS 2 MCAP, zstd chunks (mcap + mcap-ros2-support)
 
@@ -151,14 +152,14 @@ def typed_messages(ts, ros1, scans, laser_max):
             )
 
 
-def write_ros1(scans, laser_max):
-    path = FIXTURES / "intel-excerpt.bag"
+def write_ros1(scans, laser_max, name="intel-excerpt.bag", compression="LZ4"):
+    path = FIXTURES / name
     path.unlink(missing_ok=True)
     ts = get_typestore(Stores.ROS1_NOETIC)
     # The Noetic store lacks tf2_msgs; its one message is registered from its definition.
     ts.register(get_types_from_msg("geometry_msgs/TransformStamped[] transforms", "tf2_msgs/msg/TFMessage"))
     writer = Ros1Writer(path)
-    writer.set_compression(Ros1Writer.CompressionFormat.LZ4)
+    writer.set_compression(getattr(Ros1Writer.CompressionFormat, compression))
     connections = {}
     with writer:
         for topic, msgtype, ns, message in typed_messages(ts, True, scans, laser_max):
@@ -258,7 +259,13 @@ def to_dict(message):
 
 def main():
     scans, laser_max = read_scans()
-    for path in (write_ros1(scans, laser_max), write_ros2(scans, laser_max), write_mcap_py(scans, laser_max)):
+    written = (
+        write_ros1(scans, laser_max),
+        write_ros1(scans[:50], laser_max, "intel-excerpt-bz2.bag", "BZ2"),
+        write_ros2(scans, laser_max),
+        write_mcap_py(scans, laser_max),
+    )
+    for path in written:
         size = sum(f.stat().st_size for f in ([path] if path.is_file() else path.iterdir()))
         print(f"{path.relative_to(ROOT)}: {size / 1024:.0f} kB", file=sys.stderr)
 

@@ -55,12 +55,15 @@ fn scan(frame: &Frame) -> &prism_topomap::LaserScan {
 #[test]
 fn every_bag_holds_the_frames_of_its_log() {
     let log: Vec<Frame> = source_log().frames().map(|f| f.into_owned()).collect();
-    for bag in bags() {
+    // The bz2 bag holds the first 50 scans only.
+    let with_bz2 = bags().into_iter().map(|bag| (bag, log.len()));
+    let all = with_bz2.chain([(common::fixture("intel-excerpt-bz2.bag"), 50)]);
+    for (bag, count) in all {
         let frames: Vec<Frame> = load_bag(&bag, &with_reference())
             .frames()
             .map(|f| f.into_owned())
             .collect();
-        assert_eq!(frames.len(), log.len(), "{}", bag.display());
+        assert_eq!(frames.len(), count, "{}", bag.display());
         let mut worst = [0.0f64; 5];
         for (a, b) in frames.iter().zip(&log) {
             let (sa, sb) = (scan(a), scan(b));

@@ -75,7 +75,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn lz4_frames_decompress_and_sizes_are_checked() {
+    fn chunks_decompress_and_sizes_are_checked() {
         let data: Vec<u8> = (0..10_000u32)
             .flat_map(|v| (v % 97).to_le_bytes())
             .collect();
@@ -99,6 +99,28 @@ mod tests {
             .is_err()
         );
         assert!(decompress("zstd", b"not zstd", 4).is_err());
+        let zstd = ruzstd::encoding::compress_to_vec(
+            &data[..],
+            ruzstd::encoding::CompressionLevel::Fastest,
+        );
+        assert_eq!(decompress("zstd", &zstd, data.len() as u64).unwrap(), data);
+        let mut bz2 = Vec::new();
+        {
+            let mut encoder = bzip2::write::BzEncoder::new(&mut bz2, bzip2::Compression::fast());
+            std::io::Write::write_all(&mut encoder, &data).unwrap();
+            encoder.finish().unwrap();
+        }
+        assert_eq!(decompress("bz2", &bz2, data.len() as u64).unwrap(), data);
+        assert_eq!(decompress("none", &data, data.len() as u64).unwrap(), data);
+        // A cut stream yields what precedes the cut (bz2 and lz4 blocks), never more.
+        let partial = decompress_partial(
+            "lz4",
+            &compressed[..compressed.len() * 3 / 4],
+            data.len() as u64,
+        );
+        assert!(partial.len() < data.len() && data.starts_with(&partial));
+        let partial = decompress_partial("bz2", &bz2[..bz2.len() / 2], data.len() as u64);
+        assert!(data.starts_with(&partial));
         assert!(decompress("snappy", b"", 0).is_err());
     }
 }
