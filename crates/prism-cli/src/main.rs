@@ -987,6 +987,11 @@ fn eval_log(config: Config, args: &LogArgs, json: bool, diagnose: bool) -> Resul
         "update_ms_median": median(&record.update_seconds) * 1e3,
         "localization_ms_median": median(&record.localization_seconds) * 1e3,
         "localization_latency_ms_median": median(&record.localization_latency_seconds) * 1e3,
+        "frame_ms_median": median(&record.frame_seconds) * 1e3,
+        "frame_ms_p99": prism_eval::run::percentile(
+            &record.frame_seconds.iter().map(|s| s * 1e3).collect::<Vec<_>>(),
+            0.99,
+        ),
         "update_ms_p99": prism_eval::run::percentile(
             &record.update_seconds.iter().map(|s| s * 1e3).collect::<Vec<_>>(),
             0.99,

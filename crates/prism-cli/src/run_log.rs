@@ -126,6 +126,9 @@ pub struct RunRecord {
     pub frames: Vec<FrameRecord>,
     /// Update times without localization, seconds.
     pub update_seconds: Vec<f64>,
+    /// Whole `Mapper::update` calls, localization (or waiting for its thread) included,
+    /// seconds: the time a frame takes.
+    pub frame_seconds: Vec<f64>,
     /// Localization times, seconds.
     pub localization_seconds: Vec<f64>,
     /// Localization latencies, request to result, seconds.
@@ -155,7 +158,10 @@ pub fn run<F: Borrow<Frame>>(
     for frame in frames {
         let frame = frame.borrow();
         record.truth.push(frame.truth);
-        match mapper.update(frame) {
+        let started = std::time::Instant::now();
+        let update = mapper.update(frame);
+        record.frame_seconds.push(started.elapsed().as_secs_f64());
+        match update {
             Ok(report) => {
                 record.update_seconds.push(report.update_seconds);
                 if let Some(seconds) = report.localization_seconds {

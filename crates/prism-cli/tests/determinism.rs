@@ -1,6 +1,6 @@
-//! Localization runs in a worker thread and its result is applied at the next frame, whatever
-//! the threads' timing: two runs of the same input give the same map and the same pose at
-//! every frame.
+//! Localization runs in a worker thread, collected at a fixed point of the update whatever the
+//! threads' timing: two runs of the same input give the same map and the same pose at every
+//! frame, and those of the localization run inside the update.
 
 mod common;
 
@@ -42,4 +42,14 @@ fn runs_with_the_localization_thread_are_identical() {
     let second = run(&config);
     assert!(first.0 == second.0, "the maps differ");
     assert!(first.1 == second.1, "the tracked poses differ");
+    config.topomap.localization_thread = false;
+    let inline = run(&config);
+    assert!(
+        first.0 == inline.0,
+        "the map differs from the inline localization's"
+    );
+    assert!(
+        first.1 == inline.1,
+        "the poses differ from the inline localization's"
+    );
 }

@@ -197,11 +197,11 @@ pub struct TopoMapConfig {
     pub localization_period: f64,
     /// A localization result older than this is not used, seconds.
     pub localization_max_age: f64,
-    /// Localize in a worker thread, beside the update: the result of a frame's localization
-    /// is applied at the next frame, carried forward by odometry, and the update no longer
-    /// waits for it. Off by default: the stages then judge a candidate by the next frame's
-    /// scan, which on keyframe logs (a metre or a second between frames) often overlaps the
-    /// old location less than the scan that found it (`docs/experiments.md`).
+    /// Localize in a worker thread: a frame's localization starts where it would run in the
+    /// update, runs while the stay test matches the current location, and is collected where
+    /// a stage first reads it. The results are bit for bit those of the localization in the
+    /// update (`false`); the frame is shorter by the overlap (`docs/results.md`,
+    /// "Localization in a worker thread").
     pub localization_thread: bool,
     /// Base of the loop-closure drift gate (`mapper::drift::drift_tolerance`), metres.
     pub drift_offset: f64,
@@ -270,7 +270,7 @@ impl Default for TopoMapConfig {
             inside_margin: 0.5,
             localization_period: 0.5,
             localization_max_age: 5.0,
-            localization_thread: false,
+            localization_thread: true,
             drift_offset: 2.0,
             path_agreement: 1.0,
             path_agreement_per_metre: 0.05,

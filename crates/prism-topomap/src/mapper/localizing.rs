@@ -26,9 +26,8 @@ impl Mapper {
     }
 
     /// Starts the localization of `snapshot`: in the worker thread when
-    /// `topomap.localization_thread` is set, to be applied at the next frame
-    /// ([`Self::collect_localization`]); otherwise here, for this frame. Returns the seconds
-    /// it ran here.
+    /// `topomap.localization_thread` is set, collected later in the same frame
+    /// ([`Self::collect_localization`]); otherwise here. Returns the seconds it ran here.
     pub(super) fn start_localization(&mut self, snapshot: &Snapshot) -> Option<f64> {
         let job = self.localization_job(snapshot);
         if !self.config.topomap.localization_thread {
@@ -52,23 +51,27 @@ impl Mapper {
         None
     }
 
-    /// Waits for the localization started at the previous frame, if one is running, and
-    /// applies it. Joining at the next frame, whatever the threads' timing, keeps the results
-    /// a function of the input alone.
-    pub(super) fn collect_localization(&mut self) -> Option<Collected> {
-        let in_flight = self.localization_in_flight.take()?;
+    /// Waits for the localization started at this frame, if one is running, and applies it;
+    /// what that took is kept for the frame's report. The stages call it where they first
+    /// read the localization ([`Self::stay_in_current`] after its own match, the update at
+    /// its end otherwise): the job's inputs were taken when it started, so its result is the
+    /// one the update would have computed there, and joining at a fixed point of the update,
+    /// whatever the threads' timing, keeps the results a function of the input alone.
+    pub(super) fn collect_localization(&mut self) {
+        let Some(in_flight) = self.localization_in_flight.take() else {
+            return;
+        };
         let wait_started = Instant::now();
         let Ok(outcome) = in_flight.handle.join() else {
             tracing::error!("the localization thread panicked; its result is dropped");
-            return None;
+            return;
         };
-        let collected = Collected {
+        self.collected = Some(Collected {
             seconds: outcome.seconds,
             latency: in_flight.requested.elapsed().as_secs_f64(),
             waited: wait_started.elapsed().as_secs_f64(),
-        };
+        });
         self.apply_localization(outcome);
-        Some(collected)
     }
 
     /// The localization of `snapshot` as a job that reads nothing of the mapper while it runs

@@ -3,8 +3,8 @@
 //! State: the current location `v_cur` and the robot pose in it, `location_from_base`.
 //! Every frame the pose is advanced by the odometry increment, the frame's grid is built and,
 //! every `localization_period` seconds, the frame is localized in the map: in the update
-//! itself, or (`topomap.localization_thread`) in a worker thread whose result is applied at
-//! the next frame, carried forward by odometry. Then the paper's four
+//! itself, or (`topomap.localization_thread`) in a worker thread that runs beside the stay
+//! test's matching and is collected where a stage first reads it. Then the paper's four
 //! stages run in order, each in its own file:
 //!
 //! 1. `stay.rs`: still inside `v_cur` with enough overlap: keep it (the pose is periodically
@@ -234,8 +234,11 @@ pub struct Mapper {
     /// a pose that consecutive matches disagree on is not linked by a shortcut edge.
     last_correction_turn: f64,
     last_localization: Option<Localization>,
-    /// The localization running in the worker thread, applied at the next frame.
+    /// The localization running in the worker thread, collected where a stage of this frame
+    /// first needs it.
     localization_in_flight: Option<localizing::InFlight>,
+    /// What collecting this frame's threaded localization took, for the report.
+    collected: Option<localizing::Collected>,
     /// The frame (`frame_index` after it) at which the latest localization was applied.
     localization_arrived_at: Option<u64>,
     pending_closures: Vec<PendingClosure>,
@@ -362,6 +365,7 @@ impl Mapper {
             last_correction_turn: 0.0,
             last_localization: None,
             localization_in_flight: None,
+            collected: None,
             localization_arrived_at: None,
             pending_closures: Vec::new(),
             first_of_run,
@@ -497,6 +501,13 @@ impl Mapper {
         self.deferred_scan_odometry = None;
         self.decisions.clear();
         self.consumed_localization = None;
+        let snapshot = (grid.known_cells() > 0).then(|| Snapshot {
+            stamp,
+            odom_from_base: frame.odom_from_base,
+            odometer: self.odometer,
+            descriptor: self.recognizer.describe(&frame.range, &frame.images),
+            grid: grid.clone(),
+        });
         if let (Some(before), Some(increment)) = (before, increment) {
             self.refine_increment(&grid, before, increment, stamp, elapsed);
         }
@@ -504,30 +515,26 @@ impl Mapper {
             self.previous_scan = Some(grid.clone());
         }
         let mut events = Vec::new();
-        let collected = self.collect_localization();
-        let mut localization_seconds = collected.as_ref().map(|c| c.seconds);
-        let mut localization_latency_seconds = collected.as_ref().map(|c| c.latency);
-        let mut localized_here = 0.0;
-        if grid.known_cells() == 0 {
-            tracing::debug!("frame {frame_index}: empty scan, odometry only");
-        } else {
-            let snapshot = Snapshot {
-                stamp,
-                odom_from_base: frame.odom_from_base,
-                odometer: self.odometer,
-                descriptor: self.recognizer.describe(&frame.range, &frame.images),
-                grid,
-            };
-            if self.localization_due(stamp)
-                && let Some(seconds) = self.start_localization(&snapshot)
-            {
-                (localization_seconds, localization_latency_seconds) =
-                    (Some(seconds), Some(seconds));
-                localized_here = seconds;
+        let mut localized_here = None;
+        match snapshot {
+            None => tracing::debug!("frame {frame_index}: empty scan, odometry only"),
+            Some(snapshot) => {
+                if self.localization_due(stamp) {
+                    localized_here = self.start_localization(&snapshot);
+                }
+                self.maintain_graph(&snapshot, frame, frame_index, &mut events);
+                self.remember_frame(snapshot, frame, frame_index);
             }
-            self.maintain_graph(&snapshot, frame, frame_index, &mut events);
-            self.remember_frame(snapshot, frame, frame_index);
         }
+        // A localization still in its thread (no stage read it) is applied at this frame too.
+        self.collect_localization();
+        let collected = self.collected.take();
+        let (localization_seconds, localization_latency_seconds) =
+            match (localized_here, &collected) {
+                (Some(seconds), _) => (Some(seconds), Some(seconds)),
+                (None, Some(c)) => (Some(c.seconds), Some(c.latency)),
+                (None, None) => (None, None),
+            };
         let total = started.elapsed().as_secs_f64();
         Ok(UpdateReport {
             frame_index,
@@ -536,7 +543,9 @@ impl Mapper {
                 .tracking
                 .map_or(Pose2::IDENTITY, |t| t.location_from_base),
             events,
-            update_seconds: total - localized_here - collected.map_or(0.0, |c| c.waited),
+            update_seconds: total
+                - localized_here.unwrap_or(0.0)
+                - collected.map_or(0.0, |c| c.waited),
             localization_seconds,
             localization_latency_seconds,
         })
@@ -581,6 +590,7 @@ impl Mapper {
             return;
         };
         let need_change = !self.stay_in_current(snapshot, tracking);
+        self.collect_localization();
         if self.move_along_edge(snapshot, need_change, events) {
             return;
         }

@@ -37,6 +37,8 @@ impl Mapper {
                 self.set_pose(corrected.pose);
             }
         }
+        // The matching above ran beside a threaded localization; what follows reads it.
+        self.collect_localization();
         if self.last_match.frame != self.frame_index {
             self.relocalize_in_current(snapshot, tracking.current);
         }
