@@ -233,6 +233,17 @@ pub struct PointCloudMsg {
 const FLOAT32: u8 = 7;
 const FLOAT64: u8 = 8;
 
+/// The `PointField`s of packed `float32` `x`, `y`, `z` (12 bytes a point).
+fn encode_xyz_fields(encoder: &mut Encoder) {
+    encoder.u32(3);
+    for (index, name) in ["x", "y", "z"].iter().enumerate() {
+        encoder.string(name);
+        encoder.u32(4 * index as u32);
+        encoder.u8(FLOAT32);
+        encoder.u32(1);
+    }
+}
+
 /// The `(offset, size)` of the `x`, `y` and `z` fields among a cloud's `PointField`s.
 fn xyz_fields(decoder: &mut Decoder) -> Result<[(usize, usize); 3], WireError> {
     let field_count = decoder.count(9)?;
@@ -320,13 +331,7 @@ impl PointCloudMsg {
         self.header.encode(&mut encoder);
         encoder.u32(1);
         encoder.u32(self.points.len() as u32);
-        encoder.u32(3);
-        for (index, name) in ["x", "y", "z"].iter().enumerate() {
-            encoder.string(name);
-            encoder.u32(4 * index as u32);
-            encoder.u8(FLOAT32);
-            encoder.u32(1);
-        }
+        encode_xyz_fields(&mut encoder);
         encoder.u8(0);
         encoder.u32(12);
         encoder.u32(12 * self.points.len() as u32);
@@ -479,13 +484,7 @@ mod tests {
         Header::default().encode(&mut encoder);
         encoder.u32(2);
         encoder.u32(1);
-        encoder.u32(3);
-        for (index, name) in ["x", "y", "z"].iter().enumerate() {
-            encoder.string(name);
-            encoder.u32(4 * index as u32);
-            encoder.u8(FLOAT32);
-            encoder.u32(1);
-        }
+        encode_xyz_fields(&mut encoder);
         encoder.u8(0);
         encoder.u32(12);
         encoder.u32(16);
