@@ -198,8 +198,8 @@ pub struct TopoMapConfig {
     /// A localization result older than this is not used, seconds.
     pub localization_max_age: f64,
     /// Localize in a worker thread: a frame's localization starts where it would run in the
-    /// update, runs while the stay test matches the current location, and is collected where
-    /// a stage first reads it. The results are bit for bit those of the localization in the
+    /// update, runs while the stay test and stage 2 match the current location and its
+    /// neighbours, and is collected where a stage first reads it. The results are bit for bit those of the localization in the
     /// update (`false`); the frame is shorter by the overlap (`docs/results.md`,
     /// "Localization in a worker thread").
     pub localization_thread: bool,

@@ -53,8 +53,8 @@ impl Mapper {
 
     /// Waits for the localization started at this frame, if one is running, and applies it;
     /// what that took is kept for the frame's report. The stages call it where they first
-    /// read the localization ([`Self::stay_in_current`] after its own match, the update at
-    /// its end otherwise): the job's inputs were taken when it started, so its result is the
+    /// read the localization (the stay test's relocalization, stage 3, the update's end
+    /// otherwise): the job's inputs were taken when it started, so its result is the
     /// one the update would have computed there, and joining at a fixed point of the update,
     /// whatever the threads' timing, keeps the results a function of the input alone.
     pub(super) fn collect_localization(&mut self) {

@@ -3,8 +3,8 @@
 //! State: the current location `v_cur` and the robot pose in it, `location_from_base`.
 //! Every frame the pose is advanced by the odometry increment, the frame's grid is built and,
 //! every `localization_period` seconds, the frame is localized in the map: in the update
-//! itself, or (`topomap.localization_thread`) in a worker thread that runs beside the stay
-//! test's matching and is collected where a stage first reads it. Then the paper's four
+//! itself, or (`topomap.localization_thread`) in a worker thread that runs beside the
+//! matching of stages 1 and 2 and is collected where a stage first reads it. Then the paper's four
 //! stages run in order, each in its own file:
 //!
 //! 1. `stay.rs`: still inside `v_cur` with enough overlap: keep it (the pose is periodically
@@ -590,10 +590,11 @@ impl Mapper {
             return;
         };
         let need_change = !self.stay_in_current(snapshot, tracking);
-        self.collect_localization();
+        // Stage 2 does not read the localization: a threaded one runs on beside its matching.
         if self.move_along_edge(snapshot, need_change, events) {
             return;
         }
+        self.collect_localization();
         if self.switch_to_localized(snapshot, need_change, events) {
             return;
         }

@@ -37,9 +37,10 @@ impl Mapper {
                 self.set_pose(corrected.pose);
             }
         }
-        // The matching above ran beside a threaded localization; what follows reads it.
-        self.collect_localization();
         if self.last_match.frame != self.frame_index {
+            // The matching above ran beside a threaded localization; the relocalization
+            // reads it.
+            self.collect_localization();
             self.relocalize_in_current(snapshot, tracking.current);
         }
         self.run_deferred_scan_odometry(&snapshot.grid);
