@@ -36,13 +36,18 @@ fn source_log() -> LoadedLog {
     run_log::load(&common::intel_excerpt(), source, &Config::default().clock).unwrap()
 }
 
-fn load_bag(path: &std::path::Path, options: &BagOptions) -> LoadedLog {
+/// A bag opened as `map` opens it (bags carry their own odometry: the source is not used).
+fn try_load_bag(path: &std::path::Path, options: &BagOptions) -> anyhow::Result<LoadedLog> {
     let source = OdometrySource {
         kind: LogKind::Raw,
         noise: NoiseLevel::Zero,
         seed: 0,
     };
-    run_log::load_input(path, source, options, &Config::default().clock).unwrap()
+    run_log::load_input(path, source, options, &Config::default().clock)
+}
+
+fn load_bag(path: &std::path::Path, options: &BagOptions) -> LoadedLog {
+    try_load_bag(path, options).unwrap()
 }
 
 fn scan(frame: &Frame) -> &prism_topomap::LaserScan {
@@ -251,12 +256,7 @@ fn write_mcap_in(
 }
 
 fn open_error(path: &std::path::Path, options: &BagOptions) -> String {
-    let source = OdometrySource {
-        kind: LogKind::Raw,
-        noise: NoiseLevel::Zero,
-        seed: 0,
-    };
-    match run_log::load_input(path, source, options, &Config::default().clock) {
+    match try_load_bag(path, options) {
         Ok(_) => panic!("{} opened", path.display()),
         Err(error) => format!("{error:#}"),
     }
@@ -378,14 +378,7 @@ fn a_cut_bag_maps_what_is_readable_and_says_so() {
         let bytes = std::fs::read(common::fixture(name)).unwrap();
         let path = scratch("cut").join(name.rsplit('/').next().unwrap());
         std::fs::write(&path, &bytes[..bytes.len() * 7 / 10]).unwrap();
-        let source = OdometrySource {
-            kind: LogKind::Raw,
-            noise: NoiseLevel::Zero,
-            seed: 0,
-        };
-        let loaded =
-            run_log::load_input(&path, source, &with_reference(), &Config::default().clock)
-                .unwrap();
+        let loaded = load_bag(&path, &with_reference());
         let run_log::FrameSource::Bag(bag, _) = &loaded.source else {
             panic!("not read as a bag");
         };

@@ -359,17 +359,19 @@ pub struct StampedTransform {
 }
 
 impl StampedTransform {
+    /// Header, child frame and pose: the layout of `geometry_msgs/TransformStamped`, and the
+    /// start of `nav_msgs/Odometry`.
+    fn decode_with_child(decoder: &mut Decoder) -> Result<Self, WireError> {
+        Ok(StampedTransform {
+            header: Header::decode(decoder)?,
+            child_frame: frame_name(decoder.string()?),
+            transform: Transform3::decode(decoder)?,
+        })
+    }
+
     /// Decodes a `nav_msgs/Odometry`.
     pub fn decode_odometry(bytes: &[u8], wire: Wire) -> Result<Self, WireError> {
-        let mut decoder = Decoder::new(bytes, wire)?;
-        let header = Header::decode(&mut decoder)?;
-        let child_frame = frame_name(decoder.string()?);
-        let transform = Transform3::decode(&mut decoder)?;
-        Ok(StampedTransform {
-            header,
-            child_frame,
-            transform,
-        })
+        Self::decode_with_child(&mut Decoder::new(bytes, wire)?)
     }
 
     /// Decodes a `geometry_msgs/PoseStamped`.
@@ -389,16 +391,7 @@ impl StampedTransform {
         let mut decoder = Decoder::new(bytes, wire)?;
         let count = decoder.count(60)?;
         (0..count)
-            .map(|_| {
-                let header = Header::decode(&mut decoder)?;
-                let child_frame = frame_name(decoder.string()?);
-                let transform = Transform3::decode(&mut decoder)?;
-                Ok(StampedTransform {
-                    header,
-                    child_frame,
-                    transform,
-                })
-            })
+            .map(|_| Self::decode_with_child(&mut decoder))
             .collect()
     }
 
