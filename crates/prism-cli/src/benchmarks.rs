@@ -6,7 +6,7 @@ use crate::run_log::OdometrySource;
 use anyhow::{Context, Result};
 use prism_eval::matching::{self, MethodResult};
 use prism_eval::place_recognition::{self, PlaceRecognitionResult};
-use prism_eval::place_recognition_logs;
+use prism_eval::place_recognition_logs::{self, LogPlaceRecognition, Retrieval};
 use prism_io::LogKind;
 use prism_sim::world::procedural::{ProceduralConfig, generate};
 use prism_sim::{SimConfig, Simulation, Tour};
@@ -50,61 +50,73 @@ pub fn default_logs() -> Result<Vec<PathBuf>> {
     Ok(vec![excerpt])
 }
 
-/// Frame-to-frame place recognition on real logs ([`place_recognition_logs`]), one row per
-/// log and the pooled figures (every query of every log); `fusion_path` > 0 describes each
-/// frame fused with the scans of that many metres before it (large odometry noise, seed 0).
+/// Frame-to-frame place recognition on real logs ([`place_recognition_logs`]), for the
+/// configured descriptor and for ORB feature votes (`place_recognition.vote_distance`): one
+/// row per log and retrieval, and the pooled figures of each (every query of every log);
+/// `fusion_path` > 0 describes each frame fused with the scans of that many metres before it
+/// (large odometry noise, seed 0).
 pub fn place_logs_table(config: &Config, logs: &[PathBuf], fusion_path: f64) -> Result<String> {
     let recognizer = prism_topomap::place::recognizer(&config.place_recognition);
+    let matcher = prism_topomap::matching::ScanMatcher::new(config.scan_matching.clone());
+    let retrievals = [
+        Retrieval::Descriptor(recognizer.as_ref()),
+        Retrieval::Votes {
+            grid: &config.grid,
+            matcher: &matcher,
+            max_distance: config.place_recognition.vote_distance,
+        },
+    ];
     let source = OdometrySource {
         kind: LogKind::Corrected,
         noise: NoiseLevel::Large,
         seed: 0,
     };
     let mut text = String::from(
-        "| log | recognizer | queries | AR@1 | AR@5 | AR@25 | AR@5 at random | facing away |\n|---|---|---|---|---|---|---|---|\n",
+        "| log | retrieval | queries | AR@1 | AR@5 | AR@25 | AR@5 at random | facing away |\n|---|---|---|---|---|---|---|---|\n",
     );
-    let mut pooled = (0usize, [0.0f64; 3], [0.0f64; 3], 0.0f64);
+    let mut pooled = vec![LogPlaceRecognition::default(); retrievals.len()];
     for log in logs {
         let loaded = crate::run_log::load(log, source, &config.clock)?;
-        let result = place_recognition_logs::evaluate_log(
-            loaded.in_memory(),
-            recognizer.as_ref(),
-            fusion_path,
-        );
         let name = log
             .file_name()
             .map_or_else(String::new, |n| n.to_string_lossy().to_string());
-        eprintln!("place recognition on {name}: {} queries", result.queries);
-        text += &format!(
-            "| {name} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2} |\n",
-            recognizer.name(),
-            result.queries,
-            result.recall[0],
-            result.recall[1],
-            result.recall[2],
-            result.random_recall[1],
-            result.facing_away
-        );
-        let n = result.queries as f64;
-        pooled.0 += result.queries;
-        for k in 0..3 {
-            pooled.1[k] += n * result.recall[k];
-            pooled.2[k] += n * result.random_recall[k];
+        for (retrieval, pooled) in retrievals.iter().zip(&mut pooled) {
+            let started = std::time::Instant::now();
+            let result =
+                place_recognition_logs::evaluate_log(loaded.in_memory(), retrieval, fusion_path);
+            eprintln!(
+                "place recognition on {name}, {}: {} queries, {:.1} s",
+                retrieval.name(),
+                result.queries,
+                started.elapsed().as_secs_f64()
+            );
+            text += &place_logs_row(&name, retrieval.name(), &result, false);
+            pooled.pool(&result);
         }
-        pooled.3 += n * result.facing_away;
     }
-    let n = pooled.0.max(1) as f64;
-    text += &format!(
-        "| **pooled** | {} | {} | **{:.3}** | **{:.3}** | {:.3} | {:.3} | {:.2} |\n",
-        recognizer.name(),
-        pooled.0,
-        pooled.1[0] / n,
-        pooled.1[1] / n,
-        pooled.1[2] / n,
-        pooled.2[1] / n,
-        pooled.3 / n
-    );
+    for (retrieval, pooled) in retrievals.iter().zip(&pooled) {
+        text += &place_logs_row("**pooled**", retrieval.name(), pooled, true);
+    }
     Ok(text)
+}
+
+fn place_logs_row(log: &str, retrieval: &str, result: &LogPlaceRecognition, bold: bool) -> String {
+    let recall = |value: f64| {
+        if bold {
+            format!("**{value:.3}**")
+        } else {
+            format!("{value:.3}")
+        }
+    };
+    format!(
+        "| {log} | {retrieval} | {} | {} | {} | {:.3} | {:.3} | {:.2} |\n",
+        result.queries,
+        recall(result.recall[0]),
+        recall(result.recall[1]),
+        result.recall[2],
+        result.random_recall[1],
+        result.facing_away
+    )
 }
 
 /// Table III for every world, then the mean.

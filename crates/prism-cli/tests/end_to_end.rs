@@ -13,6 +13,7 @@ use std::path::Path;
 
 /// What a mapping run of a log must reach.
 struct Expected {
+    config: Config,
     seed: u64,
     revisit_reuse: f64,
     loop_closure: bool,
@@ -21,6 +22,7 @@ struct Expected {
 #[test]
 fn intel_excerpt_large_noise_maps_saves_and_relocalizes() {
     let expected = Expected {
+        config: Config::default(),
         seed: 0,
         revisit_reuse: 0.8,
         loop_closure: true,
@@ -32,6 +34,7 @@ fn intel_excerpt_large_noise_maps_saves_and_relocalizes() {
 #[cfg_attr(not(shared_data), ignore = "needs ../shared/data")]
 fn intel_lab_large_noise_maps_saves_and_relocalizes() {
     let expected = Expected {
+        config: Config::default(),
         seed: 1,
         revisit_reuse: 0.8,
         loop_closure: true,
@@ -40,14 +43,31 @@ fn intel_lab_large_noise_maps_saves_and_relocalizes() {
     maps_saves_and_relocalizes(&log, &expected);
 }
 
+/// Retrieval by ORB feature votes alone (no descriptor): the same run, and the reloaded map
+/// indexes its locations' features for the relocalization.
+#[test]
+fn intel_excerpt_with_feature_votes_alone_maps_saves_and_relocalizes() {
+    let mut config = Config::default();
+    config.place_recognition.top_k = 0;
+    config.place_recognition.feature_votes = 5;
+    let expected = Expected {
+        config,
+        seed: 0,
+        revisit_reuse: 0.8,
+        loop_closure: true,
+    };
+    maps_saves_and_relocalizes(&common::intel_excerpt(), &expected);
+}
+
 fn maps_saves_and_relocalizes(log: &Path, expected: &Expected) {
+    let config = &expected.config;
     let source = OdometrySource {
         kind: LogKind::Corrected,
         noise: NoiseLevel::Large,
         seed: expected.seed,
     };
-    let loaded = run_log::load(log, source, &Config::default().clock).unwrap();
-    let mut mapper = Mapper::new(Config::default());
+    let loaded = run_log::load(log, source, &config.clock).unwrap();
+    let mut mapper = Mapper::new(config.clone());
     let record = run_log::run(&mut mapper, loaded.frames(), loaded.len(), false, |_, _| {
         Ok(())
     })
@@ -81,7 +101,7 @@ fn maps_saves_and_relocalizes(log: &Path, expected: &Expected) {
     );
     let contents = map_file::load(&path).unwrap();
     let mut localizer =
-        Mapper::from_contents(Config::default(), contents, Mode::Localization).unwrap();
+        Mapper::from_contents(config.clone(), contents, Mode::Localization).unwrap();
     assert!(
         localizer.map().locations() == mapper.map().locations(),
         "locations changed on reload"
@@ -101,7 +121,7 @@ fn maps_saves_and_relocalizes(log: &Path, expected: &Expected) {
         noise: NoiseLevel::Large,
         seed: 7,
     };
-    let loaded = run_log::load(log, second, &Config::default().clock).unwrap();
+    let loaded = run_log::load(log, second, &config.clock).unwrap();
     let half = loaded.len() / 2;
     let rest = loaded.frames().skip(half);
     let record = run_log::run(&mut localizer, rest, loaded.len() - half, false, |_, _| {

@@ -6,9 +6,16 @@
 //! random (the expected share of hits of k frames drawn without replacement from the
 //! database, the floor a descriptor has to beat) and the share of queries that face more
 //! than 90° away from every matching frame (which one 180° scan cannot match).
+//!
+//! Two retrievals are measured ([`Retrieval`]): a descriptor ranked by L2 distance (what the
+//! mapper's flat index does) and the votes of ORB features over every database frame
+//! ([`VoteIndex`], what the mapper's `feature_votes` does over its locations).
 
-use prism_topomap::place::PlaceRecognizer;
-use prism_topomap::{Frame, PointCloud, Pose2, RangeData};
+use prism_topomap::config::GridConfig;
+use prism_topomap::matching::ScanMatcher;
+use prism_topomap::matching::features::BinaryDescriptor;
+use prism_topomap::place::{PlaceRecognizer, VoteIndex};
+use prism_topomap::{Frame, LocalGrid, PointCloud, Pose2, RangeData};
 use serde::Serialize;
 
 /// Frames at least this far back along the travelled path form a query's database, metres.
@@ -19,7 +26,7 @@ pub const MATCH_DISTANCE: f64 = 5.0;
 const RANKS: [usize; 3] = [1, 5, 25];
 
 /// The figures of one recognizer on one log.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Default, Serialize)]
 pub struct LogPlaceRecognition {
     /// Queries with at least one matching frame in their database.
     pub queries: usize,
@@ -31,13 +38,53 @@ pub struct LogPlaceRecognition {
     pub facing_away: f64,
 }
 
+impl LogPlaceRecognition {
+    /// Adds `other`'s queries to these figures (means weighted by the queries).
+    pub fn pool(&mut self, other: &LogPlaceRecognition) {
+        let total = (self.queries + other.queries).max(1) as f64;
+        let (a, b) = (self.queries as f64 / total, other.queries as f64 / total);
+        for k in 0..RANKS.len() {
+            self.recall[k] = a * self.recall[k] + b * other.recall[k];
+            self.random_recall[k] = a * self.random_recall[k] + b * other.random_recall[k];
+        }
+        self.facing_away = a * self.facing_away + b * other.facing_away;
+        self.queries += other.queries;
+    }
+}
+
+/// How the database frames are ranked for a query.
+pub enum Retrieval<'a> {
+    /// By the L2 distance of a descriptor, nearest first.
+    Descriptor(&'a dyn PlaceRecognizer),
+    /// By the votes of the ORB features of the frame's grid (built with `grid`, features by
+    /// `matcher`): a stored feature within `max_distance` bits of a query's gets its vote.
+    Votes {
+        /// The grid a frame's returns are cast into.
+        grid: &'a GridConfig,
+        /// The feature detector.
+        matcher: &'a ScanMatcher,
+        /// Hamming distance of a vote, bits.
+        max_distance: u32,
+    },
+}
+
+impl Retrieval<'_> {
+    /// A short name for tables.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Retrieval::Descriptor(recognizer) => recognizer.name(),
+            Retrieval::Votes { .. } => "orb_votes",
+        }
+    }
+}
+
 /// Runs the protocol over `frames` (which need reference poses; frames without one are
-/// skipped) with `recognizer`. With `fusion_path` > 0 each frame is described by its scan
+/// skipped) with `retrieval`. With `fusion_path` > 0 each frame is described by its scan
 /// fused with the scans of the last `fusion_path` metres of odometry travel, placed by the
 /// frames' odometry ([`fused_returns`]), as a mapper sees a place after driving into it.
 pub fn evaluate_log(
     frames: &[Frame],
-    recognizer: &dyn PlaceRecognizer,
+    retrieval: &Retrieval,
     fusion_path: f64,
 ) -> LogPlaceRecognition {
     let frames: Vec<(&Frame, Pose2)> = frames
@@ -52,19 +99,19 @@ pub fn evaluate_log(
                 .odom_from_base
                 .distance_to(&frames[k].0.odom_from_base);
     }
-    let descriptors: Vec<Vec<f32>> = (0..frames.len())
+    let inputs: Vec<RangeData> = (0..frames.len())
         .map(|k| {
-            let (frame, _) = frames[k];
             if fusion_path <= 0.0 {
-                return recognizer.describe(&frame.range, &frame.images);
+                return frames[k].0.range.clone();
             }
             let first = (0..=k)
                 .find(|j| odometer[k] - odometer[*j] <= fusion_path)
                 .unwrap_or(k);
             let recent: Vec<&Frame> = frames[first..=k].iter().map(|(f, _)| *f).collect();
-            recognizer.describe(&fused_returns(&recent), &frame.images)
+            fused_returns(&recent)
         })
         .collect();
+    let mut ranker = Ranker::new(retrieval, &inputs, &frames);
     let mut path = vec![0.0; frames.len()];
     for k in 1..frames.len() {
         path[k] = path[k - 1] + frames[k].1.distance_to(&frames[k - 1].1);
@@ -74,25 +121,23 @@ pub fn evaluate_log(
     let (mut queries, mut facing_away) = (0usize, 0usize);
     for query in 0..frames.len() {
         let pose = frames[query].1;
-        let database = (0..query).take_while(|k| path[query] - path[*k] > MIN_TRAVEL_BACK);
-        let mut ranked: Vec<(f32, usize)> = database
-            .map(|k| (squared_distance(&descriptors[query], &descriptors[k]), k))
-            .collect();
-        let near = |k: usize| frames[k].1.distance_to(&pose) <= MATCH_DISTANCE;
-        let positives = ranked.iter().filter(|(_, k)| near(*k)).count();
-        if positives == 0 {
+        let database = (0..query)
+            .take_while(|k| path[query] - path[*k] > MIN_TRAVEL_BACK)
+            .count();
+        let near = |k: &usize| frames[*k].1.distance_to(&pose) <= MATCH_DISTANCE;
+        let positives: Vec<usize> = (0..database).filter(near).collect();
+        if positives.is_empty() {
             continue;
         }
         queries += 1;
-        let turned_away = ranked
+        let turned_away = positives
             .iter()
-            .filter(|(_, k)| near(*k))
-            .all(|(_, k)| frames[*k].1.angle_to(&pose) > std::f64::consts::FRAC_PI_2);
+            .all(|k| frames[*k].1.angle_to(&pose) > std::f64::consts::FRAC_PI_2);
         facing_away += usize::from(turned_away);
-        ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let ranked = ranker.rank(query, database, RANKS[RANKS.len() - 1]);
         for (slot, rank) in RANKS.iter().enumerate() {
-            hits[slot] += usize::from(ranked.iter().take(*rank).any(|(_, k)| near(*k)));
-            random[slot] += chance_of_a_hit(ranked.len(), positives, *rank);
+            hits[slot] += usize::from(ranked.iter().take(*rank).any(near));
+            random[slot] += chance_of_a_hit(database, positives.len(), *rank);
         }
     }
     let share = |count: f64| count / queries.max(1) as f64;
@@ -131,6 +176,79 @@ pub fn fused_returns(recent: &[&Frame]) -> RangeData {
         }
     }
     RangeData::Cloud(cloud)
+}
+
+/// Ranks a query's database (the frames before `database`) by a [`Retrieval`].
+enum Ranker {
+    Descriptor(Vec<Vec<f32>>),
+    Votes {
+        features: Vec<Vec<BinaryDescriptor>>,
+        index: VoteIndex,
+        indexed: usize,
+        max_distance: u32,
+    },
+}
+
+impl Ranker {
+    fn new(retrieval: &Retrieval, inputs: &[RangeData], frames: &[(&Frame, Pose2)]) -> Self {
+        match retrieval {
+            Retrieval::Descriptor(recognizer) => Ranker::Descriptor(
+                inputs
+                    .iter()
+                    .zip(frames)
+                    .map(|(input, (frame, _))| recognizer.describe(input, &frame.images))
+                    .collect(),
+            ),
+            Retrieval::Votes {
+                grid,
+                matcher,
+                max_distance,
+            } => Ranker::Votes {
+                features: inputs
+                    .iter()
+                    .map(|input| {
+                        matcher
+                            .features(&LocalGrid::from_range(input, grid))
+                            .descriptors
+                    })
+                    .collect(),
+                index: VoteIndex::new(),
+                indexed: 0,
+                max_distance: *max_distance,
+            },
+        }
+    }
+
+    /// The `count` best frames of `0..database` for frame `query`, best first. The
+    /// database of a later query holds that of an earlier one, so the vote index only grows.
+    fn rank(&mut self, query: usize, database: usize, count: usize) -> Vec<usize> {
+        match self {
+            Ranker::Descriptor(descriptors) => {
+                let mut ranked: Vec<(f32, usize)> = (0..database)
+                    .map(|k| (squared_distance(&descriptors[query], &descriptors[k]), k))
+                    .collect();
+                ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
+                ranked.into_iter().take(count).map(|(_, k)| k).collect()
+            }
+            Ranker::Votes {
+                features,
+                index,
+                indexed,
+                max_distance,
+            } => {
+                while *indexed < database {
+                    index.add(*indexed as u32, &features[*indexed]);
+                    *indexed += 1;
+                }
+                index
+                    .vote(&features[query], *max_distance, |k| (k as usize) < database)
+                    .into_iter()
+                    .take(count)
+                    .map(|(k, _)| k as usize)
+                    .collect()
+            }
+        }
+    }
 }
 
 fn squared_distance(a: &[f32], b: &[f32]) -> f32 {

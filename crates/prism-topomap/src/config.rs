@@ -80,7 +80,8 @@ pub enum PlaceRecognitionModel {
 pub struct PlaceRecognitionConfig {
     /// Descriptor model.
     pub model: PlaceRecognitionModel,
-    /// Number of nearest locations verified by scan matching.
+    /// Number of nearest locations by the descriptor verified by scan matching (0 with
+    /// `feature_votes` > 0: retrieval by votes alone).
     pub top_k: usize,
     /// Radial bins of the polar descriptor.
     pub num_rings: usize,
@@ -88,6 +89,12 @@ pub struct PlaceRecognitionConfig {
     pub num_sectors: usize,
     /// Outer radius of the polar descriptor, metres.
     pub max_radius: f64,
+    /// Locations retrieved by the votes of the frame's ORB features over those of every
+    /// location (`place::VoteIndex`, after MapClosures), besides the descriptor's `top_k`
+    /// (0: none; `top_k + feature_votes` must be at least 1).
+    pub feature_votes: usize,
+    /// A stored ORB feature within this many bits of a frame's feature receives its vote.
+    pub vote_distance: u32,
 }
 
 impl Default for PlaceRecognitionConfig {
@@ -98,6 +105,8 @@ impl Default for PlaceRecognitionConfig {
             num_rings: 20,
             num_sectors: 60,
             max_radius: 15.0,
+            feature_votes: 0,
+            vote_distance: 40,
         }
     }
 }

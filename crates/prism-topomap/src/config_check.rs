@@ -119,11 +119,16 @@ fn unit(x: f64) -> bool {
 fn at_least_one(x: f64) -> bool {
     x >= 1.0
 }
+fn descriptor_bits(x: f64) -> bool {
+    (0.0..=256.0).contains(&x)
+}
 
 const POSITIVE: &str = "a finite value > 0";
 const NON_NEGATIVE: &str = "a finite value ≥ 0";
 const UNIT: &str = "a value in [0, 1]";
 const COUNT: &str = "an integer ≥ 1";
+const INTEGER: &str = "an integer ≥ 0";
+const BITS: &str = "a number of bits in [0, 256]";
 
 /// Every value of `config` within its range: finite, and positive, non-negative, a share in
 /// `[0, 1]` or a count ≥ 1 as its meaning requires.
@@ -148,6 +153,14 @@ pub fn check_ranges(config: &Config) -> Result<(), ConfigError> {
                 allowed: check.allowed,
             });
         }
+    }
+    let p = &config.place_recognition;
+    if p.top_k + p.feature_votes == 0 {
+        return Err(ConfigError::OutOfRange {
+            key: "place_recognition.top_k".into(),
+            value: p.top_k.to_string(),
+            allowed: "at least one candidate: top_k + feature_votes ≥ 1",
+        });
     }
     let g = &config.grid;
     if g.floor_height >= g.ceiling_height
@@ -209,8 +222,8 @@ fn ranges(config: &Config) -> Vec<Range> {
         range(
             "place_recognition.top_k",
             p.top_k as f64,
-            COUNT,
-            at_least_one,
+            INTEGER,
+            non_negative,
         ),
         range(
             "place_recognition.num_rings",
@@ -229,6 +242,12 @@ fn ranges(config: &Config) -> Vec<Range> {
             p.max_radius,
             POSITIVE,
             positive,
+        ),
+        range(
+            "place_recognition.vote_distance",
+            f64::from(p.vote_distance),
+            BITS,
+            descriptor_bits,
         ),
         range("topomap.iou_threshold", t.iou_threshold, UNIT, unit),
         range(
@@ -456,7 +475,7 @@ mod tests {
                 "scan_matching_along_edge.outlier_thresholds",
             ),
             (
-                "[place_recognition]\ntop_k = 0\n",
+                "[place_recognition]\ntop_k = 0\nfeature_votes = 0\n",
                 "place_recognition.top_k",
             ),
             ("[clock]\nnominal_speed = -0.3\n", "clock.nominal_speed"),

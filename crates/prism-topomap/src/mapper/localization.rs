@@ -125,6 +125,8 @@ pub struct LocalizationJob {
     candidates: Vec<Candidate>,
     global_matcher: ScanMatcher,
     edge_matcher: ScanMatcher,
+    /// The snapshot's ORB features, when computed before the job (for retrieval by votes).
+    snapshot_features: Option<Arc<Features>>,
 }
 
 /// A finished [`LocalizationJob`]: the localization, the location features it computed (for
@@ -190,7 +192,14 @@ impl LocalizationJob {
             candidates,
             global_matcher: matchers.0.clone(),
             edge_matcher: matchers.1.clone(),
+            snapshot_features: None,
         }
+    }
+
+    /// The job with the snapshot's ORB features already computed.
+    pub fn with_snapshot_features(mut self, features: Option<Arc<Features>>) -> Self {
+        self.snapshot_features = features;
+        self
     }
 
     /// Verifies the retrieved locations by global matching, then the nearby ones that global
@@ -203,14 +212,14 @@ impl LocalizationJob {
         let mut retrieved = self.retrieved;
         let mut matched = Vec::new();
         // The snapshot's own features, computed at the first global candidate.
-        let mut snapshot_features = None;
+        let mut snapshot_features = self.snapshot_features.clone();
         for candidate in &self.candidates {
             let Search::Global(region) = candidate.search else {
                 continue;
             };
             let features = candidate.features_or_compute(&self.global_matcher, true, &mut computed);
-            let snapshot_features =
-                snapshot_features.get_or_insert_with(|| self.global_matcher.features(grid));
+            let snapshot_features = snapshot_features
+                .get_or_insert_with(|| Arc::new(self.global_matcher.features(grid)));
             match self.global_matcher.align_features_in(
                 grid,
                 snapshot_features,

@@ -1,6 +1,7 @@
 //! When the mapper localizes, with which candidates, and how long a result stays usable.
 
 use super::*;
+use crate::matching::features::Features;
 
 /// A localization running in the worker thread.
 pub(super) struct InFlight {
@@ -102,6 +103,8 @@ impl Mapper {
             _ => Vec::new(),
         };
         let nearby = self.nearby_by_graph();
+        let (voted, snapshot_features) = self.retrieved_by_votes(snapshot);
+        let also: Vec<LocationId> = near_last_place.into_iter().chain(voted).collect();
         LocalizationJob::prepare(
             snapshot,
             &self.map,
@@ -109,10 +112,29 @@ impl Mapper {
             (&self.global_matcher, &self.edge_matcher),
             &mut self.cache,
             self.config.place_recognition.top_k,
-            &near_last_place,
+            &also,
             &region_of,
             &nearby,
         )
+        .with_snapshot_features(snapshot_features)
+    }
+
+    /// The `feature_votes` locations that the snapshot's ORB features vote for
+    /// ([`crate::place::VoteIndex`]), and those features (the job's global matches reuse them).
+    fn retrieved_by_votes(&self, snapshot: &Snapshot) -> (Vec<LocationId>, Option<Arc<Features>>) {
+        let config = &self.config.place_recognition;
+        if config.feature_votes == 0 || self.votes.is_empty() {
+            return (Vec::new(), None);
+        }
+        let features = Arc::new(self.global_matcher.features(&snapshot.grid));
+        let voted = self
+            .votes
+            .vote(&features.descriptors, config.vote_distance, |_| true)
+            .into_iter()
+            .take(config.feature_votes)
+            .map(|(location, _)| location as LocationId)
+            .collect();
+        (voted, Some(features))
     }
 
     /// Takes a finished localization as the latest one.

@@ -41,7 +41,7 @@ use crate::graph::{Location, LocationId, TopoMap};
 use crate::grid::{LocalGrid, PackedGrid};
 use crate::map_file::MapContents;
 use crate::matching::{Alignment, Jump, MATCH_COVARIANCE_FLOOR, ScanMatcher};
-use crate::place::{FlatIndex, PlaceRecognizer};
+use crate::place::{FlatIndex, PlaceRecognizer, VoteIndex};
 use crate::pose::Pose2;
 use crate::uncertainty::{Covariance, UncertainPose, within_chi_square_99};
 use gates::{PendingClosure, Rejection, RobotState, Verdict};
@@ -218,6 +218,8 @@ pub struct Mapper {
     mode: Mode,
     map: TopoMap,
     index: FlatIndex,
+    /// The ORB features of every location, for retrieval by votes.
+    votes: VoteIndex,
     recognizer: Box<dyn PlaceRecognizer>,
     global_matcher: ScanMatcher,
     edge_matcher: ScanMatcher,
@@ -340,19 +342,16 @@ impl Mapper {
     /// Either way the robot is first placed in the map by global localization.
     pub fn with_map(config: Config, map: TopoMap, mode: Mode) -> Self {
         let recognizer = crate::place::recognizer(&config.place_recognition);
-        let mut index = FlatIndex::new(recognizer.dimension());
-        for location in map.locations() {
-            index.add(&location.descriptor);
-        }
         let first_of_run = map.len();
         let clock = Clock::new(config.clock.clone(), "mapper");
-        Self {
+        let mut mapper = Self {
             global_matcher: ScanMatcher::new(config.scan_matching.clone()),
             edge_matcher: ScanMatcher::new(config.scan_matching_along_edge.clone()),
             config,
             mode,
-            map,
-            index,
+            map: TopoMap::new(),
+            index: FlatIndex::new(recognizer.dimension()),
+            votes: VoteIndex::new(),
             recognizer,
             cache: FeatureCache::default(),
             tracking: None,
@@ -381,6 +380,22 @@ impl Mapper {
             lost_at: None,
             last_match: LastMatch::default(),
             last_verified: None,
+        };
+        for (id, location) in map.locations().iter().enumerate() {
+            mapper.index_location(id, &location.descriptor, &location.grid.unpack());
+        }
+        mapper.map = map;
+        mapper
+    }
+
+    /// Adds a location's descriptor to the place index and, when retrieval by votes is on,
+    /// its ORB features to the vote index (and the feature cache, for its global matches).
+    fn index_location(&mut self, id: LocationId, descriptor: &[f32], grid: &LocalGrid) {
+        self.index.add(descriptor);
+        if self.config.place_recognition.feature_votes > 0 {
+            let features = Arc::new(self.global_matcher.features(grid));
+            self.votes.add(id as u32, &features.descriptors);
+            self.cache.insert(id, true, features);
         }
     }
 

@@ -41,7 +41,7 @@ impl Mapper {
             truth: frame.truth,
         };
         let id = self.map.add_location(location);
-        self.index.add(&snapshot.descriptor);
+        self.index_location(id, &snapshot.descriptor, &grid);
         let mut linked = Vec::new();
         if let Some((tracking, covariance)) = previous {
             let current_from_new = UncertainPose::new(tracking.location_from_base, covariance);
@@ -211,7 +211,7 @@ impl Mapper {
             created_at_stamp: origin.stamp,
             truth: verified.truth,
         });
-        self.index.add(&origin.descriptor);
+        self.index_location(id, &origin.descriptor, &grid);
         let current_from_new_uncertain = UncertainPose::new(current_from_new, verified.covariance);
         self.link(
             tracking.current,

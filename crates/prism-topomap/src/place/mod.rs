@@ -9,10 +9,12 @@
 mod index;
 mod scan_context;
 mod shape_distribution;
+mod votes;
 
 pub use index::{FlatIndex, Neighbour};
 pub use scan_context::ScanContext;
 pub use shape_distribution::ShapeDistribution;
+pub use votes::{VoteIndex, hamming};
 
 use crate::config::{PlaceRecognitionConfig, PlaceRecognitionModel};
 use crate::frame::{CameraImage, RangeData};
