@@ -11,15 +11,19 @@
 //! distance against `max_distance`.
 //!
 //! A query feature that finds neighbours in `n` places gives each of them `1/n` of a vote
-//! (an inverse document frequency): a corner that every corridor has counts for little.
+//! (an inverse document frequency): a corner that every corridor has counts for little, and
+//! a substring that hundreds of stored features share is not looked up at all.
 
 use crate::matching::features::BinaryDescriptor;
 use std::collections::HashMap;
 
 /// Substrings a descriptor is cut into, one hash table each.
 const CHUNKS: usize = 16;
-/// A substring shared by more descriptors than this is skipped: it says nothing about place.
+/// A substring shared by more stored descriptors than this, or than [`COMMON_SUBSTRING`]
+/// times the mean of its table (for large maps), is skipped: it says nothing about place.
 const MAX_BUCKET: usize = 256;
+/// See [`MAX_BUCKET`].
+const COMMON_SUBSTRING: usize = 40;
 
 /// The feature-vote index over stored places.
 #[derive(Clone, Debug, Default)]
@@ -76,13 +80,14 @@ impl VoteIndex {
         let mut seen = vec![false; self.descriptors.len()];
         let mut touched = Vec::new();
         let mut found: Vec<u32> = Vec::new();
+        let max_bucket = MAX_BUCKET.max(COMMON_SUBSTRING * self.len() / (1 << 16));
         for descriptor in query {
             found.clear();
             for (chunk, table) in self.tables.iter().enumerate() {
                 let Some(bucket) = table.get(&substring(descriptor, chunk)) else {
                     continue;
                 };
-                if bucket.len() > MAX_BUCKET {
+                if bucket.len() > max_bucket {
                     continue;
                 }
                 for &id in bucket {
@@ -152,6 +157,17 @@ mod tests {
         assert_eq!(ranked, vec![(1, 1.0)]);
         assert!(index.vote(&[query], 20, |place| place != 1).is_empty());
         assert!(index.vote(&[query], 10, |_| true).is_empty());
+    }
+
+    #[test]
+    fn a_feature_every_place_has_is_not_looked_up() {
+        let mut index = VoteIndex::new();
+        for place in 0..=MAX_BUCKET as u32 {
+            index.add(place, &[descriptor(7)]);
+        }
+        index.add(999, &[descriptor(8)]);
+        assert!(index.vote(&[descriptor(7)], 0, |_| true).is_empty());
+        assert_eq!(index.vote(&[descriptor(8)], 0, |_| true), vec![(999, 1.0)]);
     }
 
     #[test]
