@@ -19,11 +19,10 @@ use std::collections::HashMap;
 
 /// Substrings a descriptor is cut into, one hash table each.
 const CHUNKS: usize = 16;
-/// A substring shared by more stored descriptors than this, or than [`COMMON_SUBSTRING`]
-/// times the mean of its table (for large maps), is skipped: it says nothing about place.
+/// A substring shared by more stored descriptors than this is skipped: it says nothing about
+/// place. A fixed cap rather than one that grows with the index: the measurement on the
+/// densest shared log is in docs/experiments.md.
 const MAX_BUCKET: usize = 256;
-/// See [`MAX_BUCKET`].
-const COMMON_SUBSTRING: usize = 40;
 
 /// The feature-vote index over stored places.
 #[derive(Clone, Debug, Default)]
@@ -80,14 +79,13 @@ impl VoteIndex {
         let mut seen = vec![false; self.descriptors.len()];
         let mut touched = Vec::new();
         let mut found: Vec<u32> = Vec::new();
-        let max_bucket = MAX_BUCKET.max(COMMON_SUBSTRING * self.len() / (1 << 16));
         for descriptor in query {
             found.clear();
             for (chunk, table) in self.tables.iter().enumerate() {
                 let Some(bucket) = table.get(&substring(descriptor, chunk)) else {
                     continue;
                 };
-                if bucket.len() > max_bucket {
+                if bucket.len() > MAX_BUCKET {
                     continue;
                 }
                 for &id in bucket {
