@@ -381,22 +381,32 @@ impl Mapper {
             last_match: LastMatch::default(),
             last_verified: None,
         };
+        let votes = mapper.config.place_recognition.feature_votes > 0;
         for (id, location) in map.locations().iter().enumerate() {
-            mapper.index_location(id, &location.descriptor, &location.grid.unpack());
+            mapper.index.add(&location.descriptor);
+            if votes {
+                mapper.index_features(id, &location.grid.unpack());
+            }
         }
         mapper.map = map;
         mapper
     }
 
-    /// Adds a location's descriptor to the place index and, when retrieval by votes is on,
-    /// its ORB features to the vote index (and the feature cache, for its global matches).
+    /// Adds a new location's descriptor to the place index and, when retrieval by votes is
+    /// on, its features to the vote index ([`Self::index_features`]).
     fn index_location(&mut self, id: LocationId, descriptor: &[f32], grid: &LocalGrid) {
         self.index.add(descriptor);
         if self.config.place_recognition.feature_votes > 0 {
-            let features = Arc::new(self.global_matcher.features(grid));
-            self.votes.add(id as u32, &features.descriptors);
-            self.cache.insert(id, true, features);
+            self.index_features(id, grid);
         }
+    }
+
+    /// Adds the ORB features of a location's grid to the vote index, and to the feature cache
+    /// for the location's global matches.
+    fn index_features(&mut self, id: LocationId, grid: &LocalGrid) {
+        let features = Arc::new(self.global_matcher.features(grid));
+        self.votes.add(id as u32, &features.descriptors);
+        self.cache.insert(id, true, features);
     }
 
     /// The map built so far.
