@@ -314,7 +314,8 @@ enum BenchTarget {
     /// Place recognition (Table III): AR@1 / AR@5 on a 1 m grid of poses, 4 yaws.
     Place,
     /// Place recognition on real logs, frame to frame: each frame queries the frames more
-    /// than 10 m of travel back; a hit lies within 5 m (AR@1/5/25 beside chance).
+    /// than 10 m of travel back; a hit lies within 5 m (AR@1/5/25 beside chance), by the
+    /// configured descriptor and by ORB feature votes.
     PlaceLogs,
     /// Scan matching (Table IV): ORB, the along-edge matcher and two ICP baselines on pairs
     /// sampled as during mapping.
