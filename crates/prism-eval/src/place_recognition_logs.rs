@@ -17,6 +17,7 @@ use prism_topomap::matching::features::BinaryDescriptor;
 use prism_topomap::place::{PlaceRecognizer, VoteIndex};
 use prism_topomap::{Frame, LocalGrid, PointCloud, Pose2, RangeData};
 use serde::Serialize;
+use std::borrow::Cow;
 
 /// Frames at least this far back along the travelled path form a query's database, metres.
 pub const MIN_TRAVEL_BACK: f64 = 10.0;
@@ -99,16 +100,16 @@ pub fn evaluate_log(
                 .odom_from_base
                 .distance_to(&frames[k].0.odom_from_base);
     }
-    let inputs: Vec<RangeData> = (0..frames.len())
+    let inputs: Vec<Cow<RangeData>> = (0..frames.len())
         .map(|k| {
             if fusion_path <= 0.0 {
-                return frames[k].0.range.clone();
+                return Cow::Borrowed(&frames[k].0.range);
             }
             let first = (0..=k)
                 .find(|j| odometer[k] - odometer[*j] <= fusion_path)
                 .unwrap_or(k);
             let recent: Vec<&Frame> = frames[first..=k].iter().map(|(f, _)| *f).collect();
-            fused_returns(&recent)
+            Cow::Owned(fused_returns(&recent))
         })
         .collect();
     let mut ranker = Ranker::new(retrieval, &inputs, &frames);
@@ -190,7 +191,7 @@ enum Ranker {
 }
 
 impl Ranker {
-    fn new(retrieval: &Retrieval, inputs: &[RangeData], frames: &[(&Frame, Pose2)]) -> Self {
+    fn new(retrieval: &Retrieval, inputs: &[Cow<RangeData>], frames: &[(&Frame, Pose2)]) -> Self {
         match retrieval {
             Retrieval::Descriptor(recognizer) => Ranker::Descriptor(
                 inputs

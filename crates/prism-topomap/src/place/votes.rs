@@ -76,34 +76,27 @@ impl VoteIndex {
         allowed: impl Fn(u32) -> bool,
     ) -> Vec<(u32, f64)> {
         let mut scores: HashMap<u32, f64> = HashMap::new();
-        let mut seen = vec![false; self.descriptors.len()];
-        let mut touched = Vec::new();
+        let mut candidates: Vec<u32> = Vec::new();
         let mut found: Vec<u32> = Vec::new();
         for descriptor in query {
-            found.clear();
+            candidates.clear();
             for (chunk, table) in self.tables.iter().enumerate() {
-                let Some(bucket) = table.get(&substring(descriptor, chunk)) else {
-                    continue;
-                };
-                if bucket.len() > MAX_BUCKET {
-                    continue;
-                }
-                for &id in bucket {
-                    if std::mem::replace(&mut seen[id as usize], true) {
-                        continue;
-                    }
-                    touched.push(id);
-                    let place = self.places[id as usize];
-                    if allowed(place)
-                        && hamming(descriptor, &self.descriptors[id as usize]) <= max_distance
-                    {
-                        found.push(place);
-                    }
+                if let Some(bucket) = table.get(&substring(descriptor, chunk))
+                    && bucket.len() <= MAX_BUCKET
+                {
+                    candidates.extend_from_slice(bucket);
                 }
             }
-            for id in touched.drain(..) {
-                seen[id as usize] = false;
-            }
+            // A stored descriptor sharing several substrings with the query is checked once.
+            candidates.sort_unstable();
+            candidates.dedup();
+            found.clear();
+            found.extend(candidates.iter().filter_map(|&id| {
+                let place = self.places[id as usize];
+                (allowed(place)
+                    && hamming(descriptor, &self.descriptors[id as usize]) <= max_distance)
+                    .then_some(place)
+            }));
             found.sort_unstable();
             found.dedup();
             let weight = 1.0 / found.len().max(1) as f64;
