@@ -241,4 +241,71 @@ mod tests {
         // The gate removes the far twin, so the match is unambiguous again.
         assert_eq!(gated_matches(&reference, &ambiguous, 0.8, 2.0).len(), 1);
     }
+
+    fn features(descriptors: Vec<[u8; 32]>, octaves: Vec<u8>) -> Features {
+        Features {
+            points: (0..descriptors.len()).map(|k| [k as f64, 0.0]).collect(),
+            angles: vec![0.0; descriptors.len()],
+            descriptors,
+            octaves,
+        }
+    }
+
+    /// The plain computation: every distance sorted, for reference feature `k`.
+    fn plain(
+        reference: &Features,
+        candidate: &Features,
+        k: usize,
+        ratio: f32,
+        gap: u8,
+    ) -> (Option<(u32, usize)>, Option<(u32, usize)>) {
+        let distance = |j: usize| -> u32 {
+            (reference.descriptors[k]
+                .iter()
+                .zip(&candidate.descriptors[j]))
+            .map(|(a, b)| (a ^ b).count_ones())
+            .sum()
+        };
+        let mut all: Vec<(u32, usize)> = (0..candidate.len()).map(|j| (distance(j), j)).collect();
+        all.sort();
+        let ratio_tested = match all.as_slice() {
+            [] => None,
+            [only] => Some(*only),
+            [best, second, ..] => ((best.0 as f32) < ratio * second.0 as f32).then_some(*best),
+        };
+        let level = reference.octaves[k];
+        let nearest = all
+            .iter()
+            .find(|(_, j)| candidate.octaves[*j].abs_diff(level) <= gap)
+            .copied();
+        (ratio_tested, nearest)
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn one_pass_matches_the_sorted_distances(
+            reference in proptest::collection::vec((proptest::array::uniform32(0u8..4), 0u8..8), 1..6),
+            candidate in proptest::collection::vec((proptest::array::uniform32(0u8..4), 0u8..8), 0..12),
+            gap in 0u8..3,
+        ) {
+            let (descriptors, octaves) = reference.into_iter().unzip();
+            let reference = features(descriptors, octaves);
+            let (descriptors, octaves) = candidate.into_iter().unzip();
+            let candidate = features(descriptors, octaves);
+            let matches = orb_matches(&reference, &candidate, 0.8, Some(gap));
+            let (mut ratio_tested, mut nearest) = (Vec::new(), Vec::new());
+            for k in 0..reference.len() {
+                let (r, n) = plain(&reference, &candidate, k, 0.8, gap);
+                ratio_tested.extend(r.map(|(d, j)| (k, j, d)));
+                nearest.extend(n.map(|(d, j)| (k, j, d)));
+            }
+            let found = |list: &[Correspondence]| -> Vec<(usize, usize, u32)> {
+                list.iter()
+                    .map(|c| (c.in_reference[0] as usize, c.in_candidate[0] as usize, c.distance))
+                    .collect()
+            };
+            proptest::prop_assert_eq!(found(&matches.ratio_tested), ratio_tested);
+            proptest::prop_assert_eq!(found(&matches.nearest), nearest);
+        }
+    }
 }

@@ -117,12 +117,8 @@ pub fn corner_features(
     if corners.is_empty() {
         return Features::default();
     }
-    let pixels: Vec<f32> = image
-        .as_slice()
-        .iter()
-        .map(|p| f32::from(*p) / 255.0)
-        .collect();
-    let Ok(image_f32) = Image::<f32, 1>::new(size, pixels) else {
+    let crop = DescriptorCrop::around(&corners, size);
+    let Some(image_f32) = crop.image(image) else {
         return Features::default();
     };
     let detector = OrbDetector {
@@ -131,7 +127,12 @@ pub fn corner_features(
     };
     let keypoints: Vec<(f32, f32)> = corners
         .iter()
-        .map(|(row, col)| (*row as f32, *col as f32))
+        .map(|(row, col)| {
+            (
+                (row - crop.rows.start) as f32,
+                (col - crop.cols.start) as f32,
+            )
+        })
         .collect();
     let scales = vec![1.0; keypoints.len()];
     let orientations = vec![0.0; keypoints.len()];
@@ -161,6 +162,52 @@ pub fn corner_features(
         features.octaves.push(0);
     }
     features
+}
+
+/// Pixels around the corners (`PAD` on every side, within the image) whose descriptors
+/// kornia's extractor computes: it blurs its whole input (7×7, σ = 2) before sampling the
+/// BRIEF pattern, and most of a wall image lies far from any corner. The descriptors are
+/// those of the whole image, bit for bit: BRIEF samples lie within 13 pixels of their
+/// keypoint and each blurred sample reads 3 more, so no sample's blur reaches a side cut
+/// inside the image; the extractor drops keypoints within 20 pixels of its input's border,
+/// and a cut side lies `PAD` from every corner, while a side at the image border is the same
+/// border.
+struct DescriptorCrop {
+    rows: std::ops::Range<usize>,
+    cols: std::ops::Range<usize>,
+}
+
+impl DescriptorCrop {
+    /// Distance from the outermost corners to a side cut inside the image, pixels: at least
+    /// the extractor's border (20) and the pattern's reach with the blur (13 + 3).
+    const PAD: usize = 20;
+
+    fn around(corners: &[(usize, usize)], size: ImageSize) -> Self {
+        let span = |values: &mut dyn Iterator<Item = usize>, length: usize| {
+            let (low, high) = values.fold((usize::MAX, 0), |(l, h), v| (l.min(v), h.max(v)));
+            low.saturating_sub(Self::PAD)..(high + Self::PAD + 1).min(length)
+        };
+        Self {
+            rows: span(&mut corners.iter().map(|c| c.0), size.height),
+            cols: span(&mut corners.iter().map(|c| c.1), size.width),
+        }
+    }
+
+    /// The crop of `image` as intensities in [0, 1], the extractor's input.
+    fn image(&self, image: &Image<u8, 1>) -> Option<Image<f32, 1>> {
+        let width = image.size().width;
+        let pixels: Vec<f32> = self
+            .rows
+            .clone()
+            .flat_map(|row| &image.as_slice()[row * width..][self.cols.clone()])
+            .map(|p| f32::from(*p) / 255.0)
+            .collect();
+        let size = ImageSize {
+            width: self.cols.len(),
+            height: self.rows.len(),
+        };
+        Image::<f32, 1>::new(size, pixels).ok()
+    }
 }
 
 /// Pixels `(row, col)` whose response is a strict local maximum in a `(2·NMS_RADIUS+1)²`
@@ -198,4 +245,64 @@ fn strongest_local_maxima(response: &[f32], size: ImageSize, limit: usize) -> Ve
     maxima.sort_by(|a, b| b.0.total_cmp(&a.0));
     maxima.truncate(limit);
     maxima.into_iter().map(|(_, row, col)| (row, col)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::{Cell, GridGeometry, LocalGrid};
+    use crate::matching::wall_image::wall_image;
+    use proptest::prelude::*;
+
+    /// The plain computation: kornia's extractor over the whole wall image.
+    fn descriptors_of_whole_image(
+        wall_image: &WallImage,
+        corners: &[(usize, usize)],
+    ) -> Vec<BinaryDescriptor> {
+        let image = &wall_image.image;
+        let pixels = image.as_slice().iter().map(|p| f32::from(*p) / 255.0);
+        let image_f32 = Image::<f32, 1>::new(image.size(), pixels.collect()).unwrap();
+        let keypoints: Vec<(f32, f32)> = corners
+            .iter()
+            .map(|(row, col)| (*row as f32, *col as f32))
+            .collect();
+        let ones = vec![1.0; keypoints.len()];
+        let zeros = vec![0.0; keypoints.len()];
+        let detector = OrbDetector {
+            n_scales: 1,
+            ..OrbDetector::default()
+        };
+        detector
+            .extract(&image_f32, &keypoints, &ones, &zeros)
+            .unwrap()
+            .0
+    }
+
+    proptest! {
+        /// Walls anywhere in the grid, up to its border: the descriptors of the crop are
+        /// those of the whole image, keypoint for keypoint.
+        #[test]
+        fn cropped_descriptors_are_those_of_the_whole_image(
+            walls in proptest::collection::vec((0usize..120, 0usize..120, 1usize..40, any::<bool>()), 1..12),
+        ) {
+            let mut grid = LocalGrid::unknown(GridGeometry::new(0.1, 6.0));
+            for (row, col, length, along_rows) in walls {
+                for step in 0..length {
+                    let (r, c) = if along_rows { (row + step, col) } else { (row, col + step) };
+                    if r < grid.size() && c < grid.size() {
+                        grid.set(r, c, Cell::Occupied);
+                    }
+                }
+            }
+            let image = wall_image(&grid);
+            let features = corner_features(&image, &grid.geometry(), 500);
+            let mut response = Image::<f32, 1>::from_size_val(image.image.size(), 0.0).unwrap();
+            HarrisResponse::new(image.image.size())
+                .with_k(HARRIS_K)
+                .compute_u8(&image.image, &mut response)
+                .unwrap();
+            let corners = strongest_local_maxima(response.as_slice(), image.image.size(), 500);
+            prop_assert_eq!(features.descriptors, descriptors_of_whole_image(&image, &corners));
+        }
+    }
 }
