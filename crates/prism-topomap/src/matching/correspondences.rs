@@ -251,14 +251,18 @@ mod tests {
         }
     }
 
-    /// The plain computation: every distance sorted, for reference feature `k`.
+    /// A match's `(distance, candidate index)`.
+    type Match = Option<(u32, usize)>;
+
+    /// The plain computation: every distance sorted, for reference feature `k`: the
+    /// ratio-tested nearest neighbour and the nearest within `gap` octaves.
     fn plain(
         reference: &Features,
         candidate: &Features,
         k: usize,
         ratio: f32,
         gap: u8,
-    ) -> (Option<(u32, usize)>, Option<(u32, usize)>) {
+    ) -> (Match, Match) {
         let distance = |j: usize| -> u32 {
             (reference.descriptors[k]
                 .iter()
