@@ -169,15 +169,11 @@ impl Mapper {
     }
 
     /// The last verified frame, if the robot is still in its location and it is at most
-    /// [`MAX_FRAMES_BACK`] frames old ([`VerifiedFrame`]). The frame that created the current
-    /// location is not one: a location there would be a copy of the current one, linked by
-    /// the identity, and the robot's pose in it the same dead reckoning.
+    /// [`MAX_FRAMES_BACK`] frames old ([`VerifiedFrame`]).
     fn verified_origin(&self, frame_index: u64) -> Option<VerifiedFrame> {
         let tracking = self.tracking?;
-        let created_at = self.map.location(tracking.current)?.created_at_frame;
         self.last_verified.clone().filter(|v| {
             v.location == tracking.current
-                && v.frame_index != created_at
                 && v.frame_index < frame_index
                 && frame_index - v.frame_index <= MAX_FRAMES_BACK
         })
