@@ -1,5 +1,5 @@
-//! Benchmarks of the pipeline's steps on real scans (issue 17): grid ray casting, packing and
-//! overlap, the wall image, ORB and corner features, descriptor matching, a whole pair by
+//! Benchmarks of the pipeline's steps on real scans (issue 17): grid ray casting, packing,
+//! overlap and warping, a pair's fitness and dense refinement, the wall image, ORB and corner features, descriptor matching, a whole pair by
 //! Algorithm 1 and along an edge, Scan Context, and `Mapper::update` over the first frames of
 //! a real log. `cargo bench -p prism-cli` (release profile); criterion prints the median of
 //! each. The scans are two frames, 1 m apart, of the Intel excerpt that the tests use
@@ -8,7 +8,7 @@
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use prism_cli::run_log::{self, OdometrySource};
 use prism_io::carmen::LogKind;
-use prism_topomap::matching::{ScanMatcher, correspondences, wall_image};
+use prism_topomap::matching::{ScanMatcher, correspondences, fitness, refine, wall_image};
 use prism_topomap::odometry_noise::NoiseLevel;
 use prism_topomap::{Config, Frame, LocalGrid, Mapper, PackedGrid, Pose2, place};
 use std::hint::black_box;
@@ -68,6 +68,15 @@ fn benchmarks(c: &mut Criterion) {
     });
     c.bench_function("grid/coverage", |bench| {
         bench.iter(|| grid_a.coverage_of(black_box(&grid_b), a_from_b))
+    });
+    c.bench_function("grid/warp", |bench| {
+        bench.iter(|| black_box(&grid_a).warped(b_from_a_truth))
+    });
+    c.bench_function("matching/fitness", |bench| {
+        bench.iter(|| fitness::fitness(black_box(&grid_a), &grid_b, b_from_a_truth))
+    });
+    c.bench_function("matching/dense refinement", |bench| {
+        bench.iter(|| refine::refine_with_constraint(black_box(&grid_a), &grid_b, b_from_a_truth))
     });
     c.bench_function("matching/wall image", |bench| {
         bench.iter(|| wall_image::wall_image(black_box(&grid_a)))

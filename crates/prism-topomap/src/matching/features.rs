@@ -7,7 +7,7 @@
 //!
 //! Keypoints are returned as metric points of the grid frame.
 
-use super::wall_image::WallImage;
+use super::wall_image::{WallImage, bounding_box, lit_pixels};
 use crate::grid::GridGeometry;
 use kornia_image::{Image, ImageSize};
 use kornia_imgproc::features::{HarrisResponse, OrbDetector};
@@ -103,22 +103,12 @@ pub fn corner_features(
 ) -> Features {
     let image = &wall_image.image;
     let size = image.size();
-    let Ok(mut response) = Image::<f32, 1>::from_size_val(size, 0.0) else {
-        return Features::default();
-    };
-    if HarrisResponse::new(size)
-        .with_k(HARRIS_K)
-        .compute_u8(image, &mut response)
-        .is_err()
-    {
-        return Features::default();
-    }
-    let corners = strongest_local_maxima(response.as_slice(), size, max_features);
+    let corners = harris_corners(image, max_features);
     if corners.is_empty() {
         return Features::default();
     }
-    let crop = DescriptorCrop::around(&corners, size);
-    let Some(image_f32) = crop.image(image) else {
+    let crop = Crop::around(&corners, Crop::DESCRIPTOR_PAD, size);
+    let Some(image_f32) = crop.intensities(image) else {
         return Features::default();
     };
     let detector = OrbDetector {
@@ -164,49 +154,100 @@ pub fn corner_features(
     features
 }
 
-/// Pixels around the corners (`PAD` on every side, within the image) whose descriptors
-/// kornia's extractor computes: it blurs its whole input (7×7, σ = 2) before sampling the
-/// BRIEF pattern, and most of a wall image lies far from any corner. The descriptors are
-/// those of the whole image, bit for bit: BRIEF samples lie within 13 pixels of their
-/// keypoint and each blurred sample reads 3 more, so no sample's blur reaches a side cut
-/// inside the image; the extractor drops keypoints within 20 pixels of its input's border,
-/// and a cut side lies `PAD` from every corner, while a side at the image border is the same
-/// border.
-struct DescriptorCrop {
+/// Harris corners of a wall image (pixel `(row, col)`), strongest first, at most `limit`
+/// ([`strongest_local_maxima`]). The response is computed over the crop around the lit
+/// pixels only ([`Crop::HARRIS_PAD`]): a wall image is mostly dark, and the response of a
+/// pixel whose 5×5 neighbourhood is dark is zero, which neither sets the threshold nor is a
+/// maximum above it. So the corners are those of the whole image.
+fn harris_corners(image: &Image<u8, 1>, limit: usize) -> Vec<(usize, usize)> {
+    let size = image.size();
+    let lit = lit_pixels(image.as_slice(), size.width);
+    let Some(crop) = Crop::spanning(lit, Crop::HARRIS_PAD, size) else {
+        return Vec::new();
+    };
+    let Some(cropped) = crop.pixels(image) else {
+        return Vec::new();
+    };
+    let crop_size = cropped.size();
+    let Ok(mut response) = Image::<f32, 1>::from_size_val(crop_size, 0.0) else {
+        return Vec::new();
+    };
+    if HarrisResponse::new(crop_size)
+        .with_k(HARRIS_K)
+        .compute_u8(&cropped, &mut response)
+        .is_err()
+    {
+        return Vec::new();
+    }
+    strongest_local_maxima(response.as_slice(), crop_size, limit)
+        .into_iter()
+        .map(|(row, col)| (row + crop.rows.start, col + crop.cols.start))
+        .collect()
+}
+
+/// A rectangle of an image: the pixels that a detector step needs, so that it runs over a
+/// fraction of a mostly dark wall image with the results of the whole image.
+struct Crop {
     rows: std::ops::Range<usize>,
     cols: std::ops::Range<usize>,
 }
 
-impl DescriptorCrop {
-    /// Distance from the outermost corners to a side cut inside the image, pixels: at least
-    /// the extractor's border (20) and the pattern's reach with the blur (13 + 3).
-    const PAD: usize = 20;
+impl Crop {
+    /// Pad around the lit pixels for the Harris response: two pixels of Sobel and window
+    /// sum, and the non-maximum suppression's two.
+    const HARRIS_PAD: usize = 4;
 
-    fn around(corners: &[(usize, usize)], size: ImageSize) -> Self {
-        let span = |values: &mut dyn Iterator<Item = usize>, length: usize| {
-            let (low, high) = values.fold((usize::MAX, 0), |(l, h), v| (l.min(v), h.max(v)));
-            low.saturating_sub(Self::PAD)..(high + Self::PAD + 1).min(length)
-        };
-        Self {
-            rows: span(&mut corners.iter().map(|c| c.0), size.height),
-            cols: span(&mut corners.iter().map(|c| c.1), size.width),
+    /// Pad around the corners for their descriptors. kornia's extractor blurs its whole
+    /// input (7×7, σ = 2) before sampling the BRIEF pattern; the descriptors of the crop are
+    /// those of the whole image, bit for bit: BRIEF samples lie within 13 pixels of their
+    /// keypoint and each blurred sample reads 3 more, so no sample's blur reaches a side cut
+    /// inside the image; the extractor drops keypoints within 20 pixels of its input's
+    /// border, and a cut side lies this far from every corner, while a side at the image
+    /// border is the same border.
+    const DESCRIPTOR_PAD: usize = 20;
+
+    /// The bounding box of `pixels` (row, column), `pad` wider on every side within the
+    /// image; `None` when there are none.
+    fn spanning(
+        pixels: impl Iterator<Item = (usize, usize)>,
+        pad: usize,
+        size: ImageSize,
+    ) -> Option<Self> {
+        bounding_box(pixels, pad, size).map(|(rows, cols)| Self { rows, cols })
+    }
+
+    /// [`Self::spanning`] the corners (at least one).
+    fn around(corners: &[(usize, usize)], pad: usize, size: ImageSize) -> Self {
+        Self::spanning(corners.iter().copied(), pad, size).unwrap_or(Self {
+            rows: 0..size.height,
+            cols: 0..size.width,
+        })
+    }
+
+    fn size(&self) -> ImageSize {
+        ImageSize {
+            width: self.cols.len(),
+            height: self.rows.len(),
         }
     }
 
-    /// The crop of `image` as intensities in [0, 1], the extractor's input.
-    fn image(&self, image: &Image<u8, 1>) -> Option<Image<f32, 1>> {
+    fn values<T>(&self, image: &Image<u8, 1>, value: impl Fn(u8) -> T) -> Vec<T> {
         let width = image.size().width;
-        let pixels: Vec<f32> = self
-            .rows
+        self.rows
             .clone()
             .flat_map(|row| &image.as_slice()[row * width..][self.cols.clone()])
-            .map(|p| f32::from(*p) / 255.0)
-            .collect();
-        let size = ImageSize {
-            width: self.cols.len(),
-            height: self.rows.len(),
-        };
-        Image::<f32, 1>::new(size, pixels).ok()
+            .map(|p| value(*p))
+            .collect()
+    }
+
+    /// The crop of `image`.
+    fn pixels(&self, image: &Image<u8, 1>) -> Option<Image<u8, 1>> {
+        Image::<u8, 1>::new(self.size(), self.values(image, |p| p)).ok()
+    }
+
+    /// The crop of `image` as intensities in [0, 1], the descriptor extractor's input.
+    fn intensities(&self, image: &Image<u8, 1>) -> Option<Image<f32, 1>> {
+        Image::<f32, 1>::new(self.size(), self.values(image, |p| f32::from(p) / 255.0)).ok()
     }
 }
 
@@ -279,10 +320,10 @@ mod tests {
     }
 
     proptest! {
-        /// Walls anywhere in the grid, up to its border: the descriptors of the crop are
-        /// those of the whole image, keypoint for keypoint.
+        /// Walls anywhere in the grid, up to its border: the corners and descriptors of the
+        /// crops are those of the whole image, keypoint for keypoint.
         #[test]
-        fn cropped_descriptors_are_those_of_the_whole_image(
+        fn cropped_corners_and_descriptors_are_those_of_the_whole_image(
             walls in proptest::collection::vec((0usize..120, 0usize..120, 1usize..40, any::<bool>()), 1..12),
         ) {
             let mut grid = LocalGrid::unknown(GridGeometry::new(0.1, 6.0));
@@ -302,6 +343,7 @@ mod tests {
                 .compute_u8(&image.image, &mut response)
                 .unwrap();
             let corners = strongest_local_maxima(response.as_slice(), image.image.size(), 500);
+            prop_assert_eq!(&harris_corners(&image.image, 500), &corners);
             prop_assert_eq!(features.descriptors, descriptors_of_whole_image(&image, &corners));
         }
     }

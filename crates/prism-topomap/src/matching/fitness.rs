@@ -44,11 +44,12 @@ pub fn fitness(
     };
     let (height, width) = (window.rows.len(), window.cols.len());
     let cut = |grid: &LocalGrid| -> Vec<Cell> {
+        let size = grid.size();
         window
             .rows
             .clone()
-            .flat_map(|row| window.cols.clone().map(move |col| (row, col)))
-            .map(|(row, col)| grid.get(row, col))
+            .flat_map(|row| &grid.cells()[row * size..][window.cols.clone()])
+            .copied()
             .collect()
     };
     let (cells_reference, cells_candidate) = (cut(&warped), cut(candidate));

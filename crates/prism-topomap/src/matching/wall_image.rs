@@ -7,6 +7,7 @@
 
 use crate::grid::{Cell, LocalGrid};
 use kornia_image::{Image, ImageSize};
+use std::ops::Range;
 
 const WALL: u8 = 255;
 /// Cells kept around the walls: room for the detectors' borders (ORB's 31-pixel patch).
@@ -58,10 +59,16 @@ pub fn wall_image(grid: &LocalGrid) -> WallImage {
     }
 }
 
+/// The 3×3 blur of `pixels` (borders replicated), computed only over the lit pixels' bounding
+/// box one pixel wider: every other pixel reads dark pixels only and stays 0.
 fn separable_blur(pixels: &[u8], width: usize, height: usize) -> Vec<u8> {
+    let mut out = vec![0u8; width * height];
+    let Some((rows, cols)) = lit_window(pixels, width, height) else {
+        return out;
+    };
     let mut horizontal = vec![0f32; width * height];
-    for row in 0..height {
-        for col in 0..width {
+    for row in rows.clone() {
+        for col in cols.clone() {
             let mut sum = 0.0;
             for (k, weight) in BLUR_KERNEL.iter().enumerate() {
                 let c = (col + k).saturating_sub(1).min(width - 1);
@@ -70,9 +77,8 @@ fn separable_blur(pixels: &[u8], width: usize, height: usize) -> Vec<u8> {
             horizontal[row * width + col] = sum;
         }
     }
-    let mut out = vec![0u8; width * height];
-    for row in 0..height {
-        for col in 0..width {
+    for row in rows {
+        for col in cols.clone() {
             let mut sum = 0.0;
             for (k, weight) in BLUR_KERNEL.iter().enumerate() {
                 let r = (row + k).saturating_sub(1).min(height - 1);
@@ -82,4 +88,85 @@ fn separable_blur(pixels: &[u8], width: usize, height: usize) -> Vec<u8> {
         }
     }
     out
+}
+
+/// Rows and columns of the lit pixels' bounding box, one pixel wider within the image.
+fn lit_window(pixels: &[u8], width: usize, height: usize) -> Option<(Range<usize>, Range<usize>)> {
+    bounding_box(lit_pixels(pixels, width), 1, ImageSize { width, height })
+}
+
+/// `(row, col)` of the lit pixels of a row-major image `width` pixels wide.
+pub(super) fn lit_pixels(pixels: &[u8], width: usize) -> impl Iterator<Item = (usize, usize)> {
+    pixels
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| **p > 0)
+        .map(move |(k, _)| (k / width, k % width))
+}
+
+/// Rows and columns of the bounding box of `pixels` (row, column), `pad` wider on every side
+/// within an image of `size`; `None` when there are none.
+pub(super) fn bounding_box(
+    pixels: impl Iterator<Item = (usize, usize)>,
+    pad: usize,
+    size: ImageSize,
+) -> Option<(Range<usize>, Range<usize>)> {
+    let (mut rows, mut cols) = ((usize::MAX, 0), (usize::MAX, 0));
+    for (row, col) in pixels {
+        rows = (rows.0.min(row), rows.1.max(row));
+        cols = (cols.0.min(col), cols.1.max(col));
+    }
+    let side = |(low, high): (usize, usize), length: usize| {
+        low.saturating_sub(pad)..(high + pad + 1).min(length)
+    };
+    (rows.0 != usize::MAX).then(|| (side(rows, size.height), side(cols, size.width)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// The plain computation: the blur over every pixel.
+    fn blur_everywhere(pixels: &[u8], width: usize, height: usize) -> Vec<u8> {
+        let at = |row: usize, col: usize| f32::from(pixels[row * width + col]);
+        let horizontal: Vec<f32> = (0..width * height)
+            .map(|k| {
+                let (row, col) = (k / width, k % width);
+                (0..3).fold(0.0, |sum, t| {
+                    sum + BLUR_KERNEL[t] * at(row, (col + t).saturating_sub(1).min(width - 1))
+                })
+            })
+            .collect();
+        (0..width * height)
+            .map(|k| {
+                let (row, col) = (k / width, k % width);
+                let sum = (0..3).fold(0.0, |sum, t| {
+                    let r = (row + t).saturating_sub(1).min(height - 1);
+                    sum + BLUR_KERNEL[t] * horizontal[r * width + col]
+                });
+                sum.round().clamp(0.0, 255.0) as u8
+            })
+            .collect()
+    }
+
+    proptest! {
+        #[test]
+        fn blur_of_the_lit_window_is_the_blur_of_the_image(
+            width in 1usize..14,
+            height in 1usize..14,
+            lit in proptest::collection::vec((0usize..14, 0usize..14, 1u8..=255), 0..6),
+        ) {
+            let mut pixels = vec![0u8; width * height];
+            for (row, col, value) in lit {
+                if row < height && col < width {
+                    pixels[row * width + col] = value;
+                }
+            }
+            prop_assert_eq!(
+                separable_blur(&pixels, width, height),
+                blur_everywhere(&pixels, width, height)
+            );
+        }
+    }
 }
