@@ -203,8 +203,12 @@ impl LocalGrid {
     /// and clipped to the grid; `None` when no cell does.
     pub fn bounding_window(&self, margin: usize, keep: impl Fn(Cell) -> bool) -> Option<Window> {
         let size = self.size();
+        let wanted = [Cell::Unknown, Cell::Free, Cell::Occupied].map(&keep);
         let (mut rows, mut cols) = ((usize::MAX, 0), (usize::MAX, 0));
         for (row, line) in self.cells.chunks_exact(size).enumerate() {
+            if !holds_any(line, wanted) {
+                continue;
+            }
             let Some(first) = line.iter().position(|cell| keep(*cell)) else {
                 continue;
             };
@@ -217,6 +221,18 @@ impl LocalGrid {
             cols: cols.0.saturating_sub(margin)..(cols.1 + margin + 1).min(size),
         })
     }
+}
+
+/// Whether `line` holds a cell of a label marked in `wanted` (indexed by label code): the
+/// OR of the codes (Free sets bit 0, Occupied bit 1) and their minimum (0 for Unknown) are
+/// two passes without a branch, which the compiler vectorizes, so rows without such a cell,
+/// most of a grid's, cost a fraction of a cell-by-cell search.
+fn holds_any(line: &[Cell], wanted: [bool; 3]) -> bool {
+    let codes = line.iter().map(|cell| *cell as u8);
+    let either = codes.clone().fold(0u8, |acc, code| acc | code);
+    (wanted[1] && either & 1 != 0)
+        || (wanted[2] && either & 2 != 0)
+        || (wanted[0] && codes.fold(u8::MAX, u8::min) == 0)
 }
 
 /// A rectangle of cells, `rows × cols` (half-open ranges).
@@ -241,6 +257,41 @@ impl Window {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The window of every label set, cell by cell.
+        #[test]
+        fn bounding_window_holds_exactly_the_kept_cells(
+            cells in proptest::collection::vec((0usize..20, 0usize..20, 0u8..3), 0..8),
+            margin in 0usize..3,
+        ) {
+            let mut grid = LocalGrid::unknown(GridGeometry::new(0.1, 1.0));
+            for (row, col, code) in cells {
+                grid.set(row, col, Cell::from_code(code));
+            }
+            let size = grid.size();
+            let keeps: [fn(Cell) -> bool; 3] =
+                [Cell::is_known, |c| c == Cell::Occupied, |c| c == Cell::Unknown];
+            for keep in keeps {
+                let kept: Vec<(usize, usize)> = (0..size * size)
+                    .map(|k| (k / size, k % size))
+                    .filter(|&(r, c)| keep(grid.get(r, c)))
+                    .collect();
+                let expected = (!kept.is_empty()).then(|| {
+                    let rows = kept.iter().map(|p| p.0);
+                    let cols = kept.iter().map(|p| p.1);
+                    Window {
+                        rows: rows.clone().min().unwrap().saturating_sub(margin)
+                            ..(rows.max().unwrap() + margin + 1).min(size),
+                        cols: cols.clone().min().unwrap().saturating_sub(margin)
+                            ..(cols.max().unwrap() + margin + 1).min(size),
+                    }
+                });
+                prop_assert_eq!(grid.bounding_window(margin, keep), expected);
+            }
+        }
+    }
 
     #[test]
     fn observed_near_looks_around_the_point_within_the_radius() {

@@ -7,6 +7,7 @@
 //! and farther than 3 cells from any of its walls). IoU is over known cells. A pair with no
 //! wall evidence at all scores 0.
 
+use super::bit_rows::BitRows;
 use crate::grid::{Cell, LocalGrid};
 use crate::pose::Pose2;
 
@@ -42,7 +43,7 @@ pub fn fitness(
             };
         }
     };
-    let (height, width) = (window.rows.len(), window.cols.len());
+    let width = window.cols.len();
     let cut = |grid: &LocalGrid| -> Vec<Cell> {
         let size = grid.size();
         window
@@ -53,42 +54,34 @@ pub fn fitness(
             .collect()
     };
     let (cells_reference, cells_candidate) = (cut(&warped), cut(candidate));
-    let walls_reference: Vec<bool> = cells_reference
-        .iter()
-        .map(|c| *c == Cell::Occupied)
-        .collect();
-    let walls_candidate: Vec<bool> = cells_candidate
-        .iter()
-        .map(|c| *c == Cell::Occupied)
-        .collect();
-    let near_reference = dilate(&walls_reference, width, height, WALL_TOLERANCE_CELLS);
-    let near_candidate = dilate(&walls_candidate, width, height, WALL_TOLERANCE_CELLS);
-    let adjacent_candidate = dilate(&walls_candidate, width, height, STRICT_TOLERANCE_CELLS);
-    let (mut overlapping_walls, mut adjacent_walls) = (0usize, 0usize);
-    let (mut good, mut bad) = (0usize, 0usize);
-    let (mut intersection, mut union) = (0usize, 0usize);
-    for index in 0..width * height {
-        let cell_reference = cells_reference[index];
-        let cell_candidate = cells_candidate[index];
-        if walls_reference[index] && cell_candidate.is_known() {
-            overlapping_walls += 1;
-            adjacent_walls += usize::from(adjacent_candidate[index]);
-        }
-        if walls_reference[index] {
-            if near_candidate[index] {
-                good += 1;
-            } else if cell_candidate == Cell::Free {
-                bad += 1;
-            }
-        }
-        if walls_candidate[index] && cell_reference == Cell::Free && !near_reference[index] {
-            bad += 1;
-        }
-        let (known_reference, known_candidate) =
-            (cell_reference.is_known(), cell_candidate.is_known());
-        intersection += usize::from(known_reference && known_candidate);
-        union += usize::from(known_reference || known_candidate);
-    }
+    let mask = |cells: &[Cell], keep: fn(Cell) -> bool| BitRows::of(cells, width, keep);
+    let wall = |c: Cell| c == Cell::Occupied;
+    let free = |c: Cell| c == Cell::Free;
+    let (walls_reference, free_reference, known_reference) = (
+        mask(&cells_reference, wall),
+        mask(&cells_reference, free),
+        mask(&cells_reference, Cell::is_known),
+    );
+    let (walls_candidate, free_candidate, known_candidate) = (
+        mask(&cells_candidate, wall),
+        mask(&cells_candidate, free),
+        mask(&cells_candidate, Cell::is_known),
+    );
+    let near_reference = walls_reference.dilated(WALL_TOLERANCE_CELLS);
+    let near_candidate = walls_candidate.dilated(WALL_TOLERANCE_CELLS);
+    let adjacent_candidate = walls_candidate.dilated(STRICT_TOLERANCE_CELLS);
+    let overlapping_walls = BitRows::count(&[&walls_reference, &known_candidate], &[]);
+    let adjacent_walls = BitRows::count(
+        &[&walls_reference, &known_candidate, &adjacent_candidate],
+        &[],
+    );
+    // A reference wall is good near a candidate wall, bad on clearly free candidate space;
+    // and a candidate wall on clearly free reference space is bad.
+    let good = BitRows::count(&[&walls_reference, &near_candidate], &[]);
+    let bad = BitRows::count(&[&walls_reference, &free_candidate], &[&near_candidate])
+        + BitRows::count(&[&walls_candidate, &free_reference], &[&near_reference]);
+    let intersection = BitRows::count(&[&known_reference, &known_candidate], &[]);
+    let union = BitRows::count_either(&known_reference, &known_candidate);
     let iou = if union == 0 {
         0.0
     } else {
@@ -125,73 +118,157 @@ pub struct Fitness {
     pub strict_agreement: f64,
 }
 
-/// Binary dilation with a `(2·radius + 1)²` square window over a `width × height` mask, as
-/// two separable passes, each a running count of the set cells in the sliding window (so the
-/// cost does not grow with the radius).
-fn dilate(mask: &[bool], width: usize, height: usize, radius: usize) -> Vec<bool> {
-    let mut rows = vec![false; mask.len()];
-    for (line, out) in mask.chunks_exact(width).zip(rows.chunks_exact_mut(width)) {
-        // Set cells among columns [col − radius, col + radius].
-        let mut count = line[..radius.min(width)].iter().filter(|b| **b).count();
-        for col in 0..width {
-            count += usize::from(col + radius < width && line[col + radius]);
-            count -= usize::from(col > radius && line[col - radius - 1]);
-            out[col] = count > 0;
-        }
-    }
-    let mut out = vec![false; mask.len()];
-    // Set cells among rows [row − radius, row + radius], per column.
-    let mut counts = vec![0usize; width];
-    for line in rows.chunks_exact(width).take(radius) {
-        for (count, set) in counts.iter_mut().zip(line) {
-            *count += usize::from(*set);
-        }
-    }
-    for row in 0..height {
-        if row + radius < height {
-            let entering = &rows[(row + radius) * width..(row + radius + 1) * width];
-            for (count, set) in counts.iter_mut().zip(entering) {
-                *count += usize::from(*set);
-            }
-        }
-        if row > radius {
-            let leaving = &rows[(row - radius - 1) * width..(row - radius) * width];
-            for (count, set) in counts.iter_mut().zip(leaving) {
-                *count -= usize::from(*set);
-            }
-        }
-        for (cell, count) in out[row * width..(row + 1) * width].iter_mut().zip(&counts) {
-            *cell = *count > 0;
-        }
-    }
-    out
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::grid::GridGeometry;
     use proptest::prelude::*;
 
-    proptest! {
-        #[test]
-        fn dilation_sets_the_cells_with_a_set_cell_in_their_window(
-            width in 1usize..12,
-            height in 1usize..12,
-            radius in 0usize..5,
-            seed in proptest::collection::vec(any::<bool>(), 144),
+    /// The plain computation: the cell-by-cell loop over the window.
+    fn fitness_plain(
+        reference: &LocalGrid,
+        candidate: &LocalGrid,
+        candidate_from_reference: Pose2,
+    ) -> Fitness {
+        let warped = reference.warped(candidate_from_reference);
+        let margin = WALL_TOLERANCE_CELLS + 1;
+        let window = match (
+            warped.bounding_window(margin, Cell::is_known),
+            candidate.bounding_window(margin, Cell::is_known),
         ) {
-            let mask: Vec<bool> = seed[..width * height].to_vec();
-            let dilated = dilate(&mask, width, height, radius);
-            for row in 0..height {
-                for col in 0..width {
-                    let near = (row.saturating_sub(radius)..=(row + radius).min(height - 1)).any(|r| {
-                        (col.saturating_sub(radius)..=(col + radius).min(width - 1))
-                            .any(|c| mask[r * width + c])
-                    });
-                    prop_assert_eq!(dilated[row * width + col], near, "({}, {})", row, col);
+            (Some(a), Some(b)) => a.union(&b),
+            (Some(a), None) | (None, Some(a)) => a,
+            (None, None) => return fitness(reference, candidate, candidate_from_reference),
+        };
+        let (height, width) = (window.rows.len(), window.cols.len());
+        let cut = |grid: &LocalGrid| -> Vec<Cell> {
+            window
+                .rows
+                .clone()
+                .flat_map(|row| window.cols.clone().map(move |col| grid.get(row, col)))
+                .collect()
+        };
+        let (cells_reference, cells_candidate) = (cut(&warped), cut(candidate));
+        let walls =
+            |cells: &[Cell]| -> Vec<bool> { cells.iter().map(|c| *c == Cell::Occupied).collect() };
+        let (walls_reference, walls_candidate) = (walls(&cells_reference), walls(&cells_candidate));
+        let near_reference = dilate(&walls_reference, width, height, WALL_TOLERANCE_CELLS);
+        let near_candidate = dilate(&walls_candidate, width, height, WALL_TOLERANCE_CELLS);
+        let adjacent_candidate = dilate(&walls_candidate, width, height, STRICT_TOLERANCE_CELLS);
+        let (mut overlapping_walls, mut adjacent_walls) = (0usize, 0usize);
+        let (mut good, mut bad) = (0usize, 0usize);
+        let (mut intersection, mut union) = (0usize, 0usize);
+        for index in 0..width * height {
+            let (cell_reference, cell_candidate) = (cells_reference[index], cells_candidate[index]);
+            if walls_reference[index] && cell_candidate.is_known() {
+                overlapping_walls += 1;
+                adjacent_walls += usize::from(adjacent_candidate[index]);
+            }
+            if walls_reference[index] {
+                if near_candidate[index] {
+                    good += 1;
+                } else if cell_candidate == Cell::Free {
+                    bad += 1;
                 }
             }
+            if walls_candidate[index] && cell_reference == Cell::Free && !near_reference[index] {
+                bad += 1;
+            }
+            intersection += usize::from(cell_reference.is_known() && cell_candidate.is_known());
+            union += usize::from(cell_reference.is_known() || cell_candidate.is_known());
+        }
+        let iou = if union == 0 {
+            0.0
+        } else {
+            intersection as f64 / union as f64
+        };
+        let agreement = if good + bad == 0 {
+            0.0
+        } else {
+            good as f64 / (good + bad) as f64
+        };
+        Fitness {
+            score: agreement * iou.powf(IOU_EXPONENT),
+            wall_agreement: agreement,
+            iou,
+            strict_agreement: if overlapping_walls == 0 {
+                0.0
+            } else {
+                adjacent_walls as f64 / overlapping_walls as f64
+            },
+        }
+    }
+
+    /// Binary dilation with a `(2·radius + 1)²` square window over a `width × height` mask, as
+    /// two separable passes, each a running count of the set cells in the sliding window (so the
+    /// cost does not grow with the radius).
+    fn dilate(mask: &[bool], width: usize, height: usize, radius: usize) -> Vec<bool> {
+        let mut rows = vec![false; mask.len()];
+        for (line, out) in mask.chunks_exact(width).zip(rows.chunks_exact_mut(width)) {
+            // Set cells among columns [col − radius, col + radius].
+            let mut count = line[..radius.min(width)].iter().filter(|b| **b).count();
+            for col in 0..width {
+                count += usize::from(col + radius < width && line[col + radius]);
+                count -= usize::from(col > radius && line[col - radius - 1]);
+                out[col] = count > 0;
+            }
+        }
+        let mut out = vec![false; mask.len()];
+        // Set cells among rows [row − radius, row + radius], per column.
+        let mut counts = vec![0usize; width];
+        for line in rows.chunks_exact(width).take(radius) {
+            for (count, set) in counts.iter_mut().zip(line) {
+                *count += usize::from(*set);
+            }
+        }
+        for row in 0..height {
+            if row + radius < height {
+                let entering = &rows[(row + radius) * width..(row + radius + 1) * width];
+                for (count, set) in counts.iter_mut().zip(entering) {
+                    *count += usize::from(*set);
+                }
+            }
+            if row > radius {
+                let leaving = &rows[(row - radius - 1) * width..(row - radius) * width];
+                for (count, set) in counts.iter_mut().zip(leaving) {
+                    *count -= usize::from(*set);
+                }
+            }
+            for (cell, count) in out[row * width..(row + 1) * width].iter_mut().zip(&counts) {
+                *cell = *count > 0;
+            }
+        }
+        out
+    }
+
+    /// A grid of random walls and free cells within a few boxes.
+    fn random_grid(boxes: &[(usize, usize, usize, u8)]) -> LocalGrid {
+        let mut grid = LocalGrid::unknown(GridGeometry::new(0.1, 7.0));
+        for (k, (row, col, side, seed)) in boxes.iter().enumerate() {
+            for r in *row..(*row + *side).min(grid.size()) {
+                for c in *col..(*col + *side).min(grid.size()) {
+                    let hash = (r * 31 + c * 17 + k * 7 + usize::from(*seed)) % 11;
+                    grid.set(r, c, if hash < 2 { Cell::Occupied } else { Cell::Free });
+                }
+            }
+        }
+        grid
+    }
+
+    proptest! {
+        /// Grids across word boundaries and poses that move them: the counts by words are the
+        /// counts cell by cell.
+        #[test]
+        fn word_counts_are_the_cell_counts(
+            reference in proptest::collection::vec((0usize..140, 0usize..140, 1usize..90, any::<u8>()), 0..4),
+            candidate in proptest::collection::vec((0usize..140, 0usize..140, 1usize..90, any::<u8>()), 0..4),
+            x in -2.0f64..2.0,
+            y in -2.0f64..2.0,
+            theta in -0.5f64..0.5,
+        ) {
+            let (reference, candidate) = (random_grid(&reference), random_grid(&candidate));
+            let pose = Pose2::new(x, y, theta);
+            prop_assert_eq!(fitness(&reference, &candidate, pose), fitness_plain(&reference, &candidate, pose));
         }
     }
 

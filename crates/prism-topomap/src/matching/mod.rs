@@ -13,6 +13,7 @@
 //! corners with spatially gated matching for moving along an edge, where the reference grid is
 //! first warped by the odometry guess and only a small correction remains.
 
+pub mod bit_rows;
 pub mod consensus;
 pub mod correspondences;
 pub mod features;
