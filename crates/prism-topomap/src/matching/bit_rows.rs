@@ -17,7 +17,7 @@ pub struct BitRows {
 impl BitRows {
     /// The cells of a row-major `width`-wide window that satisfy `keep`.
     pub fn of(cells: &[Cell], width: usize, keep: impl Fn(Cell) -> bool) -> Self {
-        let height = if width == 0 { 0 } else { cells.len() / width };
+        let height = cells.len().checked_div(width).unwrap_or(0);
         let words = width.div_ceil(64);
         let mut bits = vec![0u64; words * height];
         for (row, line) in cells.chunks_exact(width.max(1)).take(height).enumerate() {
