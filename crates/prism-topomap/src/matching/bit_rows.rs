@@ -2,7 +2,7 @@
 //! dilation is a few shifts and ORs per word, and a count of cells where several masks agree
 //! is a popcount of their AND, 64 cells at a time.
 
-use crate::grid::Cell;
+use crate::grid::{Cell, LocalGrid, Window};
 
 /// A `width × height` binary mask, row-major, each row `words` 64-bit words; the bits past
 /// `width` in a row's last word are always 0.
@@ -109,6 +109,56 @@ impl BitRows {
     }
 }
 
+/// The wall, free and known masks of a window of a grid.
+pub struct LabelMasks {
+    /// Occupied cells.
+    pub walls: BitRows,
+    /// Free cells.
+    pub free: BitRows,
+    /// Free or occupied cells.
+    pub known: BitRows,
+}
+
+impl LabelMasks {
+    /// The masks of `window` (within the grid), in one pass over its cells without a branch:
+    /// a label's code has bit 0 for free and bit 1 for occupied.
+    pub fn of(grid: &LocalGrid, window: &Window) -> Self {
+        let (width, height) = (window.cols.len(), window.rows.len());
+        let words = width.div_ceil(64);
+        let empty = || BitRows {
+            width,
+            height,
+            words,
+            bits: vec![0u64; words * height],
+        };
+        let (mut walls, mut free) = (empty(), empty());
+        let size = grid.size();
+        for (k, row) in window.rows.clone().enumerate() {
+            let line = &grid.cells()[row * size..][window.cols.clone()];
+            for (word, chunk) in line.chunks(64).enumerate() {
+                let (mut wall_bits, mut free_bits) = (0u64, 0u64);
+                for (bit, cell) in chunk.iter().enumerate() {
+                    let code = *cell as u64;
+                    free_bits |= (code & 1) << bit;
+                    wall_bits |= (code >> 1) << bit;
+                }
+                walls.bits[k * words + word] = wall_bits;
+                free.bits[k * words + word] = free_bits;
+            }
+        }
+        let known = BitRows {
+            bits: walls
+                .bits
+                .iter()
+                .zip(&free.bits)
+                .map(|(w, f)| w | f)
+                .collect(),
+            ..empty()
+        };
+        Self { walls, free, known }
+    }
+}
+
 /// `out |= line` moved `shift` columns towards higher columns (bit `c` to `c + shift`).
 fn or_shifted_up(out: &mut [u64], line: &[u64], shift: usize) {
     let (word_shift, bit_shift) = (shift / 64, shift % 64);
@@ -174,6 +224,38 @@ mod tests {
                 .collect();
             let expected = BitRows::of(&cells(&expected), width, |c| c == Cell::Occupied);
             prop_assert_eq!(dilated, expected);
+        }
+    }
+
+    proptest! {
+        /// The one-pass masks are the masks of the cut window, label by label.
+        #[test]
+        fn label_masks_are_the_masks_of_the_cut_window(
+            cells in proptest::collection::vec((0usize..150, 0usize..150, 0u8..3), 0..40),
+            rows in (0usize..150, 0usize..150),
+            cols in (0usize..150, 0usize..150),
+        ) {
+            let mut grid = LocalGrid::unknown(crate::grid::GridGeometry::new(0.1, 7.5));
+            for (row, col, code) in cells {
+                grid.set(row, col, Cell::from_code(code));
+            }
+            let window = Window {
+                rows: rows.0.min(rows.1)..rows.0.max(rows.1),
+                cols: cols.0.min(cols.1)..cols.0.max(cols.1),
+            };
+            let cut: Vec<Cell> = window
+                .rows
+                .clone()
+                .flat_map(|row| window.cols.clone().map(move |col| (row, col)))
+                .map(|(row, col)| grid.get(row, col))
+                .collect();
+            let width = window.cols.len();
+            let masks = LabelMasks::of(&grid, &window);
+            if width > 0 {
+                prop_assert_eq!(masks.walls, BitRows::of(&cut, width, |c| c == Cell::Occupied));
+                prop_assert_eq!(masks.free, BitRows::of(&cut, width, |c| c == Cell::Free));
+                prop_assert_eq!(masks.known, BitRows::of(&cut, width, Cell::is_known));
+            }
         }
     }
 

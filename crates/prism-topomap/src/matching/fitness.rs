@@ -7,7 +7,7 @@
 //! and farther than 3 cells from any of its walls). IoU is over known cells. A pair with no
 //! wall evidence at all scores 0.
 
-use super::bit_rows::BitRows;
+use super::bit_rows::{BitRows, LabelMasks};
 use crate::grid::{Cell, LocalGrid};
 use crate::pose::Pose2;
 
@@ -43,30 +43,16 @@ pub fn fitness(
             };
         }
     };
-    let width = window.cols.len();
-    let cut = |grid: &LocalGrid| -> Vec<Cell> {
-        let size = grid.size();
-        window
-            .rows
-            .clone()
-            .flat_map(|row| &grid.cells()[row * size..][window.cols.clone()])
-            .copied()
-            .collect()
-    };
-    let (cells_reference, cells_candidate) = (cut(&warped), cut(candidate));
-    let mask = |cells: &[Cell], keep: fn(Cell) -> bool| BitRows::of(cells, width, keep);
-    let wall = |c: Cell| c == Cell::Occupied;
-    let free = |c: Cell| c == Cell::Free;
-    let (walls_reference, free_reference, known_reference) = (
-        mask(&cells_reference, wall),
-        mask(&cells_reference, free),
-        mask(&cells_reference, Cell::is_known),
-    );
-    let (walls_candidate, free_candidate, known_candidate) = (
-        mask(&cells_candidate, wall),
-        mask(&cells_candidate, free),
-        mask(&cells_candidate, Cell::is_known),
-    );
+    let LabelMasks {
+        walls: walls_reference,
+        free: free_reference,
+        known: known_reference,
+    } = LabelMasks::of(&warped, &window);
+    let LabelMasks {
+        walls: walls_candidate,
+        free: free_candidate,
+        known: known_candidate,
+    } = LabelMasks::of(candidate, &window);
     let near_reference = walls_reference.dilated(WALL_TOLERANCE_CELLS);
     let near_candidate = walls_candidate.dilated(WALL_TOLERANCE_CELLS);
     let adjacent_candidate = walls_candidate.dilated(STRICT_TOLERANCE_CELLS);
