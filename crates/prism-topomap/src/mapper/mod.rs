@@ -40,7 +40,7 @@ use crate::frame::Frame;
 use crate::graph::{Location, LocationId, TopoMap};
 use crate::grid::{LocalGrid, PackedGrid};
 use crate::map_file::MapContents;
-use crate::matching::{Alignment, Jump, MATCH_COVARIANCE_FLOOR, ScanMatcher};
+use crate::matching::{Alignment, Jump, MATCH_COVARIANCE_FLOOR, Prealigned, ScanMatcher};
 use crate::place::{FlatIndex, PlaceRecognizer, VoteIndex};
 use crate::pose::Pose2;
 use crate::uncertainty::{Covariance, UncertainPose, within_chi_square_99};

@@ -179,7 +179,8 @@ impl Mapper {
         increment: Pose2,
         dt: f64,
     ) {
-        let Some(alignment) = self.scan_odometry_match(grid, previous_grid, increment, dt) else {
+        let prealigned = Prealigned::new(grid, increment);
+        let Some(alignment) = self.scan_odometry_match(grid, previous_grid, &prealigned, dt) else {
             return;
         };
         let topomap = &self.config.topomap;
@@ -202,7 +203,7 @@ impl Mapper {
         // the strict agreement saturates (it can be perfect at an increment several degrees
         // off), and on a keyframe log most of the matches it would refuse are closer to the
         // truth than the increment, while at a high scan rate few are.
-        let at_guess = crate::matching::fitness::fitness(grid, previous_grid, increment);
+        let at_guess = prealigned.fitness(previous_grid);
         if heading_weight <= 0.5 && at_guess.strict_agreement >= alignment.strict_agreement {
             tracing::trace!(
                 "frame {}: scan odometry kept the odometry increment {increment:?} (strict agreement {:.3}, score {:.3}) over {:?} ({:.3}, {:.3})",
@@ -240,9 +241,10 @@ impl Mapper {
         &self,
         grid: &LocalGrid,
         previous_grid: &LocalGrid,
-        increment: Pose2,
+        prealigned: &Prealigned,
         dt: f64,
     ) -> Option<Alignment> {
+        let increment = prealigned.guess;
         let previous_features = self.edge_matcher.features(previous_grid);
         let jump = drift_jump(
             Jump::of(&self.config.scan_matching_along_edge),
@@ -250,11 +252,11 @@ impl Mapper {
             dt,
             increment.translation_norm(),
         );
-        match self.edge_matcher.align_with_guess_within(
+        match self.edge_matcher.align_prealigned(
             grid,
+            prealigned,
             previous_grid,
             &previous_features,
-            increment,
             jump,
         ) {
             Ok(alignment) => Some(alignment),

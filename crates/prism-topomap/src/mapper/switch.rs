@@ -225,7 +225,7 @@ impl Mapper {
         guess: Pose2,
     ) -> Option<Alignment> {
         let jump = Jump::of(self.edge_matcher.config());
-        self.match_within(grid, location, guess, jump)
+        self.match_within(grid, &Prealigned::new(grid, guess), location, jump)
     }
 
     /// [`Self::match_along`] for a guess from the tracked pose, which may be corrected as far
@@ -244,12 +244,13 @@ impl Mapper {
         guess: Pose2,
     ) -> Option<Alignment> {
         let jump = self.tracking_jump();
-        let alignment = match self.match_within(grid, location, guess, jump) {
+        let prealigned = Prealigned::new(grid, guess);
+        let alignment = match self.match_within(grid, &prealigned, location, jump) {
             Some(alignment) => alignment,
             None => self.global_match_within(grid, location, guess, jump)?,
         };
         let location_grid = self.cache.grid(&self.map, location)?;
-        let at_guess = crate::matching::fitness::fitness(grid, &location_grid, guess);
+        let at_guess = prealigned.fitness(&location_grid);
         if at_guess.score < alignment.score
             && at_guess.strict_agreement <= alignment.strict_agreement
         {
@@ -310,14 +311,14 @@ impl Mapper {
     fn match_within(
         &mut self,
         grid: &LocalGrid,
+        prealigned: &Prealigned,
         location: LocationId,
-        guess: Pose2,
         jump: Jump,
     ) -> Option<Alignment> {
         let location_grid = self.cache.grid(&self.map, location)?;
         let features = self.cache.corners(&self.map, location, &self.edge_matcher);
         self.edge_matcher
-            .align_with_guess_within(grid, &location_grid, &features, guess, jump)
+            .align_prealigned(grid, prealigned, &location_grid, &features, jump)
             .ok()
     }
 

@@ -24,7 +24,11 @@ pub fn fitness(
     candidate: &LocalGrid,
     candidate_from_reference: Pose2,
 ) -> Fitness {
-    let warped = reference.warped(candidate_from_reference);
+    fitness_in_candidate_frame(&reference.warped(candidate_from_reference), candidate)
+}
+
+/// [`fitness`] of a reference already expressed in the candidate frame (`warped`).
+pub fn fitness_in_candidate_frame(warped: &LocalGrid, candidate: &LocalGrid) -> Fitness {
     // Cells outside the window of known cells are unknown in both grids and add nothing; the
     // margin keeps the dilations exact.
     let margin = WALL_TOLERANCE_CELLS + 1;
@@ -47,7 +51,7 @@ pub fn fitness(
         walls: walls_reference,
         free: free_reference,
         known: known_reference,
-    } = LabelMasks::of(&warped, &window);
+    } = LabelMasks::of(warped, &window);
     let LabelMasks {
         walls: walls_candidate,
         free: free_candidate,

@@ -142,6 +142,31 @@ pub struct GridFeatures {
     pub features: Features,
 }
 
+/// A reference grid expressed in the candidate frame by a guess of
+/// `candidate_from_reference`: the start of a match along the guess, and the grid whose
+/// fitness is the guess's own ([`fitness::fitness_in_candidate_frame`]).
+pub struct Prealigned {
+    /// The guess.
+    pub guess: Pose2,
+    /// The reference warped by it.
+    pub grid: LocalGrid,
+}
+
+impl Prealigned {
+    /// `reference` warped by `guess`.
+    pub fn new(reference: &LocalGrid, guess: Pose2) -> Self {
+        Self {
+            guess,
+            grid: reference.warped(guess),
+        }
+    }
+
+    /// The fitness of the guess itself against `candidate`.
+    pub fn fitness(&self, candidate: &LocalGrid) -> Fitness {
+        fitness::fitness_in_candidate_frame(&self.grid, candidate)
+    }
+}
+
 /// A scan matcher with its parameters.
 #[derive(Clone, Debug)]
 pub struct ScanMatcher {
@@ -333,11 +358,24 @@ impl ScanMatcher {
         guess: Pose2,
         jump: Jump,
     ) -> Result<Alignment, MatchFailure> {
-        let prealigned = reference.warped(guess);
-        let prealigned_features = self.features(&prealigned);
+        let prealigned = Prealigned::new(reference, guess);
+        self.align_prealigned(reference, &prealigned, candidate, candidate_features, jump)
+    }
+
+    /// [`Self::align_with_guess_within`] with the reference already warped by the guess.
+    pub fn align_prealigned(
+        &self,
+        reference: &LocalGrid,
+        prealigned: &Prealigned,
+        candidate: &LocalGrid,
+        candidate_features: &Features,
+        jump: Jump,
+    ) -> Result<Alignment, MatchFailure> {
+        let (guess, prealigned) = (prealigned.guess, &prealigned.grid);
+        let prealigned_features = self.features(prealigned);
         let by_features = self
             .align_features(
-                &prealigned,
+                prealigned,
                 &prealigned_features,
                 candidate,
                 candidate_features,
