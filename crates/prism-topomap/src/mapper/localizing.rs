@@ -5,8 +5,27 @@ use crate::matching::features::Features;
 
 /// A localization running in the worker thread.
 pub(super) struct InFlight {
-    handle: std::thread::JoinHandle<LocalizationOutcome>,
+    result: std::sync::mpsc::Receiver<LocalizationOutcome>,
     requested: Instant,
+}
+
+/// The worker thread of the threaded localization: a pool of one thread of its own, so that
+/// the data-parallel steps inside the job (kornia's ORB pyramid) run on that thread instead
+/// of taking the shared pool's threads, which the update's own corner detection uses, from
+/// the update. A job that panics drops its result (the handler keeps the thread).
+pub(super) fn localization_pool() -> Option<rayon::ThreadPool> {
+    let built = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .thread_name(|_| "localization".into())
+        .panic_handler(|_| {})
+        .build();
+    match built {
+        Ok(pool) => Some(pool),
+        Err(error) => {
+            tracing::warn!("no localization thread ({error}); localization runs in the update");
+            None
+        }
+    }
 }
 
 /// What collecting a localization from the worker took.
@@ -31,24 +50,28 @@ impl Mapper {
     /// ([`Self::collect_localization`]); otherwise here. Returns the seconds it ran here.
     pub(super) fn start_localization(&mut self, snapshot: &Snapshot) -> Option<f64> {
         let job = self.localization_job(snapshot);
-        if !self.config.topomap.localization_thread {
+        if self.config.topomap.localization_thread && self.localization_pool.is_none() {
+            self.localization_pool = localization_pool();
+        }
+        let pool = self
+            .localization_pool
+            .as_ref()
+            .filter(|_| self.config.topomap.localization_thread);
+        let Some(pool) = pool else {
             let outcome = job.run();
             let seconds = outcome.seconds;
             self.apply_localization(outcome);
             return Some(seconds);
-        }
-        let spawned = std::thread::Builder::new()
-            .name("localization".into())
-            .spawn(move || job.run());
-        match spawned {
-            Ok(handle) => {
-                self.localization_in_flight = Some(InFlight {
-                    handle,
-                    requested: Instant::now(),
-                });
-            }
-            Err(error) => tracing::warn!("no localization thread ({error}); localization skipped"),
-        }
+        };
+        let (sender, result) = std::sync::mpsc::channel();
+        pool.spawn(move || {
+            // The receiver is gone only if the mapper was dropped meanwhile.
+            let _ = sender.send(job.run());
+        });
+        self.localization_in_flight = Some(InFlight {
+            result,
+            requested: Instant::now(),
+        });
         None
     }
 
@@ -63,7 +86,7 @@ impl Mapper {
             return;
         };
         let wait_started = Instant::now();
-        let Ok(outcome) = in_flight.handle.join() else {
+        let Ok(outcome) = in_flight.result.recv() else {
             tracing::error!("the localization thread panicked; its result is dropped");
             return;
         };

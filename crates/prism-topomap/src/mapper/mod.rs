@@ -239,6 +239,9 @@ pub struct Mapper {
     /// The localization running in the worker thread, collected where a stage of this frame
     /// first needs it.
     localization_in_flight: Option<localizing::InFlight>,
+    /// The worker thread of the threaded localization ([`localizing::localization_pool`]),
+    /// started with the first threaded localization.
+    localization_pool: Option<rayon::ThreadPool>,
     /// What collecting this frame's threaded localization took, for the report.
     collected: Option<localizing::Collected>,
     /// The frame (`frame_index` after it) at which the latest localization was applied.
@@ -364,6 +367,7 @@ impl Mapper {
             last_correction_turn: 0.0,
             last_localization: None,
             localization_in_flight: None,
+            localization_pool: None,
             collected: None,
             localization_arrived_at: None,
             pending_closures: Vec::new(),
