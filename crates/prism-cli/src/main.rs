@@ -999,6 +999,7 @@ fn eval_log(config: Config, args: &LogArgs, json: bool, diagnose: bool) -> Resul
         ),
         "frames_per_second": figures.frames as f64 / wall.max(1e-9),
         "peak_rss_mb": peak_rss_mb(),
+        "feature_cache_mb": mapper.cache_bytes() as f64 / 1e6,
     });
     let mut output = output;
     if diagnose {

@@ -1,7 +1,9 @@
 //! Per-location data derived from the packed grid and kept in memory to save work: ORB and
-//! corner features (computed once per location, on first use), and unpacked grids of the few
-//! locations in use (a small most-recently-used set; unpacking is cheap, keeping every grid
-//! unpacked is not: 130 kB each).
+//! corner features (computed on first use, kept for the most recently used locations, so
+//! that memory does not grow with the map: ORB features take about 28 kB a location), and
+//! unpacked grids of the few locations in use (a small most-recently-used set; unpacking is
+//! cheap, keeping every grid unpacked is not: 130 kB each). Features are a function of the
+//! grid alone, so one recomputed after its eviction is the one that was evicted.
 
 use crate::graph::{LocationId, TopoMap};
 use crate::grid::LocalGrid;
@@ -11,13 +13,62 @@ use std::sync::Arc;
 
 /// Unpacked grids kept at once.
 const UNPACKED_GRIDS: usize = 8;
+/// Locations whose features of one kind are kept at once: the current location's
+/// neighbourhood and every candidate of many localizations.
+const CACHED_FEATURES: usize = 256;
 
 /// Features and unpacked grids of locations.
 #[derive(Default)]
 pub struct FeatureCache {
-    orb: Vec<Option<Arc<Features>>>,
-    corners: Vec<Option<Arc<Features>>>,
+    orb: RecentFeatures,
+    corners: RecentFeatures,
     unpacked: Vec<(LocationId, Arc<LocalGrid>)>,
+}
+
+/// One kind of features of the [`CACHED_FEATURES`] most recently used locations.
+#[derive(Default)]
+struct RecentFeatures {
+    by_location: Vec<Option<Arc<Features>>>,
+    /// The cached locations, least recently used first.
+    order: std::collections::VecDeque<LocationId>,
+}
+
+impl RecentFeatures {
+    fn get(&mut self, location: LocationId) -> Option<Arc<Features>> {
+        let features = self.by_location.get(location)?.clone()?;
+        if let Some(position) = self.order.iter().position(|id| *id == location) {
+            self.order.remove(position);
+        }
+        self.order.push_back(location);
+        Some(features)
+    }
+
+    /// Keeps `features` unless the location has some already; evicts the least recently
+    /// used location beyond [`CACHED_FEATURES`].
+    fn insert(&mut self, location: LocationId, features: Arc<Features>) {
+        if self.get(location).is_some() {
+            return;
+        }
+        if self.by_location.len() <= location {
+            self.by_location.resize(location + 1, None);
+        }
+        self.by_location[location] = Some(features);
+        self.order.push_back(location);
+        if self.order.len() > CACHED_FEATURES
+            && let Some(evicted) = self.order.pop_front()
+        {
+            self.by_location[evicted] = None;
+        }
+    }
+
+    fn bytes(&self) -> usize {
+        let per_feature = std::mem::size_of::<[f64; 2]>() + 32;
+        self.by_location
+            .iter()
+            .flatten()
+            .map(|f| f.len() * per_feature)
+            .sum()
+    }
 }
 
 impl FeatureCache {
@@ -64,9 +115,8 @@ impl FeatureCache {
         matcher: &ScanMatcher,
         orb: bool,
     ) -> Arc<Features> {
-        let cached = if orb { &self.orb } else { &self.corners };
-        if let Some(Some(features)) = cached.get(location) {
-            return features.clone();
+        if let Some(features) = self.cached(location, orb) {
+            return features;
         }
         let features = match self.grid(map, location) {
             Some(grid) => Arc::new(matcher.features(&grid)),
@@ -76,33 +126,47 @@ impl FeatureCache {
         features
     }
 
+    fn kind(&mut self, orb: bool) -> &mut RecentFeatures {
+        if orb {
+            &mut self.orb
+        } else {
+            &mut self.corners
+        }
+    }
+
     /// The cached ORB (`orb`) or corner features of a location, without computing them.
-    pub fn cached(&self, location: LocationId, orb: bool) -> Option<Arc<Features>> {
-        let cached = if orb { &self.orb } else { &self.corners };
-        cached.get(location).cloned().flatten()
+    pub fn cached(&mut self, location: LocationId, orb: bool) -> Option<Arc<Features>> {
+        self.kind(orb).get(location)
     }
 
     /// Keeps features computed elsewhere (a localization job); those already cached stay.
     pub fn insert(&mut self, location: LocationId, orb: bool, features: Arc<Features>) {
-        let slot = if orb {
-            &mut self.orb
-        } else {
-            &mut self.corners
-        };
-        if slot.len() <= location {
-            slot.resize(location + 1, None);
-        }
-        slot[location].get_or_insert(features);
+        self.kind(orb).insert(location, features);
     }
 
     /// Bytes held by cached features (for memory reports).
     pub fn feature_bytes(&self) -> usize {
-        let per_feature = std::mem::size_of::<[f64; 2]>() + 32;
-        self.orb
-            .iter()
-            .chain(&self.corners)
-            .flatten()
-            .map(|f| f.len() * per_feature)
-            .sum()
+        self.orb.bytes() + self.corners.bytes()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_least_recently_used_features_are_evicted() {
+        let mut cache = RecentFeatures::default();
+        let features = Arc::new(Features::default());
+        for location in 0..CACHED_FEATURES {
+            cache.insert(location, features.clone());
+        }
+        // Location 0 is used again, so 1 is now the least recently used.
+        assert!(cache.get(0).is_some());
+        cache.insert(CACHED_FEATURES, features.clone());
+        assert!(cache.get(1).is_none());
+        assert!(cache.get(0).is_some());
+        assert!(cache.get(CACHED_FEATURES).is_some());
+        assert_eq!(cache.order.len(), CACHED_FEATURES);
     }
 }
