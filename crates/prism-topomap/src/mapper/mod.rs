@@ -242,6 +242,10 @@ pub struct Mapper {
     /// The worker thread of the threaded localization ([`localizing::localization_pool`]),
     /// started with the first threaded localization.
     localization_pool: Option<rayon::ThreadPool>,
+    /// The stay test's match of this frame's scan that found no pose
+    /// ([`stay::FailedStayMatch`]): the odometry link of a new location made at this frame
+    /// would repeat it.
+    failed_stay_match: Option<stay::FailedStayMatch>,
     /// What collecting this frame's threaded localization took, for the report.
     collected: Option<localizing::Collected>,
     /// The frame (`frame_index` after it) at which the latest localization was applied.
@@ -368,6 +372,7 @@ impl Mapper {
             last_localization: None,
             localization_in_flight: None,
             localization_pool: None,
+            failed_stay_match: None,
             collected: None,
             localization_arrived_at: None,
             pending_closures: Vec::new(),

@@ -113,11 +113,22 @@ impl Mapper {
     fn corrected_odometry_link(&mut self, snapshot: &Snapshot) -> Option<(Tracking, Covariance)> {
         let tracking = self.tracking?;
         let covariance = self.tracked_covariance();
-        let alignment = self.match_tracked(
-            &snapshot.grid,
-            tracking.current,
-            tracking.location_from_base,
-        );
+        let repeat = stay::FailedStayMatch {
+            frame: self.frame_index,
+            location: tracking.current,
+            guess: tracking.location_from_base,
+            jump: self.tracking_jump(),
+        };
+        // The stay test's match of this scan with the same inputs found no pose.
+        let alignment = if self.failed_stay_match == Some(repeat) {
+            None
+        } else {
+            self.match_tracked(
+                &snapshot.grid,
+                tracking.current,
+                tracking.location_from_base,
+            )
+        };
         Some(match alignment {
             Some(alignment) => (
                 Tracking {

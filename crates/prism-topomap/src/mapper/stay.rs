@@ -3,6 +3,17 @@
 
 use super::*;
 
+/// A match of the tracked pose against the current location that found no pose: the frame,
+/// the location, the guess and the jump it was allowed. The match is a function of these
+/// and of the frame's scan, so the same inputs at the same frame find no pose either.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct FailedStayMatch {
+    pub frame: u64,
+    pub location: LocationId,
+    pub guess: Pose2,
+    pub jump: Jump,
+}
+
 impl Mapper {
     /// Stage 1: true when the robot is still inside the current location (an observed cell
     /// lies within `inside_margin` of it, the location observed at least `iou_threshold` of
@@ -15,11 +26,20 @@ impl Mapper {
         if snapshot.stamp - self.last_correction_stamp >= self.config.topomap.pose_correction_period
         {
             self.last_correction_stamp = snapshot.stamp;
-            if let Some(alignment) = self.match_tracked(
+            let alignment = self.match_tracked(
                 &snapshot.grid,
                 tracking.current,
                 tracking.location_from_base,
-            ) {
+            );
+            if alignment.is_none() {
+                self.failed_stay_match = Some(FailedStayMatch {
+                    frame: self.frame_index,
+                    location: tracking.current,
+                    guess: tracking.location_from_base,
+                    jump: self.tracking_jump(),
+                });
+            }
+            if let Some(alignment) = alignment {
                 self.stats.pose_corrections += 1;
                 tracing::debug!(
                     "frame {}: pose corrected in {} by {:?} (score {:.2}, {} inliers)",
