@@ -8,7 +8,7 @@
 //! wall evidence at all scores 0.
 
 use super::bit_rows::{BitRows, LabelMasks};
-use crate::grid::{Cell, LocalGrid};
+use crate::grid::{Cell, LocalGrid, Window};
 use crate::pose::Pose2;
 
 /// Half-size of the wall dilation window, cells (a 7×7 window).
@@ -29,23 +29,13 @@ pub fn fitness(
 
 /// [`fitness`] of a reference already expressed in the candidate frame (`warped`).
 pub fn fitness_in_candidate_frame(warped: &LocalGrid, candidate: &LocalGrid) -> Fitness {
-    // Cells outside the window of known cells are unknown in both grids and add nothing; the
-    // margin keeps the dilations exact.
-    let margin = WALL_TOLERANCE_CELLS + 1;
-    let window = match (
-        warped.bounding_window(margin, Cell::is_known),
-        candidate.bounding_window(margin, Cell::is_known),
-    ) {
-        (Some(a), Some(b)) => a.union(&b),
-        (Some(a), None) | (None, Some(a)) => a,
-        (None, None) => {
-            return Fitness {
-                score: 0.0,
-                wall_agreement: 0.0,
-                iou: 0.0,
-                strict_agreement: 0.0,
-            };
-        }
+    let Some(window) = known_window(warped, candidate) else {
+        return Fitness {
+            score: 0.0,
+            wall_agreement: 0.0,
+            iou: 0.0,
+            strict_agreement: 0.0,
+        };
     };
     let LabelMasks {
         walls: walls_reference,
@@ -70,27 +60,63 @@ pub fn fitness_in_candidate_frame(warped: &LocalGrid, candidate: &LocalGrid) -> 
     let good = BitRows::count(&[&walls_reference, &near_candidate], &[]);
     let bad = BitRows::count(&[&walls_reference, &free_candidate], &[&near_candidate])
         + BitRows::count(&[&walls_candidate, &free_reference], &[&near_reference]);
-    let intersection = BitRows::count(&[&known_reference, &known_candidate], &[]);
-    let union = BitRows::count_either(&known_reference, &known_candidate);
-    let iou = if union == 0 {
-        0.0
-    } else {
-        intersection as f64 / union as f64
-    };
-    let agreement = if good + bad == 0 {
-        0.0
-    } else {
-        good as f64 / (good + bad) as f64
-    };
-    Fitness {
-        score: agreement * iou.powf(IOU_EXPONENT),
-        wall_agreement: agreement,
-        iou,
-        strict_agreement: if overlapping_walls == 0 {
-            0.0
-        } else {
-            adjacent_walls as f64 / overlapping_walls as f64
-        },
+    Counts {
+        good,
+        bad,
+        intersection: BitRows::count(&[&known_reference, &known_candidate], &[]),
+        union: BitRows::count_either(&known_reference, &known_candidate),
+        overlapping_walls,
+        adjacent_walls,
+    }
+    .fitness()
+}
+
+/// The window of either grid's known cells, grown by the wall tolerance and one cell: cells
+/// outside it are unknown in both grids and add nothing, and the margin keeps the dilations
+/// exact. `None` when neither grid has a known cell.
+fn known_window(warped: &LocalGrid, candidate: &LocalGrid) -> Option<Window> {
+    let margin = WALL_TOLERANCE_CELLS + 1;
+    match (
+        warped.bounding_window(margin, Cell::is_known),
+        candidate.bounding_window(margin, Cell::is_known),
+    ) {
+        (Some(a), Some(b)) => Some(a.union(&b)),
+        (Some(a), None) | (None, Some(a)) => Some(a),
+        (None, None) => None,
+    }
+}
+
+/// The cell counts a fitness is made of (module doc).
+struct Counts {
+    good: usize,
+    bad: usize,
+    /// Known in both grids.
+    intersection: usize,
+    /// Known in either grid.
+    union: usize,
+    /// Reference walls where the candidate is known.
+    overlapping_walls: usize,
+    /// Those within one cell of a candidate wall.
+    adjacent_walls: usize,
+}
+
+impl Counts {
+    fn fitness(&self) -> Fitness {
+        let ratio = |part: usize, whole: usize| {
+            if whole == 0 {
+                0.0
+            } else {
+                part as f64 / whole as f64
+            }
+        };
+        let iou = ratio(self.intersection, self.union);
+        let agreement = ratio(self.good, self.good + self.bad);
+        Fitness {
+            score: agreement * iou.powf(IOU_EXPONENT),
+            wall_agreement: agreement,
+            iou,
+            strict_agreement: ratio(self.adjacent_walls, self.overlapping_walls),
+        }
     }
 }
 
@@ -121,14 +147,8 @@ mod tests {
         candidate_from_reference: Pose2,
     ) -> Fitness {
         let warped = reference.warped(candidate_from_reference);
-        let margin = WALL_TOLERANCE_CELLS + 1;
-        let window = match (
-            warped.bounding_window(margin, Cell::is_known),
-            candidate.bounding_window(margin, Cell::is_known),
-        ) {
-            (Some(a), Some(b)) => a.union(&b),
-            (Some(a), None) | (None, Some(a)) => a,
-            (None, None) => return fitness(reference, candidate, candidate_from_reference),
+        let Some(window) = known_window(&warped, candidate) else {
+            return fitness(reference, candidate, candidate_from_reference);
         };
         let (height, width) = (window.rows.len(), window.cols.len());
         let cut = |grid: &LocalGrid| -> Vec<Cell> {
@@ -167,26 +187,15 @@ mod tests {
             intersection += usize::from(cell_reference.is_known() && cell_candidate.is_known());
             union += usize::from(cell_reference.is_known() || cell_candidate.is_known());
         }
-        let iou = if union == 0 {
-            0.0
-        } else {
-            intersection as f64 / union as f64
-        };
-        let agreement = if good + bad == 0 {
-            0.0
-        } else {
-            good as f64 / (good + bad) as f64
-        };
-        Fitness {
-            score: agreement * iou.powf(IOU_EXPONENT),
-            wall_agreement: agreement,
-            iou,
-            strict_agreement: if overlapping_walls == 0 {
-                0.0
-            } else {
-                adjacent_walls as f64 / overlapping_walls as f64
-            },
+        Counts {
+            good,
+            bad,
+            intersection,
+            union,
+            overlapping_walls,
+            adjacent_walls,
         }
+        .fitness()
     }
 
     /// Binary dilation with a `(2·radius + 1)²` square window over a `width × height` mask, as
