@@ -57,6 +57,7 @@ impl Mapper {
                 Arrival::AlongEdge {
                     turn,
                     covariance: alignment.uncertain_pose().covariance,
+                    by_features: alignment.inliers > 0,
                 },
             );
             self.stats.edge_moves += 1;

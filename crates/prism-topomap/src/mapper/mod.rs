@@ -300,6 +300,10 @@ struct LastMatch {
     odometer: f64,
     /// Covariance of the pose that the match gave.
     covariance: Covariance,
+    /// The pose came from matched features (or is a new location's origin), not from dense
+    /// refinement alone, whose Gauss–Newton covariance describes its basin but not whether
+    /// the guess started in the right one.
+    by_features: bool,
 }
 
 impl Default for LastMatch {
@@ -309,6 +313,7 @@ impl Default for LastMatch {
             stamp: f64::NEG_INFINITY,
             odometer: f64::NEG_INFINITY,
             covariance: Covariance::ZERO,
+            by_features: false,
         }
     }
 }
@@ -691,7 +696,10 @@ impl Mapper {
                 location,
                 location_from_base.pose,
                 snapshot.stamp,
-                Arrival::Localized(location_from_base.covariance),
+                Arrival::Localized {
+                    covariance: location_from_base.covariance,
+                    by_features: true,
+                },
             );
             events.push(Event::Initialized(location));
             return;

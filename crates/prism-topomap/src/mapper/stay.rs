@@ -52,7 +52,7 @@ impl Mapper {
                     alignment.inliers
                 );
                 let corrected = self.fuse_tracked(&alignment);
-                self.mark_matched(corrected.covariance);
+                self.mark_matched(corrected.covariance, alignment.inliers > 0);
                 self.last_correction_turn = corrected.pose.angle_to(&tracking.location_from_base);
                 self.set_pose(corrected.pose);
             }
@@ -158,7 +158,7 @@ impl Mapper {
             tracked.pose.between(&corrected.pose),
         );
         self.stats.pose_corrections += 1;
-        self.mark_matched(corrected.covariance);
+        self.mark_matched(corrected.covariance, candidate.inliers > 0);
         self.set_pose(corrected.pose);
     }
 

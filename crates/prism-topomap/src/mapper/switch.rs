@@ -66,7 +66,8 @@ impl Mapper {
                         from: tracking.current,
                         to: candidate.location,
                     });
-                    self.switch_to(candidate.location, location_from_base);
+                    let by_features = candidate.inliers > 0;
+                    self.switch_to(candidate.location, location_from_base, by_features);
                     return true;
                 }
             };
@@ -183,8 +184,12 @@ impl Mapper {
         };
         let current_from_candidate = self.tracked_pose()?.compose(&candidate_from_base.inverse());
         // The edge holds the tracked pose too: one that the last match just turned by more
-        // than the second opinion's tolerance is not known well enough.
-        let settled = self.last_correction_turn <= SECOND_OPINION_ANGLE;
+        // than the second opinion's tolerance, or whose heading is known less well than that
+        // tolerance (seconds of dead reckoning), or that dense refinement alone fixed, is not
+        // known well enough.
+        let settled = self.last_correction_turn <= SECOND_OPINION_ANGLE
+            && self.tracked_covariance().heading_std() <= SECOND_OPINION_ANGLE
+            && self.last_match.by_features;
         let linked = verified
             && settled
             && self.mode == Mode::Mapping
@@ -379,16 +384,27 @@ impl Mapper {
             from: tracking.current,
             to: location,
         });
-        self.switch_to(location, location_from_base);
+        // The loop-closure acceptance requires feature inliers.
+        self.switch_to(location, location_from_base, true);
     }
 
-    pub(super) fn switch_to(&mut self, location: LocationId, location_from_base: UncertainPose) {
+    /// Puts the robot in a localized location at a matched pose, `by_features` or by dense
+    /// refinement alone ([`LastMatch::by_features`]).
+    pub(super) fn switch_to(
+        &mut self,
+        location: LocationId,
+        location_from_base: UncertainPose,
+        by_features: bool,
+    ) {
         let stamp = self.clock.now().unwrap_or(f64::NEG_INFINITY);
         self.place_robot(
             location,
             location_from_base.pose,
             stamp,
-            Arrival::Localized(location_from_base.covariance),
+            Arrival::Localized {
+                covariance: location_from_base.covariance,
+                by_features,
+            },
         );
     }
 

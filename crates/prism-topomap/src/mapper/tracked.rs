@@ -18,11 +18,18 @@ pub(super) enum Arrival {
         turn: f64,
         /// Covariance of the matched pose.
         covariance: Covariance,
+        /// The match had feature inliers ([`LastMatch::by_features`]).
+        by_features: bool,
     },
     /// Switched to a localized location (loop closure, shortcut, relocalization): the pose
     /// is a verified match (of this covariance), and the loop candidates and the
     /// localization are used up.
-    Localized(Covariance),
+    Localized {
+        /// Covariance of the matched pose.
+        covariance: Covariance,
+        /// The match had feature inliers ([`LastMatch::by_features`]).
+        by_features: bool,
+    },
     /// A new location at the robot pose, which is its origin.
     NewLocation,
     /// A new location at the last verified frame: the pose in it since is dead reckoning, so
@@ -51,22 +58,29 @@ impl Mapper {
         });
         self.lost_at = None;
         match arrival {
-            Arrival::AlongEdge { turn, covariance } => {
+            Arrival::AlongEdge {
+                turn,
+                covariance,
+                by_features,
+            } => {
                 self.last_correction_stamp = stamp;
                 self.last_correction_turn = turn;
-                self.mark_matched(covariance);
+                self.mark_matched(covariance, by_features);
             }
-            Arrival::Localized(covariance) => {
+            Arrival::Localized {
+                covariance,
+                by_features,
+            } => {
                 self.last_correction_turn = 0.0;
                 self.pending_closures.clear();
                 self.consumed_localization = self.last_localization.take();
-                self.mark_matched(covariance);
+                self.mark_matched(covariance, by_features);
             }
             Arrival::NewLocation => {
                 self.last_correction_stamp = stamp;
                 self.last_correction_turn = 0.0;
                 self.consumed_localization = self.last_localization.take();
-                self.mark_matched(Covariance::ZERO);
+                self.mark_matched(Covariance::ZERO, true);
             }
             Arrival::NewAtVerifiedFrame {
                 odometer,
@@ -87,6 +101,7 @@ impl Mapper {
                     stamp,
                     odometer,
                     covariance: drift::covariance(since, &self.config.topomap),
+                    by_features: true,
                 };
             }
         }
@@ -165,13 +180,14 @@ impl Mapper {
     }
 
     /// Records that the robot pose was just fixed by a match of `covariance` (or by a new
-    /// location, exactly).
-    pub(super) fn mark_matched(&mut self, covariance: Covariance) {
+    /// location, exactly), from matched features or not ([`LastMatch::by_features`]).
+    pub(super) fn mark_matched(&mut self, covariance: Covariance, by_features: bool) {
         self.last_match = LastMatch {
             frame: self.frame_index,
             stamp: self.clock.now().unwrap_or(f64::NEG_INFINITY),
             odometer: self.odometer,
             covariance,
+            by_features,
         };
     }
 
