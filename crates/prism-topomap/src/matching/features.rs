@@ -102,44 +102,15 @@ pub fn corner_features(
     max_features: usize,
 ) -> Features {
     let image = &wall_image.image;
-    let size = image.size();
     let corners = harris_corners(image, max_features);
     if corners.is_empty() {
         return Features::default();
     }
-    let crop = Crop::around(&corners, Crop::DESCRIPTOR_PAD, size);
-    let Some(image_f32) = crop.intensities(image) else {
-        return Features::default();
-    };
-    let detector = OrbDetector {
-        n_scales: 1,
-        ..OrbDetector::default()
-    };
-    let keypoints: Vec<(f32, f32)> = corners
-        .iter()
-        .map(|(row, col)| {
-            (
-                (row - crop.rows.start) as f32,
-                (col - crop.cols.start) as f32,
-            )
-        })
-        .collect();
-    let scales = vec![1.0; keypoints.len()];
-    let orientations = vec![0.0; keypoints.len()];
-    let Ok((descriptors, computed)) =
-        detector.extract(&image_f32, &keypoints, &scales, &orientations)
-    else {
-        return Features::default();
-    };
-    // `extract` returns descriptors only for keypoints it could compute, in order.
+    let descriptors = corner_descriptors(image, &corners);
     let mut features = Features::default();
-    let mut next_descriptor = descriptors.into_iter();
-    for ((row, col), ok) in corners.iter().zip(computed) {
-        if !ok {
+    for ((row, col), descriptor) in corners.iter().zip(descriptors) {
+        let Some(descriptor) = descriptor else {
             continue;
-        }
-        let Some(descriptor) = next_descriptor.next() else {
-            break;
         };
         features.points.push(metric_point(
             geometry,
@@ -152,6 +123,64 @@ pub fn corner_features(
         features.octaves.push(0);
     }
     features
+}
+
+/// The corners' unsteered BRIEF descriptors, `None` where kornia's extractor drops one (its
+/// border rule). The extractor blurs its whole input, so each group of nearby corners
+/// ([`nearby_groups`]) gets the crop around it, [`Crop::DESCRIPTOR_PAD`] wider: the blur then
+/// covers the corners' neighbourhoods rather than the bounding box of all of them. A
+/// descriptor reads only pixels within that pad of its corner, so every grouping gives the
+/// whole image's descriptors.
+fn corner_descriptors(
+    image: &Image<u8, 1>,
+    corners: &[(usize, usize)],
+) -> Vec<Option<BinaryDescriptor>> {
+    let detector = OrbDetector {
+        n_scales: 1,
+        ..OrbDetector::default()
+    };
+    let mut descriptors = vec![None; corners.len()];
+    for group in nearby_groups(corners, 2 * Crop::DESCRIPTOR_PAD) {
+        let members: Vec<(usize, usize)> = group.iter().map(|i| corners[*i]).collect();
+        let crop = Crop::around(&members, Crop::DESCRIPTOR_PAD, image.size());
+        let Some(image_f32) = crop.intensities(image) else {
+            continue;
+        };
+        let keypoints: Vec<(f32, f32)> = members
+            .iter()
+            .map(|(row, col)| {
+                (
+                    (row - crop.rows.start) as f32,
+                    (col - crop.cols.start) as f32,
+                )
+            })
+            .collect();
+        let scales = vec![1.0; keypoints.len()];
+        let orientations = vec![0.0; keypoints.len()];
+        let Ok((computed, mask)) = detector.extract(&image_f32, &keypoints, &scales, &orientations)
+        else {
+            continue;
+        };
+        // `extract` returns descriptors only for the keypoints it could compute, in order.
+        let mut next = computed.into_iter();
+        for (index, _) in group.iter().zip(mask).filter(|(_, ok)| *ok) {
+            descriptors[*index] = next.next();
+        }
+    }
+    descriptors
+}
+
+/// The corners (indices, ascending) in groups, one per square cell of `cell` pixels that
+/// holds any.
+fn nearby_groups(corners: &[(usize, usize)], cell: usize) -> Vec<Vec<usize>> {
+    let mut cells: std::collections::BTreeMap<(usize, usize), Vec<usize>> = Default::default();
+    for (index, (row, col)) in corners.iter().enumerate() {
+        cells
+            .entry((row / cell, col / cell))
+            .or_default()
+            .push(index);
+    }
+    cells.into_values().collect()
 }
 
 /// Harris corners of a wall image (pixel `(row, col)`), strongest first, at most `limit`
@@ -345,6 +374,21 @@ mod tests {
             let corners = strongest_local_maxima(response.as_slice(), image.image.size(), 500);
             prop_assert_eq!(&harris_corners(&image.image, 500), &corners);
             prop_assert_eq!(features.descriptors, descriptors_of_whole_image(&image, &corners));
+        }
+
+        /// The groups partition the corners, each within one cell.
+        #[test]
+        fn nearby_groups_partition_the_corners(
+            corners in proptest::collection::vec((0usize..300, 0usize..300), 0..60),
+        ) {
+            let groups = nearby_groups(&corners, 40);
+            let mut all: Vec<usize> = groups.iter().flatten().copied().collect();
+            all.sort_unstable();
+            prop_assert_eq!(all, (0..corners.len()).collect::<Vec<_>>());
+            for group in &groups {
+                let cell = |i: &usize| (corners[*i].0 / 40, corners[*i].1 / 40);
+                prop_assert!(group.iter().all(|i| cell(i) == cell(&group[0])));
+            }
         }
     }
 }
