@@ -182,13 +182,14 @@ impl Mapper {
             None if strict => (candidate_from_base, false),
             None => return None,
         };
-        let current_from_candidate = self.tracked_pose()?.compose(&candidate_from_base.inverse());
+        let tracked = self.tracked_pose()?;
+        let current_from_candidate = tracked.compose(&candidate_from_base.inverse());
         // The edge holds the tracked pose too: one that the last match just turned by more
         // than the second opinion's tolerance, or whose heading is known less well than that
         // tolerance (seconds of dead reckoning), or that dense refinement alone fixed, is not
         // known well enough.
         let settled = self.last_correction_turn <= SECOND_OPINION_ANGLE
-            && self.tracked_covariance().heading_std() <= SECOND_OPINION_ANGLE
+            && tracked.covariance.heading_std() <= SECOND_OPINION_ANGLE
             && self.last_match.by_features;
         let linked = verified
             && settled
