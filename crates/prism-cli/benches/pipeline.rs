@@ -104,7 +104,7 @@ fn benchmarks(c: &mut Criterion) {
             })
         },
     );
-    let recognizer = place::recognizer(&config.place_recognition);
+    let recognizer = place::recognizer(&config);
     c.bench_function("place/Scan Context", |bench| {
         bench.iter(|| recognizer.describe(black_box(&a.range), &[]))
     });

@@ -56,7 +56,7 @@ pub fn default_logs() -> Result<Vec<PathBuf>> {
 /// `fusion_path` > 0 describes each frame fused with the scans of that many metres before it
 /// (large odometry noise, seed 0).
 pub fn place_logs_table(config: &Config, logs: &[PathBuf], fusion_path: f64) -> Result<String> {
-    let recognizer = prism_topomap::place::recognizer(&config.place_recognition);
+    let recognizer = prism_topomap::place::recognizer(config);
     let matcher = prism_topomap::matching::ScanMatcher::new(config.scan_matching.clone());
     let retrievals = [
         Retrieval::Descriptor(recognizer.as_ref()),
@@ -119,46 +119,84 @@ fn place_logs_row(log: &str, retrieval: &str, result: &LogPlaceRecognition, bold
     )
 }
 
-/// Table III for every world, then the mean.
+/// A recognizer of Table III and the simulated sensors it is evaluated with.
+struct TableRecognizer {
+    recognizer: Box<dyn prism_topomap::place::PlaceRecognizer>,
+    sensors: prism_sim::sensors::SensorConfig,
+    label: String,
+}
+
+/// The Table III rows of the learned network in weight file `path`, evaluated with the
+/// simulated sensors it was trained with.
+fn learned_row(config: &Config, path: &Path) -> Result<TableRecognizer> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let (recognizer, provenance) =
+        prism_place_net::LearnedRecognizer::from_weights(&bytes, config.grid.clone())
+            .with_context(|| format!("loading {}", path.display()))?;
+    let sensors = provenance.sensors.clone();
+    let range = match sensors.range_sensor {
+        prism_sim::sensors::RangeSensor::Laser => format!("laser {}°", sensors.laser.fov_deg),
+        other => format!("{other:?}"),
+    };
+    let label = format!("{} ({range})", provenance.model.variant.name());
+    Ok(TableRecognizer {
+        recognizer: Box::new(recognizer),
+        sensors,
+        label,
+    })
+}
+
+/// Table III for every world, then the mean: Scan Context with the default sensors (depth
+/// cameras), then the network of each weight file in `weights`.
 pub fn place_table(
     config: &Config,
     worlds: &[String],
+    weights: &[PathBuf],
 ) -> Result<(String, Vec<PlaceRecognitionResult>)> {
-    let recognizer = ScanContext::new(&config.place_recognition);
-    let sensors = SimConfig::default().sensors;
-    let mut results = Vec::new();
-    for spec in worlds {
-        let world = crate::sim_run::load_world(spec, None, &SimConfig::default())?;
-        eprintln!("place recognition: {}", world.name());
-        results.push(place_recognition::evaluate(
-            &world,
-            &recognizer,
-            &sensors,
-            0,
-        ));
+    let mut recognizers = vec![TableRecognizer {
+        recognizer: Box::new(ScanContext::new(&config.place_recognition)),
+        sensors: SimConfig::default().sensors,
+        label: "Scan Context (DepthCameras)".into(),
+    }];
+    for path in weights {
+        recognizers.push(learned_row(config, path)?);
     }
     let mut text = String::from(
         "| world | recognizer | queries | AR@1 | AR@5 | ms per descriptor |\n|---|---|---|---|---|---|\n",
     );
-    for r in &results {
-        text += &format!(
-            "| {} | {} | {} | {:.3} | {:.3} | {:.2} |\n",
-            r.world, r.recognizer, r.queries, r.ar1, r.ar5, r.describe_ms_median
-        );
+    let mut all = Vec::new();
+    for table in &recognizers {
+        let mut results = Vec::new();
+        for spec in worlds {
+            let world = crate::sim_run::load_world(spec, None, &SimConfig::default())?;
+            eprintln!("place recognition: {}, {}", world.name(), table.label);
+            let mut result =
+                place_recognition::evaluate(&world, table.recognizer.as_ref(), &table.sensors, 0);
+            result.recognizer = table.label.clone();
+            results.push(result);
+        }
+        for r in &results {
+            text += &format!(
+                "| {} | {} | {} | {:.3} | {:.3} | {:.2} |\n",
+                r.world, r.recognizer, r.queries, r.ar1, r.ar5, r.describe_ms_median
+            );
+        }
+        if !results.is_empty() {
+            let n = results.len() as f64;
+            let mean =
+                |f: fn(&PlaceRecognitionResult) -> f64| results.iter().map(f).sum::<f64>() / n;
+            text += &format!(
+                "| **mean** | {} | {} | **{:.3}** | **{:.3}** | {:.2} |\n",
+                table.label,
+                results.iter().map(|r| r.queries).sum::<usize>(),
+                mean(|r| r.ar1),
+                mean(|r| r.ar5),
+                mean(|r| r.describe_ms_median)
+            );
+        }
+        all.extend(results);
     }
-    if !results.is_empty() {
-        let n = results.len() as f64;
-        let mean = |f: fn(&PlaceRecognitionResult) -> f64| results.iter().map(f).sum::<f64>() / n;
-        text += &format!(
-            "| **mean** | {} | {} | **{:.3}** | **{:.3}** | {:.2} |\n",
-            results[0].recognizer,
-            results.iter().map(|r| r.queries).sum::<usize>(),
-            mean(|r| r.ar1),
-            mean(|r| r.ar5),
-            mean(|r| r.describe_ms_median)
-        );
-    }
-    Ok((text, results))
+    Ok((text, all))
 }
 
 /// Table IV over the pairs of every world (large odometry noise, seed 0); exports the pairs

@@ -19,3 +19,4 @@ pub mod report;
 pub mod run_log;
 pub mod sim_run;
 pub mod soak;
+pub mod train_place;

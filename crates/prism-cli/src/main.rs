@@ -2,7 +2,7 @@
 
 use prism_cli::{
     benchmarks, convert, diagnosis, eval_matrix, export, foxglove, metrics, picture, plan_picture,
-    run_log, sim_run,
+    run_log, sim_run, train_place,
 };
 
 use anyhow::{Context, Result, bail};
@@ -290,7 +290,15 @@ enum Command {
         /// `scaling`: where to draw the plot.
         #[arg(long, default_value = "scaling.png")]
         plot: PathBuf,
+        /// `place`: also evaluate the networks of these weight files (from `train-place`),
+        /// comma-separated, each with the range sensor it was trained on.
+        #[arg(long, value_delimiter = ',')]
+        weights: Vec<PathBuf>,
     },
+    /// Train the learned place recognition (MSSPlace-G or a Table III ablation) from scratch on
+    /// simulated buildings, with the validation recall after every epoch; writes a SafeTensors
+    /// weight file that `place_recognition.model = "learned"` runs in the mapper.
+    TrainPlace(train_place::TrainPlaceArgs),
     /// Run the main job on built-in defaults: generate a procedural building (seed 7), drive
     /// an exploration tour with large odometry noise, map it and write demo/ (map.png shows
     /// the graph over the true floor plan). Needs no file outside the repository.
@@ -395,6 +403,7 @@ fn restore_default_sigpipe() {}
 
 fn main() {
     restore_default_sigpipe();
+    prism_place_net::register();
     let cli = Cli::parse();
     let level = match cli.verbose {
         0 => "warn",
@@ -420,7 +429,12 @@ fn load_config(path: Option<&Path>) -> Result<Config> {
     };
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("reading config {}", path.display()))?;
-    Config::from_toml(&text).with_context(|| format!("parsing config {}", path.display()))
+    let config =
+        Config::from_toml(&text).with_context(|| format!("parsing config {}", path.display()))?;
+    if let Err(error) = prism_topomap::place::try_recognizer(&config) {
+        bail!("config {}: {error}", path.display());
+    }
+    Ok(config)
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -490,6 +504,7 @@ fn run(cli: Cli) -> Result<()> {
             logs,
             fusion_path,
             plot,
+            weights,
         } => {
             let worlds = if worlds.is_empty() {
                 eval_matrix::default_worlds()
@@ -499,7 +514,7 @@ fn run(cli: Cli) -> Result<()> {
             match target {
                 BenchTarget::Sim => bench_sim(&world, frames),
                 BenchTarget::Place => {
-                    println!("{}", benchmarks::place_table(&config, &worlds)?.0);
+                    println!("{}", benchmarks::place_table(&config, &worlds, &weights)?.0);
                     Ok(())
                 }
                 BenchTarget::PlaceLogs => {
@@ -533,6 +548,14 @@ fn run(cli: Cli) -> Result<()> {
             }
         }
         Command::Demo { out, seed } => demo(config, &out, seed),
+        Command::TrainPlace(args) => {
+            let args_after_program = std::env::args().skip(1);
+            let command = std::iter::once("prism-topomap".to_string())
+                .chain(args_after_program)
+                .collect::<Vec<_>>()
+                .join(" ");
+            train_place::run(&args, &config, command)
+        }
         Command::Eval {
             worlds,
             noise,
@@ -796,7 +819,7 @@ fn evaluate(
     if !with_report {
         return Ok(());
     }
-    let (place, _) = benchmarks::place_table(&config, &worlds)?;
+    let (place, _) = benchmarks::place_table(&config, &worlds, &[])?;
     let (matching, _) = benchmarks::matching_table(&config, &worlds, Some(&out.join("pairs")))?;
     let scaling = benchmarks::scaling_table(&config, &out.join("scaling.png"))?;
     let provenance = format!(

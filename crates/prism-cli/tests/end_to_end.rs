@@ -6,6 +6,7 @@ mod common;
 use prism_cli::metrics::log_metrics;
 use prism_cli::run_log::{self, OdometrySource};
 use prism_io::LogKind;
+use prism_topomap::config::PlaceRecognitionModel;
 use prism_topomap::map_file;
 use prism_topomap::odometry_noise::NoiseLevel;
 use prism_topomap::{Config, Mapper, Mode};
@@ -50,6 +51,24 @@ fn intel_excerpt_with_feature_votes_alone_maps_saves_and_relocalizes() {
     let mut config = Config::default();
     config.place_recognition.top_k = 0;
     config.place_recognition.feature_votes = 5;
+    let expected = Expected {
+        config,
+        seed: 0,
+        revisit_reuse: 0.8,
+        loop_closure: true,
+    };
+    maps_saves_and_relocalizes(&common::intel_excerpt(), &expected);
+}
+
+/// The shipped laser network as the place recognizer (`model = "mssplace_laser"`): the same
+/// run, and the reloaded map keeps describing frames with it.
+#[test]
+fn intel_excerpt_with_the_learned_laser_recognizer_maps_saves_and_relocalizes() {
+    prism_place_net::register();
+    let mut config = Config::default();
+    config.place_recognition.model = PlaceRecognitionModel::MssplaceLaser;
+    let recognizer = prism_topomap::place::try_recognizer(&config).unwrap();
+    assert_eq!(recognizer.name(), "mssplace-laser");
     let expected = Expected {
         config,
         seed: 0,

@@ -28,7 +28,7 @@ fn feature_votes_find_old_places_in_real_scans() {
         max_distance: config.place_recognition.vote_distance,
     };
     let voted = evaluate_log(log.in_memory(), &votes, 0.0);
-    let recognizer = prism_topomap::place::recognizer(&config.place_recognition);
+    let recognizer = prism_topomap::place::recognizer(&config);
     let described = evaluate_log(
         log.in_memory(),
         &Retrieval::Descriptor(recognizer.as_ref()),

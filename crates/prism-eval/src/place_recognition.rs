@@ -4,9 +4,7 @@
 //! its own spot; a query is a success at k when one of its k nearest descriptors (L2) was
 //! taken within 5 m of it. Reports AR@1, AR@5 and the median time per descriptor.
 
-use prism_sim::distance::clearance;
 use prism_sim::sensors::SensorConfig;
-use prism_sim::tour::ROBOT_CLEARANCE;
 use prism_sim::world::World;
 use prism_topomap::Pose2;
 use prism_topomap::place::{FlatIndex, PlaceRecognizer};
@@ -39,30 +37,7 @@ pub struct PlaceRecognitionResult {
 
 /// The frames' poses: a 1 m grid over the cells with the robot's clearance, four yaws each.
 pub fn dataset_poses(world: &World) -> Vec<Pose2> {
-    let clearance = clearance(world);
-    let extent = world.extent();
-    let mut poses = Vec::new();
-    let mut y = 0.5 * GRID_SPACING;
-    while y < extent[1] {
-        let mut x = 0.5 * GRID_SPACING;
-        while x < extent[0] {
-            let open = world.cell_of([x, y]).is_some_and(|(c, r)| {
-                world.is_free(c, r) && clearance[world.index(c, r)] >= ROBOT_CLEARANCE
-            });
-            if open {
-                for quarter in 0..4 {
-                    poses.push(Pose2::new(
-                        x,
-                        y,
-                        f64::from(quarter) * std::f64::consts::FRAC_PI_2,
-                    ));
-                }
-            }
-            x += GRID_SPACING;
-        }
-        y += GRID_SPACING;
-    }
-    poses
+    prism_sim::spots::grid_poses(world, GRID_SPACING)
 }
 
 /// Runs the benchmark for `recognizer` with the sensors of `sensors` (seeded range noise).

@@ -14,6 +14,7 @@ pub mod config;
 pub mod distance;
 pub mod sensors;
 pub mod simulation;
+pub mod spots;
 pub mod tour;
 pub mod trace;
 pub mod world;

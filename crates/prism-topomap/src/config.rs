@@ -72,13 +72,22 @@ pub enum PlaceRecognitionModel {
     ScanContext,
     /// Histograms of pair distances and ranges of the returns (training-free).
     ShapeDistribution,
+    /// The paper's MSSPlace-G, trained by `prism-topomap train-place`: camera images and the
+    /// range data's bird's-eye view (`weights`, or the shipped depth-camera model).
+    #[serde(rename = "mssplace_g", alias = "mssplace-g")]
+    MssplaceG,
+    /// The range branch of MSSPlace-G alone, trained on 2D laser scans (`weights`, or the
+    /// shipped laser model): for robots with a planar laser and no cameras.
+    #[serde(rename = "mssplace_laser", alias = "mssplace-laser")]
+    MssplaceLaser,
 }
 
 /// Place recognition parameters (Sec. IV-B).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PlaceRecognitionConfig {
-    /// Descriptor model.
+    /// Descriptor model: `scan_context`, `shape_distribution` (training-free), `mssplace_g`
+    /// or `mssplace_laser` (learned, see `weights`).
     pub model: PlaceRecognitionModel,
     /// Number of nearest locations by the descriptor verified by scan matching (0 with
     /// `feature_votes` > 0: retrieval by votes alone).
@@ -95,6 +104,9 @@ pub struct PlaceRecognitionConfig {
     pub feature_votes: usize,
     /// A stored ORB feature within this many bits of a frame's feature receives its vote.
     pub vote_distance: u32,
+    /// Weight file of a learned `model` (SafeTensors from `train-place`); empty: the weights
+    /// shipped with prism-topomap.
+    pub weights: String,
 }
 
 impl Default for PlaceRecognitionConfig {
@@ -107,6 +119,7 @@ impl Default for PlaceRecognitionConfig {
             max_radius: 15.0,
             feature_votes: 0,
             vote_distance: 40,
+            weights: String::new(),
         }
     }
 }

@@ -353,7 +353,7 @@ impl Mapper {
     /// A mapper over a loaded map: `Mapping` continues it, `Localization` keeps it frozen.
     /// Either way the robot is first placed in the map by global localization.
     pub fn with_map(config: Config, map: TopoMap, mode: Mode) -> Self {
-        let recognizer = crate::place::recognizer(&config.place_recognition);
+        let recognizer = crate::place::recognizer(&config);
         let first_of_run = map.len();
         let clock = Clock::new(config.clock.clone(), "mapper");
         let mut mapper = Self {
@@ -450,7 +450,7 @@ impl Mapper {
         contents: MapContents,
         mode: Mode,
     ) -> Result<Self, String> {
-        let recognizer = crate::place::recognizer(&config.place_recognition);
+        let recognizer = crate::place::recognizer(&config);
         if contents.recognizer != recognizer.name()
             || contents.descriptor_dimension != recognizer.dimension()
         {
