@@ -132,7 +132,8 @@ pub fn describe_all(
 }
 
 /// Trains a fresh `model_config` network on `train`, reporting recall on `validation` after
-/// every epoch; returns the trained network, ready for inference on the plain CPU device.
+/// every epoch; returns the network of the epoch with the best validation AR@1, ready for
+/// inference on the plain CPU device.
 pub fn train(
     model_config: &ModelConfig,
     train: &PlaceDataset,
@@ -152,6 +153,9 @@ pub fn train(
         .collect();
     let per_batch = config.places_per_batch.max(2);
     let batches = anchors.len() / per_batch;
+    // The network of the epoch with the best validation AR@1 (the validation buildings are
+    // never tested on).
+    let mut best: Option<(f64, MssPlace)> = None;
     for epoch in 0..config.epochs {
         let started = Instant::now();
         let rate = learning_rate(config, epoch);
@@ -185,13 +189,20 @@ pub fn train(
         }
         let inference = model.valid();
         let descriptors = describe_all(&inference, model_config, validation, &Device::flex());
-        on_epoch(&EpochReport {
+        let report = EpochReport {
             epoch: epoch + 1,
             loss: total / batches.max(1) as f64,
             learning_rate: rate,
             validation: recall(validation, &descriptors),
             seconds: started.elapsed().as_secs_f64(),
-        });
+        };
+        on_epoch(&report);
+        if best
+            .as_ref()
+            .is_none_or(|(ar1, _)| report.validation.ar1 > *ar1)
+        {
+            best = Some((report.validation.ar1, inference));
+        }
     }
-    model.valid()
+    best.map_or_else(|| model.valid(), |(_, network)| network)
 }

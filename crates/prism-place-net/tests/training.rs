@@ -112,8 +112,10 @@ fn training_lowers_the_loss_and_the_saved_weights_give_the_same_descriptors() {
     }
     let norm: f32 = loaded.iter().map(|v| v * v).sum::<f32>().sqrt();
     assert!((norm - 1.0).abs() < 1e-4, "descriptor norm {norm}");
+    // The network returned is the epoch with the best validation recall.
     let recall = recall(&validation, &before);
-    assert!((recall.ar1 - reports[2].validation.ar1).abs() < 1e-9);
+    let best = reports.iter().map(|r| r.validation.ar1).fold(0.0, f64::max);
+    assert!((recall.ar1 - best).abs() < 1e-9, "{} vs {best}", recall.ar1);
 }
 
 fn trained_descriptor(
