@@ -29,13 +29,15 @@ pub fn build(config: &Config) -> Result<Box<dyn PlaceRecognizer>, String> {
         PlaceRecognitionModel::MssplaceLaser => ("mssplace-laser", MSSPLACE_LASER),
         other => return Err(format!("{other:?} is not a learned model")),
     };
-    let bytes = if place.weights.is_empty() {
-        shipped.to_vec()
+    let read;
+    let bytes: &[u8] = if place.weights.is_empty() {
+        shipped
     } else {
-        std::fs::read(&place.weights)
-            .map_err(|e| format!("place_recognition.weights {:?}: {e}", place.weights))?
+        read = std::fs::read(&place.weights)
+            .map_err(|e| format!("place_recognition.weights {:?}: {e}", place.weights))?;
+        &read
     };
-    let (recognizer, _) = LearnedRecognizer::from_weights(&bytes, config.grid.clone())
+    let (recognizer, _) = LearnedRecognizer::from_weights(bytes, config.grid.clone())
         .map_err(|e| format!("place_recognition.weights {:?}: {e}", place.weights))?;
     Ok(Box::new(recognizer.with_name(name)))
 }
