@@ -297,7 +297,8 @@ enum Command {
     },
     /// Train the learned place recognition (MSSPlace-G or a Table III ablation) from scratch on
     /// simulated buildings, with the validation recall after every epoch; writes a SafeTensors
-    /// weight file that `place_recognition.model = "learned"` runs in the mapper.
+    /// weight file for the mapper's `place_recognition.weights` (with `model = "mssplace_g"` or
+    /// `"mssplace_laser"`).
     TrainPlace(train_place::TrainPlaceArgs),
     /// Run the main job on built-in defaults: generate a procedural building (seed 7), drive
     /// an exploration tour with large odometry noise, map it and write demo/ (map.png shows

@@ -11,6 +11,7 @@
 use crate::gem::Gem;
 use burn::module::Module;
 use burn::nn::conv::{Conv2d, Conv2dConfig};
+use burn::nn::pool::{MaxPool2d, MaxPool2dConfig};
 use burn::nn::{BatchNorm, BatchNormConfig, PaddingConfig2d};
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor};
@@ -23,6 +24,10 @@ pub struct EncoderConfig {
     pub input_channels: usize,
     /// Stride of the stem convolution.
     pub stem_stride: usize,
+    /// Whether a 3×3 max pool of stride 2 follows the stem (ResNet's stem: a quarter of the
+    /// input's resolution at the first stage).
+    #[serde(default)]
+    pub stem_pool: bool,
     /// Width of each residual stage; every stage but the first halves the resolution.
     pub widths: Vec<usize>,
     /// Length of the output descriptor.
@@ -92,6 +97,7 @@ impl BasicBlock {
 pub struct Encoder {
     stem: Conv2d,
     stem_norm: BatchNorm,
+    stem_pool: Option<MaxPool2d>,
     blocks: Vec<BasicBlock>,
     head: Conv2d,
     pool: Gem,
@@ -111,6 +117,12 @@ impl Encoder {
         Self {
             stem: conv3x3(config.input_channels, first, config.stem_stride, device),
             stem_norm: BatchNormConfig::new(first).init(device),
+            stem_pool: config.stem_pool.then(|| {
+                MaxPool2dConfig::new([3, 3])
+                    .with_strides([2, 2])
+                    .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
+                    .init()
+            }),
             blocks,
             head: Conv2dConfig::new([width, config.descriptor], [1, 1]).init(device),
             pool: Gem::new(device),
@@ -120,6 +132,9 @@ impl Encoder {
     /// The descriptors of a batch of inputs (not normalised).
     pub fn forward(&self, input: Tensor<4>) -> Tensor<2> {
         let mut x = relu(self.stem_norm.forward(self.stem.forward(input)));
+        if let Some(pool) = &self.stem_pool {
+            x = pool.forward(x);
+        }
         for block in &self.blocks {
             x = block.forward(x);
         }

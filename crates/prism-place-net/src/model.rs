@@ -90,9 +90,10 @@ pub struct ModelConfig {
 
 impl ModelConfig {
     /// The shipped shape of `variant`: 64 × 48 images and a 64 × 64 BEV raster of 0.5 m cells,
-    /// four residual stages of 16 to 128 channels, 128 values a branch.
+    /// each through ResNet's stem (a stride-2 convolution and a stride-2 max pool); the image
+    /// encoder has three residual stages of 16 to 64 channels (the authors cut ResNet18 after
+    /// `layer3`), the range encoder four of 16 to 128; 128 values a branch.
     pub fn new(variant: Variant) -> Self {
-        let widths = vec![16, 32, 64, 128];
         Self {
             variant,
             cameras: 2,
@@ -100,14 +101,16 @@ impl ModelConfig {
             image_encoder: EncoderConfig {
                 input_channels: 3,
                 stem_stride: 2,
-                widths: widths.clone(),
+                stem_pool: true,
+                widths: vec![16, 32, 64],
                 descriptor: 128,
             },
             bev: BevGeometry::default(),
             range_encoder: EncoderConfig {
                 input_channels: BEV_CHANNELS,
                 stem_stride: 2,
-                widths,
+                stem_pool: true,
+                widths: vec![16, 32, 64, 128],
                 descriptor: 128,
             },
         }

@@ -20,6 +20,7 @@ fn small_model() -> ModelConfig {
     config.range_encoder = EncoderConfig {
         input_channels: config.range_encoder.input_channels,
         stem_stride: 1,
+        stem_pool: false,
         widths: vec![8, 16, 32],
         descriptor: 32,
     };
