@@ -96,29 +96,6 @@ pub fn rasterize(range: &RangeData, geometry: BevGeometry, band: &GridConfig) ->
     raster
 }
 
-/// `raster` turned by `quarters` × 90° about the robot (counter-clockwise seen from above): the
-/// raster the same place gives when the robot faces `quarters` × 90° to the right. Training
-/// uses it to teach the range branch that a place is the same whichever way the robot faces.
-pub fn rotate_quarters(raster: &[f32], size: usize, quarters: u8) -> Vec<f32> {
-    let cells = size * size;
-    let mut turned = vec![0.0f32; raster.len()];
-    for (channel, plane) in raster.chunks_exact(cells).enumerate() {
-        let out = &mut turned[channel * cells..(channel + 1) * cells];
-        for row in 0..size {
-            for col in 0..size {
-                let (r, c) = match quarters % 4 {
-                    0 => (row, col),
-                    1 => (size - 1 - col, row),
-                    2 => (size - 1 - row, size - 1 - col),
-                    _ => (col, size - 1 - row),
-                };
-                out[r * size + c] = plane[row * size + col];
-            }
-        }
-    }
-    turned
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -162,20 +139,5 @@ mod tests {
         let slot = 2 * cells + 38 * geometry.size + 32;
         assert!((raster[slot] - expected).abs() < 1e-6);
         assert!(raster.iter().all(|v| v.is_finite()));
-    }
-
-    #[test]
-    fn four_quarter_turns_are_the_identity_and_one_turns_ahead_into_left() {
-        let geometry = BevGeometry::default();
-        let raster = rasterize(&wall_ahead(), geometry, &GridConfig::default());
-        let mut turned = raster.clone();
-        for _ in 0..4 {
-            turned = rotate_quarters(&turned, geometry.size, 1);
-        }
-        assert_eq!(turned, raster);
-        // A wall ahead seen by a robot turned 90° to the right lies to its left: the cell
-        // (x, y) = (4.25, 0.25) goes to (−0.25, 4.25).
-        let once = rotate_quarters(&raster, geometry.size, 1);
-        assert_eq!(once[31 * geometry.size + 40], 1.0);
     }
 }
