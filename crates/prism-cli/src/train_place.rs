@@ -41,7 +41,7 @@ pub struct TrainPlaceArgs {
     #[arg(long, default_value_t = 180.0)]
     pub laser_fov: f64,
     /// Training buildings (procedural seeds 100, 101, …).
-    #[arg(long, default_value_t = 16)]
+    #[arg(long, default_value_t = 24)]
     pub train_worlds: u64,
     /// Validation buildings (procedural seeds 200, 201, …), for the recall after each epoch.
     #[arg(long, default_value_t = 2)]

@@ -53,6 +53,19 @@ impl LearnedRecognizer {
         &self.config
     }
 
+    /// The fused descriptor of one frame's network input; zeros if the network gave a
+    /// non-finite value.
+    pub fn describe_input(&self, input: &BatchInput) -> Vec<f32> {
+        let dimension = self.config.dimension();
+        let fused = self.model.forward(&self.config, input, &self.device).fused;
+        let values: Vec<f32> = fused.into_data().try_to_vec::<f32>().unwrap_or_default();
+        if values.len() == dimension && values.iter().all(|v| v.is_finite()) {
+            values
+        } else {
+            vec![0.0; dimension]
+        }
+    }
+
     /// The network input of one frame.
     pub fn input(&self, range: &RangeData, images: &[CameraImage]) -> BatchInput {
         let variant = self.config.variant;
@@ -78,14 +91,7 @@ impl PlaceRecognizer for LearnedRecognizer {
     }
 
     fn describe(&self, range: &RangeData, images: &[CameraImage]) -> Vec<f32> {
-        let input = self.input(range, images);
-        let fused = self.model.forward(&self.config, &input, &self.device).fused;
-        let values: Vec<f32> = fused.into_data().try_to_vec::<f32>().unwrap_or_default();
-        if values.len() == self.dimension() && values.iter().all(|v| v.is_finite()) {
-            values
-        } else {
-            vec![0.0; self.dimension()]
-        }
+        self.describe_input(&self.input(range, images))
     }
 
     fn name(&self) -> &'static str {

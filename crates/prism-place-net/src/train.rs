@@ -42,7 +42,7 @@ pub struct TrainConfig {
 impl Default for TrainConfig {
     fn default() -> Self {
         Self {
-            epochs: 12,
+            epochs: 16,
             places_per_batch: 16,
             learning_rate: 1e-3,
             seed: 0,
