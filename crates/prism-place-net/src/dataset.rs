@@ -6,6 +6,10 @@
 //! views must overlap by at least half, `|Δyaw| ≤ fov / 2`. A 180° laser facing the other
 //! way at the same spot sees none of the same walls, and a positive that no descriptor can
 //! match would only be noise to the batch-hard mining (such pairs are ignored instead).
+//! The cameras get the same rule for the image branch's own loss ([`PlaceDataset::image_pairs`]):
+//! every camera of one frame must look within half a field of view of some camera of the
+//! other, so for the front and back cameras a turn of 90° is no positive of the image branch
+//! while one of 180° is (the cameras swap, and the fusion does not depend on their order).
 //!
 //! Every frame of a world is rendered once, at the poses of [`prism_sim::spots::grid_poses`]
 //! (four yaws a spot), and kept as the network's inputs: the BEV raster and the camera images
@@ -15,7 +19,7 @@
 use crate::bev::rasterize;
 use crate::model::{BatchInput, ModelConfig};
 use crate::triplet::Pair;
-use prism_sim::sensors::{RangeSensor, SensorConfig};
+use prism_sim::sensors::{RangeSensor, RgbCameras, SensorConfig};
 use prism_sim::world::World;
 use prism_topomap::CameraImage;
 use prism_topomap::config::GridConfig;
@@ -54,6 +58,9 @@ pub struct PlaceDataset {
     /// The largest heading difference of two frames of one place, radians (half the range
     /// sensor's field of view; π for one that sees all around).
     pub max_view_turn: f64,
+    /// The cameras' yaws in the robot frame and half their horizontal field of view,
+    /// radians, for the image branch's positives.
+    pub cameras: (Vec<f64>, f64),
 }
 
 /// Half the horizontal field of view of the range sensor of `sensors`, radians.
@@ -112,6 +119,10 @@ impl PlaceDataset {
     ) -> Self {
         let mut dataset = Self {
             max_view_turn: max_view_turn(sensors),
+            cameras: (
+                RgbCameras::CAMERAS.iter().map(|c| c.1).collect(),
+                0.5 * sensors.rgb.hfov_deg.to_radians(),
+            ),
             ..Self::default()
         };
         let mut rng = StdRng::seed_from_u64(seed);
@@ -189,6 +200,36 @@ impl PlaceDataset {
             .collect()
     }
 
+    /// Whether every camera of a frame turned by `turn` looks within half a field of view
+    /// of some camera of the unturned frame: `∀i ∃j |wrap(turn + y_i − y_j)| ≤ fov / 2`.
+    fn cameras_overlap(&self, turn: f64) -> bool {
+        let (yaws, half_fov) = &self.cameras;
+        yaws.iter().all(|yi| {
+            yaws.iter()
+                .any(|yj| prism_topomap::pose::wrap_angle(turn + yi - yj).abs() <= half_fov + 1e-9)
+        })
+    }
+
+    /// The pair labels of frames `indices` for the image branch's loss: [`Self::pairs`], with
+    /// the positives whose camera views do not overlap ignored.
+    pub fn image_pairs(&self, indices: &[usize]) -> Vec<Pair> {
+        indices
+            .iter()
+            .flat_map(|&a| indices.iter().map(move |&b| (a, b)))
+            .map(|(a, b)| match self.pair(a, b) {
+                Pair::Same => {
+                    let turn = self.samples[a].yaw - self.samples[b].yaw;
+                    if self.cameras_overlap(turn) {
+                        Pair::Same
+                    } else {
+                        Pair::Ignored
+                    }
+                }
+                other => other,
+            })
+            .collect()
+    }
+
     /// For every frame, the frames of the same place (positives).
     pub fn positives(&self) -> Vec<Vec<usize>> {
         let mut lists = vec![Vec::new(); self.len()];
@@ -214,5 +255,23 @@ impl PlaceDataset {
             input.bev.extend_from_slice(&self.samples[index].bev);
         }
         input
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn front_and_back_cameras_overlap_after_a_half_turn_but_not_a_quarter() {
+        let data = PlaceDataset {
+            cameras: (vec![0.0, std::f64::consts::PI], 45f64.to_radians()),
+            ..PlaceDataset::default()
+        };
+        for (degrees, overlap) in [(0.0, true), (40.0, true), (90.0, false), (180.0, true)] {
+            let turn = f64::to_radians(degrees);
+            assert_eq!(data.cameras_overlap(turn), overlap, "{degrees}°");
+            assert_eq!(data.cameras_overlap(-turn), overlap, "-{degrees}°");
+        }
     }
 }

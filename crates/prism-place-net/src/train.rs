@@ -3,6 +3,8 @@
 //!
 //! `L = L_fused + α L_img + β L_cloud`, α = β = 0.5,
 //!
+//! where `L_img` counts only the positives whose camera views overlap
+//! ([`PlaceDataset::image_pairs`]), and so does `L_fused` of an image-only model.
 //! Adam, the learning rate divided by 10 at half and at five sixths of the epochs (the paper's
 //! epochs 30 and 50 of 60). A batch is `places_per_batch` random anchors, each with one random
 //! positive, so that every anchor has a positive and the other anchors supply negatives.
@@ -102,13 +104,23 @@ fn batch_loss(
 ) -> Tensor<1> {
     let pairs = data.pairs(indices);
     let descriptors = model.forward(config, &data.batch(indices), device);
-    let mut loss = triplet_loss(descriptors.fused, &pairs, mining, device);
+    // The image branch learns only from positives its cameras can match.
+    let image_pairs = descriptors
+        .image
+        .is_some()
+        .then(|| data.image_pairs(indices));
+    let fused_pairs = match (&descriptors.range, &image_pairs) {
+        (None, Some(image_pairs)) => image_pairs,
+        _ => &pairs,
+    };
+    let mut loss = triplet_loss(descriptors.fused, fused_pairs, mining, device);
     // With one branch the fused descriptor is that branch's: no second term.
-    if let (Some(image), Some(range)) = (descriptors.image, descriptors.range) {
-        for branch in [image, range] {
-            let term = triplet_loss(branch, &pairs, mining, device);
-            loss = loss + term.mul_scalar(BRANCH_WEIGHT);
-        }
+    if let (Some(image), Some(range), Some(image_pairs)) =
+        (descriptors.image, descriptors.range, &image_pairs)
+    {
+        let image_term = triplet_loss(image, image_pairs, mining, device);
+        let range_term = triplet_loss(range, &pairs, mining, device);
+        loss = loss + (image_term + range_term).mul_scalar(BRANCH_WEIGHT);
     }
     loss
 }

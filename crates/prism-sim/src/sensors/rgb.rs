@@ -40,12 +40,15 @@ impl Default for RgbCameras {
 }
 
 impl RgbCameras {
+    /// Name and yaw in the robot frame (radians) of each camera, in the order of `render`.
+    pub const CAMERAS: [(&'static str, f64); 2] = [("front", 0.0), ("back", std::f64::consts::PI)];
+
     /// The `front` and `back` images at `world_from_base`.
     pub fn render(&self, world: &World, world_from_base: Pose2) -> Vec<CameraImage> {
         if !self.enabled || self.width == 0 || self.height == 0 {
             return Vec::new();
         }
-        [("front", 0.0), ("back", std::f64::consts::PI)]
+        Self::CAMERAS
             .into_iter()
             .map(|(name, yaw)| self.render_one(world, world_from_base, name, yaw))
             .collect()
