@@ -210,22 +210,21 @@ impl PlaceDataset {
         })
     }
 
-    /// The pair labels of frames `indices` for the image branch's loss: [`Self::pairs`], with
-    /// the positives whose camera views do not overlap ignored.
-    pub fn image_pairs(&self, indices: &[usize]) -> Vec<Pair> {
-        indices
+    /// The pair labels of frames `indices` for the image branch's loss: their `pairs`
+    /// ([`Self::pairs`]), with the positives whose camera views do not overlap ignored.
+    pub fn image_pairs(&self, indices: &[usize], pairs: &[Pair]) -> Vec<Pair> {
+        let n = indices.len();
+        pairs
             .iter()
-            .flat_map(|&a| indices.iter().map(move |&b| (a, b)))
-            .map(|(a, b)| match self.pair(a, b) {
-                Pair::Same => {
-                    let turn = self.samples[a].yaw - self.samples[b].yaw;
-                    if self.cameras_overlap(turn) {
-                        Pair::Same
-                    } else {
-                        Pair::Ignored
-                    }
+            .enumerate()
+            .map(|(k, &pair)| {
+                let (a, b) = (indices[k / n], indices[k % n]);
+                let turn = self.samples[a].yaw - self.samples[b].yaw;
+                if pair == Pair::Same && !self.cameras_overlap(turn) {
+                    Pair::Ignored
+                } else {
+                    pair
                 }
-                other => other,
             })
             .collect()
     }

@@ -103,22 +103,18 @@ fn batch_loss(
     device: &Device,
 ) -> Tensor<1> {
     let pairs = data.pairs(indices);
-    let descriptors = model.forward(config, &data.batch(indices), device);
     // The image branch learns only from positives its cameras can match.
-    let image_pairs = descriptors
-        .image
-        .is_some()
-        .then(|| data.image_pairs(indices));
-    let fused_pairs = match (&descriptors.range, &image_pairs) {
-        (None, Some(image_pairs)) => image_pairs,
-        _ => &pairs,
+    let image_pairs = data.image_pairs(indices, &pairs);
+    let descriptors = model.forward(config, &data.batch(indices), device);
+    let fused_pairs = if descriptors.range.is_some() {
+        &pairs
+    } else {
+        &image_pairs
     };
     let mut loss = triplet_loss(descriptors.fused, fused_pairs, mining, device);
     // With one branch the fused descriptor is that branch's: no second term.
-    if let (Some(image), Some(range), Some(image_pairs)) =
-        (descriptors.image, descriptors.range, &image_pairs)
-    {
-        let image_term = triplet_loss(image, image_pairs, mining, device);
+    if let (Some(image), Some(range)) = (descriptors.image, descriptors.range) {
+        let image_term = triplet_loss(image, &image_pairs, mining, device);
         let range_term = triplet_loss(range, &pairs, mining, device);
         loss = loss + (image_term + range_term).mul_scalar(BRANCH_WEIGHT);
     }
