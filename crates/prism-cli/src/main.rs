@@ -1005,6 +1005,7 @@ fn eval_log(config: Config, args: &LogArgs, json: bool, diagnose: bool) -> Resul
         "edge_nees_median": figures.edge_nees_median,
         "edges_within_chi_square_99": figures.edges_within_chi_square_99,
         "loop_closures": stats.loop_closures,
+        "edges_refined": stats.edges_refined,
         "edge_moves": stats.edge_moves,
         "pose_corrections": stats.pose_corrections,
         "localizations": stats.localizations,

@@ -13,7 +13,7 @@
 
 use crate::grid::PackedGrid;
 use crate::pose::Pose2;
-use crate::uncertainty::{Covariance, UncertainPose};
+use crate::uncertainty::{Covariance, UncertainPose, within_chi_square_99};
 use serde::{Deserialize, Serialize};
 use std::cmp::Ordering;
 use std::collections::{BinaryHeap, VecDeque};
@@ -130,6 +130,37 @@ impl TopoMap {
         self.adjacency[v].push((u, v_from_u.pose));
         self.covariances[v].push(v_from_u.covariance);
         true
+    }
+
+    /// Updates the existing edge `(u, v)` by an independent measurement of `u_from_v` (a
+    /// later match that placed the robot in both locations): the Kalman update
+    /// [`UncertainPose::fused_with`], applied only when the measurement passes the 99 %
+    /// chi-square test against the edge under both covariances, and knows the heading better
+    /// than the edge does (the heading is what an odometry link after a pause gets wrong, and
+    /// later matches of the same edge share the tracked pose, so that an equal one would
+    /// count the same evidence twice). Returns the updated edge, `None` when nothing changed.
+    pub fn refine_edge(
+        &mut self,
+        u: LocationId,
+        v: LocationId,
+        measurement: UncertainPose,
+    ) -> Option<UncertainPose> {
+        let edge = self.uncertain_edge(u, v)?;
+        let informative = measurement.covariance.0[2][2] < edge.covariance.0[2][2];
+        if !informative || !within_chi_square_99(edge.disagreement(&measurement)) {
+            return None;
+        }
+        let fused = edge.fused_with(&measurement)?;
+        self.set_edge(u, v, fused);
+        self.set_edge(v, u, fused.inverse());
+        Some(fused)
+    }
+
+    fn set_edge(&mut self, u: LocationId, v: LocationId, u_from_v: UncertainPose) {
+        if let Some(index) = self.adjacency[u].iter().position(|(w, _)| *w == v) {
+            self.adjacency[u][index].1 = u_from_v.pose;
+            self.covariances[u][index] = u_from_v.covariance;
+        }
     }
 
     /// `u_from_v` with its covariance when the edge exists.
@@ -406,5 +437,37 @@ mod tests {
         assert!(map.shortest_path(ids[0], ids[3], 100.0).is_none());
         assert!(map.shortest_path(ids[0], ids[2], 1.0).is_none());
         assert_eq!(map.edges().len(), 2);
+    }
+
+    /// An odometry link that drifted in heading is pulled towards a sharper match of the same
+    /// edge; a match that contradicts it, or one that knows the heading no better, changes
+    /// nothing.
+    #[test]
+    fn a_sharper_consistent_match_refines_an_edge() {
+        let mut map = TopoMap::new();
+        let (a, b) = (map.add_location(location()), map.add_location(location()));
+        let drifted =
+            UncertainPose::new(Pose2::new(3.0, 0.0, 0.25), Covariance::isotropic(0.5, 0.2));
+        assert!(map.add_uncertain_edge(a, b, drifted));
+        let blunt = UncertainPose::new(Pose2::new(3.0, 0.0, 0.0), Covariance::isotropic(0.5, 0.3));
+        assert!(map.refine_edge(a, b, blunt).is_none());
+        let wrong =
+            UncertainPose::new(Pose2::new(3.0, 0.0, 2.0), Covariance::isotropic(0.05, 0.01));
+        assert!(map.refine_edge(a, b, wrong).is_none());
+        assert_eq!(map.uncertain_edge(a, b), Some(drifted));
+
+        let sharp =
+            UncertainPose::new(Pose2::new(3.1, 0.1, 0.0), Covariance::isotropic(0.05, 0.01));
+        let refined = map
+            .refine_edge(a, b, sharp)
+            .expect("consistent and sharper");
+        assert!(refined.pose.theta.abs() < 0.01, "{refined:?}");
+        assert!(refined.covariance.heading_std() < 0.011);
+        let reverse = map.uncertain_edge(b, a).unwrap();
+        assert!(reverse.pose.distance_to(&refined.pose.inverse()) < 1e-12);
+        assert!(
+            map.refine_edge(a, b, sharp).is_none(),
+            "the same evidence counts once"
+        );
     }
 }

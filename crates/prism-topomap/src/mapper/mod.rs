@@ -172,6 +172,8 @@ pub struct MapperStats {
     pub successful_localizations: u64,
     /// Loop closures.
     pub loop_closures: u64,
+    /// Existing edges updated by a later match ([`TopoMap::refine_edge`]).
+    pub edges_refined: u64,
     /// Moves along edges.
     pub edge_moves: u64,
     /// Pose corrections against the current location.

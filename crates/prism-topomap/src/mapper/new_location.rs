@@ -263,7 +263,9 @@ impl Mapper {
             ..u_from_v
         };
         let added = self.map.add_uncertain_edge(u, v, u_from_v);
-        if added {
+        if !added {
+            self.refine_edge(u, v, u_from_v, kind);
+        } else {
             tracing::debug!(
                 "frame {}: edge {u}–{v} ({kind:?}), u_from_v {:?} (σ {:.2} m, {:.3} rad)",
                 self.frame_index.saturating_sub(1),
@@ -279,5 +281,30 @@ impl Mapper {
             });
         }
         added
+    }
+
+    /// A match of an edge that exists already re-measures it: the edge is updated when the
+    /// match knows it better and agrees with it ([`TopoMap::refine_edge`]). An odometry link
+    /// made after a pause holds the dead reckoning's drift, which a later match of the robot
+    /// in both locations can correct.
+    fn refine_edge(
+        &mut self,
+        u: LocationId,
+        v: LocationId,
+        u_from_v: UncertainPose,
+        kind: EdgeKind,
+    ) {
+        let before = self.map.uncertain_edge(u, v);
+        if let (Some(before), Some(after)) = (before, self.map.refine_edge(u, v, u_from_v)) {
+            self.stats.edges_refined += 1;
+            tracing::debug!(
+                "frame {}: edge {u}–{v} refined by a {kind:?} match: {:?} (σ {:.3} rad) → {:?} (σ {:.3} rad)",
+                self.frame_index.saturating_sub(1),
+                before.pose,
+                before.covariance.heading_std(),
+                after.pose,
+                after.covariance.heading_std(),
+            );
+        }
     }
 }
