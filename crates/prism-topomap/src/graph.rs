@@ -156,50 +156,6 @@ impl TopoMap {
         Some(fused)
     }
 
-    /// Relaxes the cycle that a new edge `(u, v)` measured as `u_from_v` is about to close
-    /// ([`crate::cycle::relax`] along the shortest path, up to `max_length` metres): the path's
-    /// `adjustable` edges are updated, and the composed pose they now give for `u_from_v` is returned, for
-    /// the new edge to hold. `None` (nothing changed) without a path or when the measurement
-    /// and the path disagree beyond their uncertainty.
-    pub fn relax_cycle(
-        &mut self,
-        u: LocationId,
-        v: LocationId,
-        u_from_v: &UncertainPose,
-        max_length: f64,
-        adjustable: impl Fn(&UncertainPose) -> bool,
-    ) -> Option<Pose2> {
-        let path = self.shortest_path(u, v, max_length)?;
-        tracing::trace!(
-            "cycle {u}–{v}: path of {} edges predicts {:?}, measured {:?}",
-            path.locations.len() - 1,
-            path.start_from_goal,
-            u_from_v.pose
-        );
-        let edges: Option<Vec<_>> = path
-            .locations
-            .windows(2)
-            .map(|pair| self.uncertain_edge(pair[0], pair[1]))
-            .collect();
-        let edges = edges?;
-        let free: Vec<bool> = edges.iter().map(adjustable).collect();
-        let relaxed = crate::cycle::relax(&edges, &free, u_from_v)?;
-        for (pair, edge) in path.locations.windows(2).zip(&relaxed.edges) {
-            if let Some(before) = self.edge(pair[0], pair[1]) {
-                tracing::trace!(
-                    "cycle {u}–{v}: edge {}–{} moved {:.3} m, {:.4} rad",
-                    pair[0],
-                    pair[1],
-                    before.distance_to(&edge.pose),
-                    before.angle_to(&edge.pose)
-                );
-            }
-            self.set_edge(pair[0], pair[1], *edge);
-            self.set_edge(pair[1], pair[0], edge.inverse());
-        }
-        Some(relaxed.start_from_goal)
-    }
-
     fn set_edge(&mut self, u: LocationId, v: LocationId, u_from_v: UncertainPose) {
         if let Some(index) = self.adjacency[u].iter().position(|(w, _)| *w == v) {
             self.adjacency[u][index].1 = u_from_v.pose;

@@ -9,7 +9,6 @@
 pub mod clock;
 pub mod config;
 pub mod config_check;
-pub mod cycle;
 pub mod frame;
 pub mod graph;
 pub mod grid;

@@ -41,7 +41,7 @@ impl Default for Covariance {
 
 type Matrix = [[f64; 3]; 3];
 
-pub(crate) fn product(a: &Matrix, b: &Matrix) -> Matrix {
+fn product(a: &Matrix, b: &Matrix) -> Matrix {
     let mut out = [[0.0; 3]; 3];
     for (r, row) in out.iter_mut().enumerate() {
         for (c, value) in row.iter_mut().enumerate() {
@@ -51,7 +51,7 @@ pub(crate) fn product(a: &Matrix, b: &Matrix) -> Matrix {
     out
 }
 
-pub(crate) fn transpose(a: &Matrix) -> Matrix {
+fn transpose(a: &Matrix) -> Matrix {
     let mut out = [[0.0; 3]; 3];
     for (r, row) in a.iter().enumerate() {
         for (c, value) in row.iter().enumerate() {

@@ -174,8 +174,6 @@ pub struct MapperStats {
     pub loop_closures: u64,
     /// Existing edges updated by a later match ([`TopoMap::refine_edge`]).
     pub edges_refined: u64,
-    /// New edges whose cycle was relaxed ([`TopoMap::relax_cycle`]).
-    pub cycles_relaxed: u64,
     /// Moves along edges.
     pub edge_moves: u64,
     /// Pose corrections against the current location.
@@ -198,8 +196,6 @@ const LOOP_CONFIRMATION_ATTEMPTS: u32 = 3;
 const OLDER_NEIGHBOUR_MARGIN: f64 = 0.25;
 /// Moving to a newer neighbour needs it to be this much nearer, metres.
 const NEWER_NEIGHBOUR_MARGIN: f64 = 1.0;
-/// Longest path along which a new edge's cycle is relaxed, metres: any the graph holds.
-const CYCLE_SEARCH_LIMIT: f64 = 10_000.0;
 /// How far along the graph nearby locations are looked for, metres.
 const NEARBY_SEARCH_PATH: f64 = 100.0;
 /// A consistently localized older location is taken even when its origin is this much

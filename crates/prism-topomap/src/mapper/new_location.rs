@@ -262,11 +262,6 @@ impl Mapper {
             covariance: u_from_v.covariance.plus(&MATCH_COVARIANCE_FLOOR),
             ..u_from_v
         };
-        let closes_cycle = kind == EdgeKind::LoopClosure && self.map.edge(u, v).is_none();
-        let u_from_v = match closes_cycle {
-            true => self.relax_cycle(u, v, u_from_v, kind),
-            false => u_from_v,
-        };
         let added = self.map.add_uncertain_edge(u, v, u_from_v);
         if !added {
             self.refine_edge(u, v, u_from_v, kind);
@@ -311,38 +306,5 @@ impl Mapper {
                 after.covariance.heading_std(),
             );
         }
-    }
-
-    /// A measured edge between two locations the graph connects already closes a cycle: the
-    /// path's dead-reckoned links take their share of the cycle's error
-    /// ([`TopoMap::relax_cycle`]) and the new edge holds the pose the path now composes to,
-    /// with the measurement's covariance.
-    fn relax_cycle(
-        &mut self,
-        u: LocationId,
-        v: LocationId,
-        u_from_v: UncertainPose,
-        kind: EdgeKind,
-    ) -> UncertainPose {
-        // A link whose heading is known less well than a second opinion's tolerance holds dead
-        // reckoning (a pause, a turn without matches); the others were fixed by a match.
-        let dead_reckoned = |_edge: &UncertainPose| true;
-        let mut heading_only = u_from_v;
-        heading_only.covariance.0[0][0] += 1e6;
-        heading_only.covariance.0[1][1] += 1e6;
-        let relaxed = self
-            .map
-            .relax_cycle(u, v, &heading_only, CYCLE_SEARCH_LIMIT, dead_reckoned);
-        let Some(relaxed) = relaxed else {
-            return u_from_v;
-        };
-        self.stats.cycles_relaxed += 1;
-        tracing::debug!(
-            "frame {}: {kind:?} edge {u}–{v} relaxed its cycle: measured {:?}, composed {relaxed:?}",
-            self.frame_index.saturating_sub(1),
-            u_from_v.pose,
-        );
-        let _ = relaxed;
-        u_from_v
     }
 }
