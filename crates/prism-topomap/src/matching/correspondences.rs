@@ -4,7 +4,8 @@
 //! metres of a reference keypoint compete (replacing the authors' non-metric "distance bytes",
 //! `docs/reference-differences.md#descriptor-matching`).
 
-use super::features::{BinaryDescriptor, Features};
+use super::features::Features;
+use super::hamming;
 
 /// A putative point pair: the same wall corner seen in both grids.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -41,25 +42,42 @@ pub fn orb_matches(
 ) -> OrbMatches {
     let mut matches = OrbMatches::default();
     let octave = |features: &Features, k: usize| features.octaves.get(k).copied().unwrap_or(0);
+    // Per reference pyramid level, the candidates too many levels away (`u32::MAX`).
+    let mut excluded_at_level: Vec<Option<Vec<u32>>> = vec![None; 256];
     for_each_row(reference, candidate, |k, point, row| {
-        if let Some((distance, index)) = ratio_tested(row, ratio, |_| true) {
+        let Some((best, second)) = hamming::two_nearest(row) else {
+            return;
+        };
+        if passes_ratio_test(hamming::distance(best), second, ratio) {
             matches.ratio_tested.push(correspondence(
-                reference, candidate, k, index, distance, point,
+                reference,
+                candidate,
+                k,
+                hamming::index(best),
+                hamming::distance(best),
+                point,
             ));
         }
         let Some(gap) = max_octave_gap else {
             return;
         };
         let level = octave(reference, k);
-        let nearest = row
-            .iter()
-            .enumerate()
-            .filter(|(index, _)| octave(candidate, *index).abs_diff(level) <= gap)
-            .map(|(index, distance)| (*distance, index))
-            .min();
-        if let Some((distance, index)) = nearest {
+        let excluded = excluded_at_level[usize::from(level)].get_or_insert_with(|| {
+            (0..row.len())
+                .map(|j| match octave(candidate, j).abs_diff(level) <= gap {
+                    true => 0,
+                    false => u32::MAX,
+                })
+                .collect()
+        });
+        if let Some(key) = hamming::nearest_among(row, excluded) {
             matches.nearest.push(correspondence(
-                reference, candidate, k, index, distance, point,
+                reference,
+                candidate,
+                k,
+                hamming::index(key),
+                hamming::distance(key),
+                point,
             ));
         }
     });
@@ -82,17 +100,45 @@ pub fn gated_matches(
             let (dx, dy) = (point[0] - other[0], point[1] - other[1]);
             dx * dx + dy * dy <= radius_squared
         };
-        if let Some((distance, index)) = ratio_tested(row, ratio, admissible) {
+        let mut keys = row
+            .iter()
+            .copied()
+            .filter(|&key| admissible(hamming::index(key)));
+        let Some(mut best) = keys.next() else {
+            return;
+        };
+        let mut second = None;
+        for key in keys {
+            let runner_up = match key < best {
+                true => std::mem::replace(&mut best, key),
+                false => key,
+            };
+            second = Some(second.map_or(runner_up, |s: u32| s.min(runner_up)));
+        }
+        let distance = hamming::distance(best);
+        if passes_ratio_test(distance, second.map(hamming::distance), ratio) {
             out.push(correspondence(
-                reference, candidate, k, index, distance, point,
+                reference,
+                candidate,
+                k,
+                hamming::index(best),
+                distance,
+                point,
             ));
         }
     });
     out
 }
 
-/// Calls `visit(k, point, row)` for each reference feature `k`, with `row` its Hamming
-/// distances to every candidate feature (one buffer, reused).
+/// Lowe's ratio test: the nearest neighbour is kept when it is clearly nearer than the second
+/// nearest, `d₁ < ratio · d₂`. A keypoint with a single neighbour has no second best to
+/// compare with and passes.
+fn passes_ratio_test(nearest: u32, second: Option<u32>, ratio: f32) -> bool {
+    second.is_none_or(|second| (nearest as f32) < ratio * second as f32)
+}
+
+/// Calls `visit(k, point, row)` for each reference feature `k`, with `row` its
+/// [`hamming`] keys against every candidate feature (one buffer, reused).
 fn for_each_row(
     reference: &Features,
     candidate: &Features,
@@ -105,82 +151,9 @@ fn for_each_row(
         .zip(&reference.descriptors)
         .enumerate()
     {
-        distances(descriptor, &candidate.descriptors, &mut row);
+        hamming::fill_row(descriptor, &candidate.descriptors, &mut row);
         visit(k, *point, &row);
     }
-}
-
-/// The nearest admissible candidate `(distance, index)` of a row of distances, if it passes
-/// the ratio test against the second nearest admissible one. A keypoint with a single
-/// admissible neighbour has no second best to compare with and passes.
-fn ratio_tested(
-    row: &[u32],
-    ratio: f32,
-    admissible: impl Fn(usize) -> bool,
-) -> Option<(u32, usize)> {
-    let mut best: Option<(u32, usize)> = None;
-    let mut second = u32::MAX;
-    for (index, &distance) in row.iter().enumerate() {
-        if !admissible(index) {
-            continue;
-        }
-        match best {
-            Some((best_distance, _)) if distance >= best_distance => {
-                second = second.min(distance);
-            }
-            _ => {
-                if let Some((best_distance, _)) = best {
-                    second = best_distance;
-                }
-                best = Some((distance, index));
-            }
-        }
-    }
-    let (distance, index) = best?;
-    (second == u32::MAX || (distance as f32) < ratio * second as f32).then_some((distance, index))
-}
-
-/// Hamming distances from `descriptor` to each of `others`, into `row`. Uses the CPU's
-/// `popcnt` instruction where it has one (checked at run time, so the binary stays portable).
-fn distances(descriptor: &BinaryDescriptor, others: &[BinaryDescriptor], row: &mut Vec<u32>) {
-    row.clear();
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("popcnt") {
-        // SAFETY: the CPU supports `popcnt`, as checked just above.
-        unsafe { distances_popcnt(descriptor, others, row) };
-        return;
-    }
-    distances_portable(descriptor, others, row);
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "popcnt")]
-fn distances_popcnt(
-    descriptor: &BinaryDescriptor,
-    others: &[BinaryDescriptor],
-    row: &mut Vec<u32>,
-) {
-    distances_portable(descriptor, others, row);
-}
-
-#[inline(always)]
-fn distances_portable(
-    descriptor: &BinaryDescriptor,
-    others: &[BinaryDescriptor],
-    row: &mut Vec<u32>,
-) {
-    let words = descriptor_words(descriptor);
-    row.extend(others.iter().map(|other| {
-        let other = descriptor_words(other);
-        (0..4)
-            .map(|k| (words[k] ^ other[k]).count_ones())
-            .sum::<u32>()
-    }));
-}
-
-#[inline(always)]
-fn descriptor_words(descriptor: &BinaryDescriptor) -> [u64; 4] {
-    std::array::from_fn(|k| u64::from_ne_bytes(std::array::from_fn(|i| descriptor[8 * k + i])))
 }
 
 fn correspondence(

@@ -18,6 +18,7 @@ pub mod consensus;
 pub mod correspondences;
 pub mod features;
 pub mod fitness;
+pub mod hamming;
 pub mod hypotheses;
 pub mod refine;
 pub mod rigid_fit;
