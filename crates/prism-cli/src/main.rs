@@ -1006,6 +1006,7 @@ fn eval_log(config: Config, args: &LogArgs, json: bool, diagnose: bool) -> Resul
         "edges_within_chi_square_99": figures.edges_within_chi_square_99,
         "loop_closures": stats.loop_closures,
         "edges_refined": stats.edges_refined,
+        "cycle_heading_updates": stats.cycle_heading_updates,
         "edge_moves": stats.edge_moves,
         "pose_corrections": stats.pose_corrections,
         "localizations": stats.localizations,

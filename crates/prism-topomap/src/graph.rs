@@ -156,6 +156,36 @@ impl TopoMap {
         Some(fused)
     }
 
+    /// Shares the heading error of the cycle that a new edge `(u, v)`, measured as `u_from_v`,
+    /// is about to close among the edges of the shortest path between them (up to
+    /// `max_length` metres): [`crate::heading_cycle::share_heading_error`]. Returns the
+    /// heading innovation, `None` when nothing changed (no path, or a path that the
+    /// measurement contradicts).
+    pub fn share_cycle_heading_error(
+        &mut self,
+        u: LocationId,
+        v: LocationId,
+        u_from_v: &UncertainPose,
+        max_length: f64,
+    ) -> Option<f64> {
+        let path = self.shortest_path(u, v, max_length)?;
+        let pairs: Vec<(LocationId, LocationId)> = path
+            .locations
+            .windows(2)
+            .map(|pair| (pair[0], pair[1]))
+            .collect();
+        let mut edges: Vec<UncertainPose> = pairs
+            .iter()
+            .map(|&(a, b)| self.uncertain_edge(a, b))
+            .collect::<Option<_>>()?;
+        let innovation = crate::heading_cycle::share_heading_error(&mut edges, u_from_v)?;
+        for (&(a, b), edge) in pairs.iter().zip(&edges) {
+            self.set_edge(a, b, *edge);
+            self.set_edge(b, a, edge.inverse());
+        }
+        Some(innovation)
+    }
+
     fn set_edge(&mut self, u: LocationId, v: LocationId, u_from_v: UncertainPose) {
         if let Some(index) = self.adjacency[u].iter().position(|(w, _)| *w == v) {
             self.adjacency[u][index].1 = u_from_v.pose;

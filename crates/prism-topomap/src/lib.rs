@@ -12,6 +12,7 @@ pub mod config_check;
 pub mod frame;
 pub mod graph;
 pub mod grid;
+pub mod heading_cycle;
 pub mod map_file;
 pub mod mapper;
 pub mod matching;

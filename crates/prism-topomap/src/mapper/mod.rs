@@ -174,6 +174,9 @@ pub struct MapperStats {
     pub loop_closures: u64,
     /// Existing edges updated by a later match ([`TopoMap::refine_edge`]).
     pub edges_refined: u64,
+    /// Loop closures whose cycle's heading error was shared among the path's edges
+    /// ([`TopoMap::share_cycle_heading_error`]).
+    pub cycle_heading_updates: u64,
     /// Moves along edges.
     pub edge_moves: u64,
     /// Pose corrections against the current location.
@@ -196,6 +199,8 @@ const LOOP_CONFIRMATION_ATTEMPTS: u32 = 3;
 const OLDER_NEIGHBOUR_MARGIN: f64 = 0.25;
 /// Moving to a newer neighbour needs it to be this much nearer, metres.
 const NEWER_NEIGHBOUR_MARGIN: f64 = 1.0;
+/// Longest path whose heading a loop closure corrects, metres: any the graph holds.
+const CYCLE_SEARCH_LIMIT: f64 = 1.0e5;
 /// How far along the graph nearby locations are looked for, metres.
 const NEARBY_SEARCH_PATH: f64 = 100.0;
 /// A consistently localized older location is taken even when its origin is this much

@@ -262,6 +262,9 @@ impl Mapper {
             covariance: u_from_v.covariance.plus(&MATCH_COVARIANCE_FLOOR),
             ..u_from_v
         };
+        if kind == EdgeKind::LoopClosure && self.map.edge(u, v).is_none() {
+            self.share_cycle_heading_error(u, v, &u_from_v);
+        }
         let added = self.map.add_uncertain_edge(u, v, u_from_v);
         if !added {
             self.refine_edge(u, v, u_from_v, kind);
@@ -304,6 +307,28 @@ impl Mapper {
                 before.covariance.heading_std(),
                 after.pose,
                 after.covariance.heading_std(),
+            );
+        }
+    }
+
+    /// A loop closure between two locations the graph connects already closes a cycle: the
+    /// cycle's heading error goes to the path's edges by their heading uncertainty
+    /// ([`TopoMap::share_cycle_heading_error`]), above all to a link that dead reckoning made
+    /// through a turn or a pause.
+    fn share_cycle_heading_error(
+        &mut self,
+        u: LocationId,
+        v: LocationId,
+        u_from_v: &UncertainPose,
+    ) {
+        if let Some(innovation) =
+            self.map
+                .share_cycle_heading_error(u, v, u_from_v, CYCLE_SEARCH_LIMIT)
+        {
+            self.stats.cycle_heading_updates += 1;
+            tracing::debug!(
+                "frame {}: loop closure {u}–{v} shared its cycle's heading error of {innovation:.4} rad",
+                self.frame_index.saturating_sub(1),
             );
         }
     }
