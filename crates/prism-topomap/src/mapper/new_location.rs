@@ -250,6 +250,9 @@ impl Mapper {
         );
     }
 
+    /// Adds the edge `(u, v)` measured as `u_from_v`: a loop closure that closes a cycle
+    /// first shares its heading error along it, and a measurement of an edge that exists
+    /// re-measures it instead. Returns whether a new edge was added.
     pub(super) fn link(
         &mut self,
         u: LocationId,
@@ -266,9 +269,7 @@ impl Mapper {
             self.share_cycle_heading_error(u, v, &u_from_v);
         }
         let added = self.map.add_uncertain_edge(u, v, u_from_v);
-        if !added {
-            self.refine_edge(u, v, u_from_v, kind);
-        } else {
+        if added {
             tracing::debug!(
                 "frame {}: edge {u}–{v} ({kind:?}), u_from_v {:?} (σ {:.2} m, {:.3} rad)",
                 self.frame_index.saturating_sub(1),
@@ -282,6 +283,8 @@ impl Mapper {
                 kind,
                 frame: self.frame_index.saturating_sub(1),
             });
+        } else {
+            self.refine_edge(u, v, u_from_v, kind);
         }
         added
     }
