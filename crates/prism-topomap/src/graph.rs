@@ -152,7 +152,6 @@ impl TopoMap {
         }
         let fused = edge.fused_with(&measurement)?;
         self.set_edge(u, v, fused);
-        self.set_edge(v, u, fused.inverse());
         Some(fused)
     }
 
@@ -181,15 +180,17 @@ impl TopoMap {
         let innovation = crate::heading_cycle::share_heading_error(&mut edges, u_from_v)?;
         for (&(a, b), edge) in pairs.iter().zip(&edges) {
             self.set_edge(a, b, *edge);
-            self.set_edge(b, a, edge.inverse());
         }
         Some(innovation)
     }
 
+    /// Replaces the existing edge `(u, v)` by `u_from_v`, and `(v, u)` by its inverse.
     fn set_edge(&mut self, u: LocationId, v: LocationId, u_from_v: UncertainPose) {
-        if let Some(index) = self.adjacency[u].iter().position(|(w, _)| *w == v) {
-            self.adjacency[u][index].1 = u_from_v.pose;
-            self.covariances[u][index] = u_from_v.covariance;
+        for (from, to, pose) in [(u, v, u_from_v), (v, u, u_from_v.inverse())] {
+            if let Some(index) = self.adjacency[from].iter().position(|(w, _)| *w == to) {
+                self.adjacency[from][index].1 = pose.pose;
+                self.covariances[from][index] = pose.covariance;
+            }
         }
     }
 

@@ -49,14 +49,9 @@ pub fn orb_matches(
             return;
         };
         if passes_ratio_test(hamming::distance(best), second, ratio) {
-            matches.ratio_tested.push(correspondence(
-                reference,
-                candidate,
-                k,
-                hamming::index(best),
-                hamming::distance(best),
-                point,
-            ));
+            matches
+                .ratio_tested
+                .push(correspondence(reference, candidate, k, best, point));
         }
         let Some(gap) = max_octave_gap else {
             return;
@@ -71,14 +66,9 @@ pub fn orb_matches(
                 .collect()
         });
         if let Some(key) = hamming::nearest_among(row, excluded) {
-            matches.nearest.push(correspondence(
-                reference,
-                candidate,
-                k,
-                hamming::index(key),
-                hamming::distance(key),
-                point,
-            ));
+            matches
+                .nearest
+                .push(correspondence(reference, candidate, k, key, point));
         }
     });
     matches
@@ -94,37 +84,21 @@ pub fn gated_matches(
 ) -> Vec<Correspondence> {
     let radius_squared = search_radius * search_radius;
     let mut out = Vec::new();
+    // The row's keys of the candidates near the reference keypoint (one buffer, reused).
+    let mut admissible = Vec::new();
     for_each_row(reference, candidate, |k, point, row| {
-        let admissible = |index: usize| {
+        let near = |index: usize| {
             let other = candidate.points[index];
             let (dx, dy) = (point[0] - other[0], point[1] - other[1]);
             dx * dx + dy * dy <= radius_squared
         };
-        let mut keys = row
-            .iter()
-            .copied()
-            .filter(|&key| admissible(hamming::index(key)));
-        let Some(mut best) = keys.next() else {
+        admissible.clear();
+        admissible.extend(row.iter().copied().filter(|&key| near(hamming::index(key))));
+        let Some((best, second)) = hamming::two_nearest(&admissible) else {
             return;
         };
-        let mut second = None;
-        for key in keys {
-            let runner_up = match key < best {
-                true => std::mem::replace(&mut best, key),
-                false => key,
-            };
-            second = Some(second.map_or(runner_up, |s: u32| s.min(runner_up)));
-        }
-        let distance = hamming::distance(best);
-        if passes_ratio_test(distance, second.map(hamming::distance), ratio) {
-            out.push(correspondence(
-                reference,
-                candidate,
-                k,
-                hamming::index(best),
-                distance,
-                point,
-            ));
+        if passes_ratio_test(hamming::distance(best), second, ratio) {
+            out.push(correspondence(reference, candidate, k, best, point));
         }
     });
     out
@@ -156,19 +130,21 @@ fn for_each_row(
     }
 }
 
+/// The pair of reference feature `reference_index` (at `point`) and the candidate feature
+/// of [`hamming`] key `key`.
 fn correspondence(
     reference: &Features,
     candidate: &Features,
     reference_index: usize,
-    candidate_index: usize,
-    distance: u32,
+    key: u32,
     point: [f64; 2],
 ) -> Correspondence {
+    let candidate_index = hamming::index(key);
     let angle = |features: &Features, k: usize| features.angles.get(k).copied().unwrap_or(0.0);
     Correspondence {
         in_reference: point,
         in_candidate: candidate.points[candidate_index],
-        distance,
+        distance: hamming::distance(key),
         turn: crate::pose::wrap_angle(
             angle(candidate, candidate_index) - angle(reference, reference_index),
         ),
