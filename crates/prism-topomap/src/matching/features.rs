@@ -69,14 +69,7 @@ pub fn orb_features(
     geometry: &GridGeometry,
     max_features: usize,
 ) -> Features {
-    let image = &wall_image.image;
-    let detector = OrbDetector {
-        n_keypoints: max_features,
-        ..OrbDetector::default()
-    };
-    let Ok(orb) = detector.detect_and_extract_u8(image) else {
-        return Features::default();
-    };
+    let orb = super::orb::detect_and_describe(&wall_image.image, max_features);
     Features {
         points: orb
             .keypoints_xy

@@ -14,12 +14,16 @@
 //! first warped by the odometry guess and only a small correction remains.
 
 pub mod bit_rows;
+pub mod brief;
 pub mod consensus;
 pub mod correspondences;
 pub mod features;
 pub mod fitness;
 pub mod hamming;
 pub mod hypotheses;
+pub mod orb;
+pub mod orb_octree;
+pub mod orb_pyramid;
 pub mod refine;
 pub mod rigid_fit;
 pub mod wall_image;

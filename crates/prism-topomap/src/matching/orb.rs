@@ -1,0 +1,310 @@
+//! ORB (oriented FAST and rotated BRIEF, Rublee et al. 2011) over an image pyramid, giving
+//! the keypoints and descriptors of kornia-imgproc 0.2's `OrbDetector::detect_and_extract_u8`
+//! bit for bit (its defaults: 8 levels of scale 1.2, FAST-9 at 20/255 with a 7/255
+//! fallback, ORB-SLAM's quadtree distribution), on the caller's thread.
+//!
+//! kornia's FAST detector and blur are called as they are. What is ours: the levels run one
+//! after the other instead of as tasks of the shared thread pool (a wall image is small, so
+//! the tasks cost more than they save and compete with the mapper's own threads), a level is
+//! shrunk only where the walls are ([`super::orb_pyramid`]), the Harris score of each
+//! keypoint, which kornia computes and drops, is not computed, and the pattern is turned
+//! without a rounding call per offset ([`super::brief`]).
+
+use super::brief;
+use super::orb_octree::{self, Candidate};
+use super::orb_pyramid;
+use kornia_image::Image;
+use kornia_imgproc::features::{fast_detect_rows_u8_serial, suppress_direct_standalone};
+use kornia_imgproc::filter::gaussian_blur_u8;
+
+/// Scale between pyramid levels.
+const SCALE_FACTOR: f32 = 1.2;
+/// Pyramid levels.
+const LEVELS: usize = 8;
+/// FAST: contiguous pixels on the circle.
+const FAST_ARC: usize = 9;
+/// FAST threshold, and the lower one tried when a level gives fewer than
+/// [`FEW_CANDIDATES`] candidates (ORB-SLAM's `iniThFAST` and `minThFAST`).
+const FAST_THRESHOLD: f32 = 20.0 / 255.0;
+const FAST_FALLBACK_THRESHOLD: f32 = 7.0 / 255.0;
+const FEW_CANDIDATES: usize = 10;
+/// FAST looks this far inside the level's border.
+const EDGE: usize = 19;
+/// Descriptors are computed for keypoints at least this far inside the border.
+const DESCRIPTOR_BORDER: usize = 20;
+/// Half-size of the disk whose intensity centroid orients a keypoint.
+const ORIENTATION_RADIUS: i32 = 15;
+/// Half-widths of that disk's rows, by distance from the centre row (ORB-SLAM's `umax`,
+/// symmetric about the diagonal).
+const DISK_HALF_WIDTHS: [usize; 16] = [15, 15, 15, 15, 14, 14, 14, 13, 13, 12, 11, 10, 9, 8, 6, 3];
+/// Column offsets `-15..=15` of the disk's widest row.
+const DISK_COLUMNS: [i32; 31] = {
+    let mut columns = [0; 31];
+    let mut i = 0;
+    while i < 31 {
+        columns[i] = i as i32 - ORIENTATION_RADIUS;
+        i += 1;
+    }
+    columns
+};
+
+/// ORB features of an image, index-aligned.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct OrbKeypoints {
+    /// Keypoints `[col, row]`, level-0 pixels.
+    pub keypoints_xy: Vec<[f32; 2]>,
+    /// Orientations, radians, from the column axis towards the row axis.
+    pub orientations: Vec<f32>,
+    /// Rotated BRIEF descriptors.
+    pub descriptors: Vec<[u8; 32]>,
+    /// Pyramid level of each keypoint (0 = full resolution).
+    pub octaves: Vec<u8>,
+}
+
+/// At most about `wanted` ORB features of `image`, levels in order.
+///
+/// kornia's blur splits its rows over rayon's pool; called from a thread outside a pool, each
+/// call would be sent to the pool and waited for, so the whole detection runs as one job of
+/// the current pool (on this thread when it is one of the pool's).
+pub fn detect_and_describe(image: &Image<u8, 1>, wanted: usize) -> OrbKeypoints {
+    rayon::scope(|_| detect_and_describe_here(image, wanted))
+}
+
+fn detect_and_describe_here(image: &Image<u8, 1>, wanted: usize) -> OrbKeypoints {
+    let mut features = OrbKeypoints::default();
+    let budgets = level_budgets(wanted);
+    let base = image.size();
+    let mut level_image: Option<Image<u8, 1>> = None;
+    for (level, budget) in budgets.iter().enumerate() {
+        if level > 0 {
+            let previous = level_image.as_ref().unwrap_or(image);
+            let target = orb_pyramid::level_size(base, SCALE_FACTOR, level);
+            if target == previous.size() || target.width == 0 || target.height == 0 {
+                break;
+            }
+            let Some(next) = orb_pyramid::reduce(previous, target) else {
+                break;
+            };
+            level_image = Some(next);
+        }
+        describe_level(
+            level_image.as_ref().unwrap_or(image),
+            level,
+            *budget,
+            &mut features,
+        );
+    }
+    features
+}
+
+/// The keypoints each level may keep: a geometric share of `wanted` (ratio `1/1.2`), the
+/// rest to the last level.
+fn level_budgets(wanted: usize) -> [usize; LEVELS] {
+    let factor = 1.0f32 / SCALE_FACTOR;
+    let mut share = (wanted as f32) * (1.0 - factor) / (1.0 - factor.powi(LEVELS as i32));
+    let mut budgets = [0usize; LEVELS];
+    let mut sum = 0;
+    for budget in budgets.iter_mut().take(LEVELS - 1) {
+        *budget = share.round().max(0.0) as usize;
+        sum += *budget;
+        share *= factor;
+    }
+    budgets[LEVELS - 1] = wanted.saturating_sub(sum);
+    budgets
+}
+
+/// One level's keypoints (FAST, at most `budget` spread by the quadtree), oriented and
+/// described, appended to `features`.
+fn describe_level(image: &Image<u8, 1>, level: usize, budget: usize, features: &mut OrbKeypoints) {
+    let keypoints = level_keypoints(image, budget);
+    if keypoints.is_empty() {
+        return;
+    }
+    let scale = SCALE_FACTOR.powi(level as i32);
+    let inverse = 1.0 / scale;
+    let Ok(mut smoothed) = Image::from_size_val(image.size(), 0u8) else {
+        return;
+    };
+    if gaussian_blur_u8(image, &mut smoothed, (7, 7), (2.0, 2.0)).is_err() {
+        return;
+    }
+    let (width, height) = (image.width(), image.height());
+    for keypoint in keypoints {
+        // Level-0 coordinates, and back: the descriptor is read at the rounded pixel.
+        let (row, col) = (keypoint.row as f32 * scale, keypoint.col as f32 * scale);
+        let (local_row, local_col) = ((row * inverse).round(), (col * inverse).round());
+        let inside = |x: f32, size: usize| {
+            let x = x as i64;
+            x >= DESCRIPTOR_BORDER as i64 && x + DESCRIPTOR_BORDER as i64 <= size as i64
+        };
+        if !inside(local_row, height) || !inside(local_col, width) {
+            continue;
+        }
+        let angle = orientation(image, keypoint.row, keypoint.col);
+        let pixel = (local_row as usize, local_col as usize);
+        let Some(descriptor) = brief::describe(smoothed.as_slice(), width, pixel, angle) else {
+            continue;
+        };
+        features.keypoints_xy.push([col, row]);
+        features.orientations.push(angle);
+        features.descriptors.push(descriptor);
+        features.octaves.push(level as u8);
+    }
+}
+
+/// FAST candidates of a level (the fallback threshold adds those not within 3 pixels of
+/// one found at the first), the strongest `max(20 · budget, 512)`, spread by the quadtree.
+fn level_keypoints(image: &Image<u8, 1>, budget: usize) -> Vec<Candidate> {
+    let rows = 0..image.height();
+    let mut candidates = fast_detect_rows_u8_serial(image, FAST_THRESHOLD, FAST_ARC, EDGE, rows);
+    if candidates.len() < FEW_CANDIDATES {
+        let fallback = fast_detect_rows_u8_serial(
+            image,
+            FAST_FALLBACK_THRESHOLD,
+            FAST_ARC,
+            EDGE,
+            0..image.height(),
+        );
+        for candidate in fallback {
+            let [r0, c0] = candidate.0;
+            let near = |&([r, c], _): &([usize; 2], f32)| r.abs_diff(r0) <= 3 && c.abs_diff(c0) <= 3;
+            if !candidates.iter().any(near) {
+                candidates.push(candidate);
+            }
+        }
+    }
+    if candidates.is_empty() {
+        return Vec::new();
+    }
+    let strongest = budget.saturating_mul(20).max(512);
+    let candidates: Vec<Candidate> =
+        suppress_direct_standalone(candidates, strongest, image.width(), image.height(), 1)
+            .into_iter()
+            .map(|([row, col], response)| Candidate { row, col, response })
+            .collect();
+    let margin = (EDGE - 3) as i32;
+    orb_octree::distribute(
+        &candidates,
+        (margin, image.width() as i32 - margin),
+        (margin, image.height() as i32 - margin),
+        budget,
+    )
+}
+
+/// The keypoint's orientation: the angle of its intensity centroid over the disk of radius
+/// [`ORIENTATION_RADIUS`], `atan2(m₀₁, m₁₀)` with `m₀₁ = Σ dr · I` and `m₁₀ = Σ dc · I`.
+/// FAST's border keeps the disk inside the image.
+fn orientation(image: &Image<u8, 1>, row: usize, col: usize) -> f32 {
+    let width = image.width();
+    let pixels = image.as_slice();
+    let (mut m01, mut m10) = (0i32, 0i32);
+    for dr in -ORIENTATION_RADIUS..=ORIENTATION_RADIUS {
+        let half = DISK_HALF_WIDTHS[dr.unsigned_abs() as usize];
+        let start = (row as isize + dr as isize) as usize * width + col - half;
+        let line = &pixels[start..=start + 2 * half];
+        let columns = &DISK_COLUMNS[15 - half..=15 + half];
+        let sum: i32 = line.iter().map(|p| i32::from(*p)).sum();
+        let moment: i32 = line.iter().zip(columns).map(|(p, dc)| i32::from(*p) * dc).sum();
+        m01 += dr * sum;
+        m10 += moment;
+    }
+    (m01 as f32).atan2(m10 as f32)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::{Cell, GridGeometry, LocalGrid};
+    use crate::matching::wall_image::wall_image;
+    use kornia_image::ImageSize;
+    use kornia_imgproc::features::OrbDetector;
+    use proptest::prelude::*;
+
+    /// kornia's detector on `image`, in our type.
+    fn kornia(image: &Image<u8, 1>, wanted: usize) -> OrbKeypoints {
+        let detector = OrbDetector {
+            n_keypoints: wanted,
+            ..OrbDetector::default()
+        };
+        let orb = detector.detect_and_extract_u8(image).unwrap();
+        OrbKeypoints {
+            keypoints_xy: orb.keypoints_xy,
+            orientations: orb.orientations,
+            descriptors: orb.descriptors,
+            octaves: orb.octaves,
+        }
+    }
+
+    fn assert_same(ours: &OrbKeypoints, theirs: &OrbKeypoints) {
+        assert_eq!(ours.keypoints_xy, theirs.keypoints_xy);
+        let bits = |angles: &[f32]| angles.iter().map(|a| a.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&ours.orientations), bits(&theirs.orientations));
+        assert_eq!(ours.descriptors, theirs.descriptors);
+        assert_eq!(ours.octaves, theirs.octaves);
+    }
+
+    #[test]
+    fn a_dark_or_tiny_image_has_no_features() {
+        let dark = Image::from_size_val(ImageSize { width: 120, height: 90 }, 0u8).unwrap();
+        assert!(detect_and_describe(&dark, 500).keypoints_xy.is_empty());
+        let tiny = Image::from_size_val(ImageSize { width: 3, height: 2 }, 200u8).unwrap();
+        assert!(detect_and_describe(&tiny, 500).keypoints_xy.is_empty());
+    }
+
+    #[test]
+    fn the_level_budgets_sum_to_the_wanted_count() {
+        for wanted in [100, 500, 2000] {
+            assert_eq!(level_budgets(wanted).iter().sum::<usize>(), wanted);
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+
+        /// Wall images of random walls: kornia's features, keypoint for keypoint.
+        #[test]
+        fn wall_images_give_kornias_features(
+            walls in proptest::collection::vec((0usize..150, 0usize..150, 1usize..60, any::<bool>()), 1..25),
+            wanted in prop_oneof![Just(500usize), 20usize..800],
+        ) {
+            let mut grid = LocalGrid::unknown(GridGeometry::new(0.1, 8.0));
+            for (row, col, length, along_rows) in walls {
+                for step in 0..length {
+                    let (r, c) = if along_rows { (row + step, col) } else { (row, col + step) };
+                    if r < grid.size() && c < grid.size() {
+                        grid.set(r, c, Cell::Occupied);
+                    }
+                }
+            }
+            let image = wall_image(&grid).image;
+            assert_same(&detect_and_describe(&image, wanted), &kornia(&image, wanted));
+        }
+
+        /// Textured images (many FAST corners, so the quadtree splits deeply, and the
+        /// fallback threshold on faint ones): kornia's features.
+        #[test]
+        fn textured_images_give_kornias_features(
+            width in 20usize..160,
+            height in 20usize..160,
+            contrast in prop_oneof![Just(255u32), 6u32..40],
+            seed in any::<u64>(),
+            wanted in 10usize..600,
+        ) {
+            let mut state = seed | 1;
+            let pixels: Vec<u8> = (0..width * height)
+                .map(|_| {
+                    state ^= state << 13;
+                    state ^= state >> 7;
+                    state ^= state << 17;
+                    (100 + (state % u64::from(contrast)) as u32).min(255) as u8
+                })
+                .collect();
+            let image = Image::new(ImageSize { width, height }, pixels).unwrap();
+            let theirs = kornia(&image, wanted);
+            if contrast == 255 && width.min(height) >= 60 {
+                prop_assert!(theirs.keypoints_xy.len() >= wanted.min(50) / 2);
+            }
+            assert_same(&detect_and_describe(&image, wanted), &theirs);
+        }
+    }
+}

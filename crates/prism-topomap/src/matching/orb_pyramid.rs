@@ -1,0 +1,113 @@
+//! The levels of ORB's image pyramid: each the previous one shrunk by bilinear
+//! interpolation in Q14 fixed point, the pixels of kornia-imgproc 0.2's `resize_fast_u8`
+//! byte for byte (checked in the tests below), computed only where the source is lit: a wall
+//! image is mostly dark, and a pixel whose four source pixels are dark is dark.
+
+use kornia_image::{Image, ImageSize};
+
+/// One in Q14 fixed point.
+const Q14: u32 = 1 << 14;
+
+/// Level `level`'s size: `base` scaled by `scale^-level`, rounded (ties to even).
+pub fn level_size(base: ImageSize, scale: f32, level: usize) -> ImageSize {
+    let factor = f64::from(scale).powi(-(level as i32));
+    ImageSize {
+        width: (base.width as f64 * factor).round_ties_even() as usize,
+        height: (base.height as f64 * factor).round_ties_even() as usize,
+    }
+}
+
+/// The bilinear tap of destination index `i` on an axis of `source` pixels shrunk by
+/// `scale = source / destination`: the first of the two source pixels and the second's
+/// weight in Q14, sampling at pixel centres (`(i + ½)·scale − ½`, clamped to the axis).
+fn tap(i: usize, scale: f64, source: usize) -> (usize, u32) {
+    let s = (i as f64 + 0.5) * scale - 0.5;
+    let first = s.floor() as i64;
+    let (first, fraction) = if first < 0 {
+        (0, 0.0)
+    } else if first >= source as i64 - 1 {
+        (source as i64 - 2, 1.0)
+    } else {
+        (first, s - first as f64)
+    };
+    let weight = ((fraction * f64::from(Q14)).round() as u32).min(Q14);
+    (first as usize, weight)
+}
+
+/// `source` resized to `target` (both sides of the source at least 2 pixels), or `None`.
+pub fn reduce(source: &Image<u8, 1>, target: ImageSize) -> Option<Image<u8, 1>> {
+    let (width, height) = (source.width(), source.height());
+    if width < 2 || height < 2 || target.width == 0 || target.height == 0 {
+        return None;
+    }
+    let pixels = source.as_slice();
+    // The lit rows, and the lit columns' span: a destination pixel whose four source pixels
+    // lie in dark rows or outside the span is dark.
+    let mut lit_rows = vec![false; height];
+    let (mut first_lit, mut last_lit) = (width, 0);
+    for (lit, row) in lit_rows.iter_mut().zip(pixels.chunks_exact(width)) {
+        if let Some(first) = row.iter().position(|p| *p != 0) {
+            *lit = true;
+            first_lit = first_lit.min(first);
+            last_lit = last_lit.max(row.iter().rposition(|p| *p != 0).unwrap_or(first));
+        }
+    }
+    let scale_x = width as f64 / target.width as f64;
+    let scale_y = height as f64 / target.height as f64;
+    let columns: Vec<(usize, (usize, u32))> = (0..target.width)
+        .map(|x| (x, tap(x, scale_x, width)))
+        .filter(|(_, (col, _))| col + 1 >= first_lit && *col <= last_lit)
+        .collect();
+    let mut out = vec![0u8; target.width * target.height];
+    for (y, out_row) in out.chunks_exact_mut(target.width).enumerate() {
+        let (row, fy) = tap(y, scale_y, height);
+        if !lit_rows[row] && !lit_rows[row + 1] {
+            continue;
+        }
+        let (top, bottom) = (&pixels[row * width..][..width], &pixels[(row + 1) * width..][..width]);
+        let (fy, fy1) = (u64::from(fy), u64::from(Q14 - fy));
+        for &(x, (col, fx)) in &columns {
+            let (fx, fx1) = (u64::from(fx), u64::from(Q14 - fx));
+            let upper = u64::from(top[col]) * fx1 + u64::from(top[col + 1]) * fx;
+            let lower = u64::from(bottom[col]) * fx1 + u64::from(bottom[col + 1]) * fx;
+            out_row[x] = ((upper * fy1 + lower * fy + (1 << 27)) >> 28) as u8;
+        }
+    }
+    Image::new(target, out).ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use kornia_imgproc::interpolation::InterpolationMode;
+    use kornia_imgproc::resize::resize_fast_u8;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// Random images with dark stretches, shrunk by ORB's factors: kornia's pixels.
+        #[test]
+        fn the_levels_are_kornias(
+            width in 2usize..120,
+            height in 2usize..120,
+            level in 1usize..8,
+            seed in any::<u64>(),
+        ) {
+            let mut state = seed | 1;
+            let pixels: Vec<u8> = (0..width * height)
+                .map(|_| {
+                    state ^= state << 13;
+                    state ^= state >> 7;
+                    state ^= state << 17;
+                    if state % 3 == 0 { (state >> 8) as u8 } else { 0 }
+                })
+                .collect();
+            let source = Image::new(ImageSize { width, height }, pixels).unwrap();
+            let target = level_size(source.size(), 1.2, level);
+            prop_assume!(target.width > 0 && target.height > 0);
+            let mut theirs = Image::from_size_val(target, 0u8).unwrap();
+            resize_fast_u8(&source, &mut theirs, InterpolationMode::Bilinear).unwrap();
+            let ours = reduce(&source, target).unwrap();
+            prop_assert_eq!(ours.as_slice(), theirs.as_slice());
+        }
+    }
+}
