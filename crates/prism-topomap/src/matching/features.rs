@@ -9,8 +9,9 @@
 
 use super::wall_image::{WallImage, bounding_box, lit_pixels};
 use crate::grid::GridGeometry;
+use super::{brief, smoothing};
 use kornia_image::{Image, ImageSize};
-use kornia_imgproc::features::{HarrisResponse, OrbDetector};
+use kornia_imgproc::features::HarrisResponse;
 
 /// A 256-bit BRIEF descriptor.
 pub type BinaryDescriptor = [u8; 32];
@@ -118,46 +119,30 @@ pub fn corner_features(
     features
 }
 
-/// The corners' unsteered BRIEF descriptors, `None` where kornia's extractor drops one (its
-/// border rule). The extractor blurs its whole input, so each group of nearby corners
-/// ([`nearby_groups`]) gets the crop around it, [`Crop::DESCRIPTOR_PAD`] wider: the blur then
-/// covers the corners' neighbourhoods rather than the bounding box of all of them. A
-/// descriptor reads only pixels within that pad of its corner, so every grouping gives the
-/// whole image's descriptors.
+/// The corners' unsteered BRIEF descriptors ([`super::brief`] on the image smoothed as
+/// kornia's extractor smooths it, [`smoothing`], intensities in [0, 1]), `None` within
+/// [`Crop::DESCRIPTOR_PAD`] of the image's border (kornia's border rule). Each group of nearby
+/// corners ([`nearby_groups`]) gets the crop around it, that pad wider, so the blur covers the
+/// corners' neighbourhoods rather than the bounding box of all of them. A descriptor reads
+/// only pixels within that pad of its corner, so every grouping gives the whole image's
+/// descriptors.
 fn corner_descriptors(
     image: &Image<u8, 1>,
     corners: &[(usize, usize)],
 ) -> Vec<Option<BinaryDescriptor>> {
-    let detector = OrbDetector {
-        n_scales: 1,
-        ..OrbDetector::default()
-    };
     let mut descriptors = vec![None; corners.len()];
     for group in nearby_groups(corners, 2 * Crop::DESCRIPTOR_PAD) {
         let members: Vec<(usize, usize)> = group.iter().map(|i| corners[*i]).collect();
         let crop = Crop::around(&members, Crop::DESCRIPTOR_PAD, image.size());
-        let Some(image_f32) = crop.intensities(image) else {
-            continue;
-        };
-        let keypoints: Vec<(f32, f32)> = members
-            .iter()
-            .map(|(row, col)| {
-                (
-                    (row - crop.rows.start) as f32,
-                    (col - crop.cols.start) as f32,
-                )
-            })
-            .collect();
-        let scales = vec![1.0; keypoints.len()];
-        let orientations = vec![0.0; keypoints.len()];
-        let Ok((computed, mask)) = detector.extract(&image_f32, &keypoints, &scales, &orientations)
-        else {
-            continue;
-        };
-        // `extract` returns descriptors only for the keypoints it could compute, in order.
-        let mut next = computed.into_iter();
-        for (index, _) in group.iter().zip(mask).filter(|(_, ok)| *ok) {
-            descriptors[*index] = next.next();
+        let smoothed = crop.smoothed_intensities(image);
+        let (width, height) = (crop.cols.len(), crop.rows.len());
+        let pad = Crop::DESCRIPTOR_PAD;
+        for (index, (row, col)) in group.iter().zip(members) {
+            let (row, col) = (row - crop.rows.start, col - crop.cols.start);
+            if row < pad || col < pad || row + pad > height || col + pad > width {
+                continue;
+            }
+            descriptors[*index] = brief::describe(&smoothed, width, (row, col), 0.0);
         }
     }
     descriptors
@@ -219,13 +204,13 @@ impl Crop {
     /// sum, and the non-maximum suppression's two.
     const HARRIS_PAD: usize = 4;
 
-    /// Pad around the corners for their descriptors. kornia's extractor blurs its whole
-    /// input (7×7, σ = 2) before sampling the BRIEF pattern; the descriptors of the crop are
-    /// those of the whole image, bit for bit: BRIEF samples lie within 13 pixels of their
-    /// keypoint and each blurred sample reads 3 more, so no sample's blur reaches a side cut
-    /// inside the image; the extractor drops keypoints within 20 pixels of its input's
-    /// border, and a cut side lies this far from every corner, while a side at the image
-    /// border is the same border.
+    /// Pad around the corners for their descriptors. The crop is blurred (7×7, σ = 2) before
+    /// the BRIEF pattern is sampled; the descriptors of the crop are those of the whole image,
+    /// bit for bit: BRIEF samples lie within 13 pixels of their keypoint and each blurred
+    /// sample reads 3 more, so no sample's blur reaches a side cut inside the image; keypoints
+    /// within 20 pixels of the border are dropped, as kornia's extractor drops them, and a cut
+    /// side lies this far from every corner, while a side at the image border is the same
+    /// border.
     const DESCRIPTOR_PAD: usize = 20;
 
     /// The bounding box of `pixels` (row, column), `pad` wider on every side within the
@@ -267,9 +252,10 @@ impl Crop {
         Image::<u8, 1>::new(self.size(), self.values(image, |p| p)).ok()
     }
 
-    /// The crop of `image` as intensities in [0, 1], the descriptor extractor's input.
-    fn intensities(&self, image: &Image<u8, 1>) -> Option<Image<f32, 1>> {
-        Image::<f32, 1>::new(self.size(), self.values(image, |p| f32::from(p) / 255.0)).ok()
+    /// The crop of `image` as intensities in [0, 1], smoothed for the descriptors.
+    fn smoothed_intensities(&self, image: &Image<u8, 1>) -> Vec<f32> {
+        let intensities = self.values(image, |p| f32::from(p) / 255.0);
+        smoothing::gaussian_7x7(&intensities, self.cols.len())
     }
 }
 
@@ -315,6 +301,7 @@ mod tests {
     use super::*;
     use crate::grid::{Cell, GridGeometry, LocalGrid};
     use crate::matching::wall_image::wall_image;
+    use kornia_imgproc::features::OrbDetector;
     use proptest::prelude::*;
 
     /// The plain computation: kornia's extractor over the whole wall image.

@@ -26,6 +26,7 @@ pub mod orb_octree;
 pub mod orb_pyramid;
 pub mod refine;
 pub mod rigid_fit;
+pub mod smoothing;
 pub mod wall_image;
 
 use crate::config::{DetectorType, MatcherConfig};
