@@ -240,11 +240,12 @@ impl Crop {
 
     fn values<T>(&self, image: &Image<u8, 1>, value: impl Fn(u8) -> T) -> Vec<T> {
         let width = image.size().width;
-        self.rows
-            .clone()
-            .flat_map(|row| &image.as_slice()[row * width..][self.cols.clone()])
-            .map(|p| value(*p))
-            .collect()
+        let mut values = Vec::with_capacity(self.rows.len() * self.cols.len());
+        for row in self.rows.clone() {
+            let line = &image.as_slice()[row * width..][self.cols.clone()];
+            values.extend(line.iter().map(|p| value(*p)));
+        }
+        values
     }
 
     /// The crop of `image`.

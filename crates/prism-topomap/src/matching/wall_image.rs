@@ -60,34 +60,55 @@ pub fn wall_image(grid: &LocalGrid) -> WallImage {
 }
 
 /// The 3×3 blur of `pixels` (borders replicated), computed only over the lit pixels' bounding
-/// box one pixel wider: every other pixel reads dark pixels only and stays 0.
+/// box one pixel wider: every other pixel reads dark pixels only and stays 0. Each pass adds
+/// the kernel's three terms in order from zero, a tap at a time over a whole row, so the
+/// compiler vectorises it and every pixel gets the sum of the plain per-pixel loop.
 fn separable_blur(pixels: &[u8], width: usize, height: usize) -> Vec<u8> {
     let mut out = vec![0u8; width * height];
     let Some((rows, cols)) = lit_window(pixels, width, height) else {
         return out;
     };
+    let span = cols.len();
+    // Rows outside the window stay 0, as the walls' blur is there.
     let mut horizontal = vec![0f32; width * height];
+    let mut padded = vec![0f32; span + 2];
     for row in rows.clone() {
-        for col in cols.clone() {
-            let mut sum = 0.0;
-            for (k, weight) in BLUR_KERNEL.iter().enumerate() {
-                let c = (col + k).saturating_sub(1).min(width - 1);
-                sum += weight * f32::from(pixels[row * width + c]);
+        let line = &pixels[row * width..][..width];
+        for (k, value) in padded.iter_mut().enumerate() {
+            let col = (cols.start + k).saturating_sub(1).min(width - 1);
+            *value = f32::from(line[col]);
+        }
+        let sums = &mut horizontal[row * width + cols.start..][..span];
+        for (k, weight) in BLUR_KERNEL.iter().enumerate() {
+            for (sum, value) in sums.iter_mut().zip(&padded[k..k + span]) {
+                *sum += weight * value;
             }
-            horizontal[row * width + col] = sum;
         }
     }
+    let mut sums = vec![0f32; span];
     for row in rows {
-        for col in cols.clone() {
-            let mut sum = 0.0;
-            for (k, weight) in BLUR_KERNEL.iter().enumerate() {
-                let r = (row + k).saturating_sub(1).min(height - 1);
-                sum += weight * horizontal[r * width + col];
+        sums.fill(0.0);
+        for (k, weight) in BLUR_KERNEL.iter().enumerate() {
+            let source = (row + k).saturating_sub(1).min(height - 1);
+            let source = &horizontal[source * width + cols.start..][..span];
+            for (sum, value) in sums.iter_mut().zip(source) {
+                *sum += weight * value;
             }
-            out[row * width + col] = sum.round().clamp(0.0, 255.0) as u8;
+        }
+        for (pixel, sum) in out[row * width + cols.start..][..span].iter_mut().zip(&sums) {
+            *pixel = round_to_u8(*sum);
         }
     }
     out
+}
+
+/// `f32::round` (halves away from zero) of `x ≥ 0`, clamped to `0..=255`: the integer part
+/// plus one when the fraction, exact for `x < 2²³`, is at least one half; without the call
+/// that `round` is on CPUs before SSE4.1.
+fn round_to_u8(x: f32) -> u8 {
+    let x = x.clamp(0.0, 255.0);
+    let whole = x as u8;
+    whole + u8::from(x - f32::from(whole) >= 0.5)
 }
 
 /// Rows and columns of the lit pixels' bounding box, one pixel wider within the image.
@@ -151,6 +172,13 @@ mod tests {
     }
 
     proptest! {
+        #[test]
+        fn rounding_is_rounding(x in 0.0f32..256.0) {
+            prop_assert_eq!(round_to_u8(x), x.round().clamp(0.0, 255.0) as u8);
+            let half = (x * 2.0).floor() / 2.0;
+            prop_assert_eq!(round_to_u8(half), half.round().clamp(0.0, 255.0) as u8);
+        }
+
         #[test]
         fn blur_of_the_lit_window_is_the_blur_of_the_image(
             width in 1usize..14,
