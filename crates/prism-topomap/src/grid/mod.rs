@@ -128,12 +128,20 @@ impl LocalGrid {
 
     /// Metric centres (grid frame) of the occupied cells, row-major.
     pub fn wall_points(&self) -> Vec<[f64; 2]> {
+        let Some(window) = self.bounding_window(0, |cell| cell == Cell::Occupied) else {
+            return Vec::new();
+        };
         let geometry = self.geometry;
-        (0..geometry.size)
-            .flat_map(|row| (0..geometry.size).map(move |col| (row, col)))
-            .filter(|&(row, col)| self.get(row, col) == Cell::Occupied)
-            .map(|(row, col)| geometry.centre_of(row, col))
-            .collect()
+        let mut points = Vec::new();
+        for row in window.rows {
+            let line = &self.cells[row * geometry.size..][window.cols.clone()];
+            for (col, cell) in (window.cols.start..).zip(line) {
+                if *cell == Cell::Occupied {
+                    points.push(geometry.centre_of(row, col));
+                }
+            }
+        }
+        points
     }
 
     /// The label at `(row, col)`.
@@ -290,6 +298,11 @@ mod tests {
                 });
                 prop_assert_eq!(grid.bounding_window(margin, keep), expected);
             }
+            let walls: Vec<[f64; 2]> = (0..size * size)
+                .filter(|k| grid.cells[*k] == Cell::Occupied)
+                .map(|k| grid.geometry.centre_of(k / size, k % size))
+                .collect();
+            prop_assert_eq!(grid.wall_points(), walls);
         }
     }
 

@@ -21,6 +21,7 @@ pub mod features;
 pub mod fitness;
 pub mod hamming;
 pub mod hypotheses;
+pub mod nearest_wall;
 pub mod orb;
 pub mod orb_octree;
 pub mod orb_pyramid;

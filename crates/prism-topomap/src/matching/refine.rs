@@ -18,6 +18,7 @@
 //! `n / κ` independent ones. Along a corridor `JᵀJ` is nearly singular in the direction of
 //! the walls, and `Σ` is long in that direction: the match says little about it.
 
+use super::nearest_wall::WallCells;
 use crate::grid::{Cell, LocalGrid};
 use crate::pose::Pose2;
 use crate::uncertainty::{Covariance, invert};
@@ -78,7 +79,8 @@ pub fn refine_with_constraint(
     if walls.len() < MIN_PAIRS {
         return unrefined;
     }
-    let mut normals = NormalCache::new(candidate);
+    let wall_cells = WallCells::of(candidate);
+    let mut normals = NormalCache::new(candidate, &wall_cells);
     let mut estimate = guess;
     let mut constraint = 0.0;
     let mut covariance = None;
@@ -90,7 +92,7 @@ pub fn refine_with_constraint(
             if !seen_from_origin(candidate, q) {
                 continue;
             }
-            let Some((row, col)) = nearest_wall(candidate, q, gate) else {
+            let Some((row, col)) = wall_cells.nearest(q, gate) else {
                 continue;
             };
             let c = candidate.geometry().centre_of(row, col);
@@ -236,28 +238,29 @@ impl NormalEquations {
     }
 }
 
-/// Wall directions of the candidate grid, computed on demand.
+/// Wall directions of the candidate grid, computed on demand, one slot per wall cell.
 struct NormalCache<'a> {
     grid: &'a LocalGrid,
-    cache: std::collections::HashMap<(usize, usize), Option<[f64; 2]>>,
+    walls: &'a WallCells,
+    cache: Vec<Option<Option<[f64; 2]>>>,
 }
 
 impl<'a> NormalCache<'a> {
-    fn new(grid: &'a LocalGrid) -> Self {
+    fn new(grid: &'a LocalGrid, walls: &'a WallCells) -> Self {
         Self {
             grid,
-            cache: std::collections::HashMap::new(),
+            walls,
+            cache: vec![None; walls.len()],
         }
     }
 
-    /// Unit normal of the wall through cell `(row, col)`, if the occupied cells around it are
-    /// line-like.
+    /// Unit normal of the wall through wall cell `(row, col)`, if the occupied cells around
+    /// it are line-like.
     fn normal(&mut self, row: usize, col: usize) -> Option<[f64; 2]> {
-        let grid = self.grid;
-        *self
-            .cache
-            .entry((row, col))
-            .or_insert_with(|| wall_normal(grid, row, col))
+        let Some(slot) = self.walls.index(row, col).and_then(|i| self.cache.get_mut(i)) else {
+            return wall_normal(self.grid, row, col);
+        };
+        *slot.get_or_insert_with(|| wall_normal(self.grid, row, col))
     }
 }
 
@@ -322,25 +325,3 @@ fn seen_from_origin(grid: &LocalGrid, point: [f64; 2]) -> bool {
         .is_known()
 }
 
-/// The nearest occupied cell within `gate` metres of `point`, if any.
-fn nearest_wall(grid: &LocalGrid, point: [f64; 2], gate: f64) -> Option<(usize, usize)> {
-    let geometry = grid.geometry();
-    let (row, col) = geometry.cell_of(point)?;
-    let reach = (gate / geometry.resolution).ceil() as usize;
-    let size = grid.size();
-    let mut best: Option<((usize, usize), f64)> = None;
-    let gate_squared = gate * gate;
-    for r in row.saturating_sub(reach)..=(row + reach).min(size - 1) {
-        for c in col.saturating_sub(reach)..=(col + reach).min(size - 1) {
-            if grid.get(r, c) != Cell::Occupied {
-                continue;
-            }
-            let centre = geometry.centre_of(r, c);
-            let d = (centre[0] - point[0]).powi(2) + (centre[1] - point[1]).powi(2);
-            if d <= gate_squared && best.is_none_or(|(_, b)| d < b) {
-                best = Some(((r, c), d));
-            }
-        }
-    }
-    best.map(|(cell, _)| cell)
-}

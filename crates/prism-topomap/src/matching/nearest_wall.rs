@@ -1,0 +1,187 @@
+//! The nearest wall cell to a point, for the dense refinement ([`super::refine`]): the grid's
+//! occupied cells as one bit per cell, row by row over the window that holds them, so the
+//! search square around a point visits only its wall cells, in the order of a cell-by-cell
+//! scan (rows, then columns, ascending), and finds the same cell.
+
+use crate::grid::{Cell, GridGeometry, LocalGrid, Window};
+
+/// The occupied cells of a grid.
+pub struct WallCells {
+    geometry: GridGeometry,
+    /// The rows and columns that hold every wall cell.
+    window: Window,
+    /// Words of a row of `bits`.
+    words: usize,
+    /// Bit `c` of row `r`: cell `(window.rows.start + r, window.cols.start + c)` is a wall.
+    bits: Vec<u64>,
+    /// Wall cells before each word of `bits`: a wall's index is its rank in scan order.
+    before: Vec<u32>,
+}
+
+impl WallCells {
+    /// The wall cells of `grid`.
+    pub fn of(grid: &LocalGrid) -> Self {
+        let geometry = grid.geometry();
+        let window = grid
+            .bounding_window(0, |cell| cell == Cell::Occupied)
+            .unwrap_or(Window { rows: 0..0, cols: 0..0 });
+        let words = window.cols.len().div_ceil(64);
+        let mut bits = vec![0u64; words * window.rows.len()];
+        let size = grid.size();
+        for (r, row) in window.rows.clone().enumerate() {
+            let line = &grid.cells()[row * size..][window.cols.clone()];
+            for (c, cell) in line.iter().enumerate() {
+                if *cell == Cell::Occupied {
+                    bits[r * words + c / 64] |= 1 << (c % 64);
+                }
+            }
+        }
+        let before = bits
+            .iter()
+            .scan(0u32, |count, word| {
+                let here = *count;
+                *count += word.count_ones();
+                Some(here)
+            })
+            .collect();
+        Self {
+            geometry,
+            window,
+            words,
+            bits,
+            before,
+        }
+    }
+
+    /// How many wall cells there are.
+    pub fn len(&self) -> usize {
+        self.bits.iter().map(|w| w.count_ones() as usize).sum()
+    }
+
+    /// True when the grid has no wall.
+    pub fn is_empty(&self) -> bool {
+        self.bits.iter().all(|w| *w == 0)
+    }
+
+    /// The index of wall cell `(row, col)` (its rank in scan order), `None` if it is no wall.
+    pub fn index(&self, row: usize, col: usize) -> Option<usize> {
+        if !self.window.rows.contains(&row) || !self.window.cols.contains(&col) {
+            return None;
+        }
+        let c = col - self.window.cols.start;
+        let word = (row - self.window.rows.start) * self.words + c / 64;
+        let bit = 1u64 << (c % 64);
+        (self.bits[word] & bit != 0)
+            .then(|| (self.before[word] + (self.bits[word] & (bit - 1)).count_ones()) as usize)
+    }
+
+    /// The wall cells of grid row `row` with columns in `cols` (inclusive), ascending.
+    fn in_row(&self, row: usize, cols: (usize, usize)) -> impl Iterator<Item = usize> + '_ {
+        let start = self.window.cols.start;
+        let (first, last) = (cols.0.max(start), cols.1.min(self.window.cols.end.saturating_sub(1)));
+        let line = if self.window.rows.contains(&row) && first <= last {
+            let r = row - self.window.rows.start;
+            &self.bits[r * self.words..(r + 1) * self.words]
+        } else {
+            &[][..]
+        };
+        let (low, high) = (first.saturating_sub(start), last.saturating_sub(start));
+        (low / 64..=high / 64)
+            .filter(move |_| !line.is_empty())
+            .flat_map(move |w| {
+                let mut word = line[w];
+                if w == low / 64 {
+                    word &= u64::MAX << (low % 64);
+                }
+                if w == high / 64 {
+                    word &= u64::MAX >> (63 - high % 64);
+                }
+                std::iter::from_fn(move || {
+                    (word != 0).then(|| {
+                        let bit = word.trailing_zeros() as usize;
+                        word &= word - 1;
+                        start + w * 64 + bit
+                    })
+                })
+            })
+    }
+
+    /// The nearest wall cell within `gate` metres of `point` (squared distance between the
+    /// point and the cell's centre; the first in scan order among equally near ones), if any.
+    pub fn nearest(&self, point: [f64; 2], gate: f64) -> Option<(usize, usize)> {
+        let (row, col) = self.geometry.cell_of(point)?;
+        let reach = (gate / self.geometry.resolution).ceil() as usize;
+        let last = self.geometry.size - 1;
+        let cols = (col.saturating_sub(reach), (col + reach).min(last));
+        let gate_squared = gate * gate;
+        let mut best: Option<((usize, usize), f64)> = None;
+        for r in row.saturating_sub(reach)..=(row + reach).min(last) {
+            for c in self.in_row(r, cols) {
+                let centre = self.geometry.centre_of(r, c);
+                let d = (centre[0] - point[0]).powi(2) + (centre[1] - point[1]).powi(2);
+                if d <= gate_squared && best.is_none_or(|(_, b)| d < b) {
+                    best = Some(((r, c), d));
+                }
+            }
+        }
+        best.map(|(cell, _)| cell)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// The plain search: every cell of the square around the point.
+    fn nearest_by_scan(grid: &LocalGrid, point: [f64; 2], gate: f64) -> Option<(usize, usize)> {
+        let geometry = grid.geometry();
+        let (row, col) = geometry.cell_of(point)?;
+        let reach = (gate / geometry.resolution).ceil() as usize;
+        let size = grid.size();
+        let mut best: Option<((usize, usize), f64)> = None;
+        for r in row.saturating_sub(reach)..=(row + reach).min(size - 1) {
+            for c in col.saturating_sub(reach)..=(col + reach).min(size - 1) {
+                if grid.get(r, c) != Cell::Occupied {
+                    continue;
+                }
+                let centre = geometry.centre_of(r, c);
+                let d = (centre[0] - point[0]).powi(2) + (centre[1] - point[1]).powi(2);
+                if d <= gate * gate && best.is_none_or(|(_, b)| d < b) {
+                    best = Some(((r, c), d));
+                }
+            }
+        }
+        best.map(|(cell, _)| cell)
+    }
+
+    proptest! {
+        /// Random walls (up to the grid's border, across word boundaries) and points: the
+        /// cell of the plain search.
+        #[test]
+        fn the_nearest_wall_is_that_of_the_plain_search(
+            walls in proptest::collection::vec((0usize..160, 0usize..160), 0..300),
+            points in proptest::collection::vec((-8.5f64..8.5, -8.5f64..8.5), 1..40),
+            gate in prop_oneof![Just(0.15), Just(0.5), 0.05f64..1.5],
+        ) {
+            let mut grid = LocalGrid::unknown(GridGeometry::new(0.1, 8.0));
+            for (row, col) in walls {
+                if row < grid.size() && col < grid.size() {
+                    grid.set(row, col, Cell::Occupied);
+                }
+            }
+            let cells = WallCells::of(&grid);
+            for (x, y) in points {
+                prop_assert_eq!(cells.nearest([x, y], gate), nearest_by_scan(&grid, [x, y], gate));
+            }
+            // The indices number the walls in scan order.
+            let size = grid.size();
+            let indices: Vec<Option<usize>> = (0..size * size)
+                .map(|k| cells.index(k / size, k % size))
+                .collect();
+            let walls: Vec<usize> = indices.iter().flatten().copied().collect();
+            prop_assert_eq!(walls, (0..cells.len()).collect::<Vec<_>>());
+            prop_assert_eq!(cells.len(), grid.count(Cell::Occupied));
+        }
+    }
+}
