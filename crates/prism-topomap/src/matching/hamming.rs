@@ -90,6 +90,29 @@ pub fn nearest_among(row: &[u32], excluded: &[u32]) -> Option<u32> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// Whichever instructions the CPU has, the keys are the plain bit counts.
+        #[test]
+        fn keys_are_the_plain_bit_counts(
+            query in proptest::array::uniform32(any::<u8>()),
+            others in proptest::collection::vec(proptest::array::uniform32(any::<u8>()), 0..9),
+        ) {
+            let mut row = Vec::new();
+            fill_row(&query, &others, &mut row);
+            let plain: Vec<u32> = others
+                .iter()
+                .enumerate()
+                .map(|(j, other)| {
+                    let bits: u32 = query.iter().zip(other).map(|(a, b)| (a ^ b).count_ones()).sum();
+                    (bits << INDEX_BITS) | j as u32
+                })
+                .collect();
+            prop_assert_eq!(row, plain);
+        }
+    }
+
 
     fn descriptor(ones: usize) -> BinaryDescriptor {
         let mut d = [0u8; 32];
