@@ -1,9 +1,12 @@
-//! Feature detection on wall images, wrapped behind our own types so that the detector crate
-//! (kornia-imgproc 0.2) can change without touching the matcher.
+//! Feature detection on wall images, behind our own types so that the detector crate
+//! (kornia-imgproc 0.2, whose FAST, Harris response and blur are used) can change without
+//! touching the matcher.
 //!
-//! - ORB (oriented FAST + rotated BRIEF, 8-level pyramid) for matching without a guess.
-//! - Harris corners, non-maximum suppressed, with **unsteered** BRIEF descriptors for matching
-//!   with an initial guess (the grids are pre-aligned, so orientation would only add noise).
+//! - ORB (oriented FAST + rotated BRIEF, 8-level pyramid, [`super::orb`]) for matching without
+//!   a guess.
+//! - Harris corners, non-maximum suppressed, with **unsteered** BRIEF descriptors
+//!   ([`super::brief`]) for matching with an initial guess (the grids are pre-aligned, so
+//!   orientation would only add noise).
 //!
 //! Keypoints are returned as metric points of the grid frame.
 

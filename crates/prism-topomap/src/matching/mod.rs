@@ -28,6 +28,8 @@ pub mod orb_pyramid;
 pub mod refine;
 pub mod rigid_fit;
 pub mod smoothing;
+#[cfg(test)]
+mod test_pixels;
 pub mod wall_image;
 
 use crate::config::{DetectorType, MatcherConfig};

@@ -215,6 +215,7 @@ fn orientation(image: &Image<u8, 1>, row: usize, col: usize) -> f32 {
 mod tests {
     use super::*;
     use crate::grid::{Cell, GridGeometry, LocalGrid};
+    use crate::matching::test_pixels::random_words;
     use crate::matching::wall_image::wall_image;
     use kornia_image::ImageSize;
     use kornia_imgproc::features::OrbDetector;
@@ -290,14 +291,8 @@ mod tests {
             seed in any::<u64>(),
             wanted in 10usize..600,
         ) {
-            let mut state = seed | 1;
-            let pixels: Vec<u8> = (0..width * height)
-                .map(|_| {
-                    state ^= state << 13;
-                    state ^= state >> 7;
-                    state ^= state << 17;
-                    (100 + (state % u64::from(contrast)) as u32).min(255) as u8
-                })
+            let pixels: Vec<u8> = random_words(seed, width * height)
+                .map(|word| (100 + (word % u64::from(contrast)) as u32).min(255) as u8)
                 .collect();
             let image = Image::new(ImageSize { width, height }, pixels).unwrap();
             let theirs = kornia(&image, wanted);

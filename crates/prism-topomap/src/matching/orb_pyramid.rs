@@ -79,6 +79,7 @@ pub fn reduce(source: &Image<u8, 1>, target: ImageSize) -> Option<Image<u8, 1>> 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::matching::test_pixels::random_words;
     use kornia_imgproc::interpolation::InterpolationMode;
     use kornia_imgproc::resize::resize_fast_u8;
     use proptest::prelude::*;
@@ -92,14 +93,8 @@ mod tests {
             level in 1usize..8,
             seed in any::<u64>(),
         ) {
-            let mut state = seed | 1;
-            let pixels: Vec<u8> = (0..width * height)
-                .map(|_| {
-                    state ^= state << 13;
-                    state ^= state >> 7;
-                    state ^= state << 17;
-                    if state % 3 == 0 { (state >> 8) as u8 } else { 0 }
-                })
+            let pixels: Vec<u8> = random_words(seed, width * height)
+                .map(|word| if word % 3 == 0 { (word >> 8) as u8 } else { 0 })
                 .collect();
             let source = Image::new(ImageSize { width, height }, pixels).unwrap();
             let target = level_size(source.size(), 1.2, level);

@@ -49,6 +49,7 @@ pub fn gaussian_7x7(image: &[f32], width: usize) -> Vec<f32> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::matching::test_pixels::random_words;
     use kornia_image::{Image, ImageSize};
     use kornia_imgproc::filter::gaussian_blur;
     use proptest::prelude::*;
@@ -61,14 +62,8 @@ mod tests {
             height in 1usize..60,
             seed in any::<u64>(),
         ) {
-            let mut state = seed | 1;
-            let pixels: Vec<f32> = (0..width * height)
-                .map(|_| {
-                    state ^= state << 13;
-                    state ^= state >> 7;
-                    state ^= state << 17;
-                    if state % 3 == 0 { f32::from((state >> 8) as u8) / 255.0 } else { 0.0 }
-                })
+            let pixels: Vec<f32> = random_words(seed, width * height)
+                .map(|word| if word % 3 == 0 { f32::from((word >> 8) as u8) / 255.0 } else { 0.0 })
                 .collect();
             let size = ImageSize { width, height };
             let image = Image::<f32, 1>::new(size, pixels.clone()).unwrap();
