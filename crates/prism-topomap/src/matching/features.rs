@@ -11,8 +11,8 @@
 //! Keypoints are returned as metric points of the grid frame.
 
 use super::wall_image::{WallImage, bounding_box, lit_pixels};
-use crate::grid::GridGeometry;
 use super::{brief, smoothing};
+use crate::grid::GridGeometry;
 use kornia_image::{Image, ImageSize};
 use kornia_imgproc::features::HarrisResponse;
 

@@ -113,7 +113,6 @@ mod tests {
         }
     }
 
-
     fn descriptor(ones: usize) -> BinaryDescriptor {
         let mut d = [0u8; 32];
         for bit in 0..ones {

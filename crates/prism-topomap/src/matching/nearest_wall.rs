@@ -24,7 +24,10 @@ impl WallCells {
         let geometry = grid.geometry();
         let window = grid
             .bounding_window(0, |cell| cell == Cell::Occupied)
-            .unwrap_or(Window { rows: 0..0, cols: 0..0 });
+            .unwrap_or(Window {
+                rows: 0..0,
+                cols: 0..0,
+            });
         let words = window.cols.len().div_ceil(64);
         let mut bits = vec![0u64; words * window.rows.len()];
         let size = grid.size();
@@ -78,7 +81,10 @@ impl WallCells {
     /// The wall cells of grid row `row` with columns in `cols` (inclusive), ascending.
     fn in_row(&self, row: usize, cols: (usize, usize)) -> impl Iterator<Item = usize> + '_ {
         let start = self.window.cols.start;
-        let (first, last) = (cols.0.max(start), cols.1.min(self.window.cols.end.saturating_sub(1)));
+        let (first, last) = (
+            cols.0.max(start),
+            cols.1.min(self.window.cols.end.saturating_sub(1)),
+        );
         let line = if self.window.rows.contains(&row) && first <= last {
             let r = row - self.window.rows.start;
             &self.bits[r * self.words..(r + 1) * self.words]

@@ -167,7 +167,8 @@ fn level_keypoints(image: &Image<u8, 1>, budget: usize) -> Vec<Candidate> {
         );
         for candidate in fallback {
             let [r0, c0] = candidate.0;
-            let near = |&([r, c], _): &([usize; 2], f32)| r.abs_diff(r0) <= 3 && c.abs_diff(c0) <= 3;
+            let near =
+                |&([r, c], _): &([usize; 2], f32)| r.abs_diff(r0) <= 3 && c.abs_diff(c0) <= 3;
             if !candidates.iter().any(near) {
                 candidates.push(candidate);
             }
@@ -204,7 +205,11 @@ fn orientation(image: &Image<u8, 1>, row: usize, col: usize) -> f32 {
         let line = &pixels[start..=start + 2 * half];
         let columns = &DISK_COLUMNS[15 - half..=15 + half];
         let sum: i32 = line.iter().map(|p| i32::from(*p)).sum();
-        let moment: i32 = line.iter().zip(columns).map(|(p, dc)| i32::from(*p) * dc).sum();
+        let moment: i32 = line
+            .iter()
+            .zip(columns)
+            .map(|(p, dc)| i32::from(*p) * dc)
+            .sum();
         m01 += dr * sum;
         m10 += moment;
     }
@@ -246,9 +251,23 @@ mod tests {
 
     #[test]
     fn a_dark_or_tiny_image_has_no_features() {
-        let dark = Image::from_size_val(ImageSize { width: 120, height: 90 }, 0u8).unwrap();
+        let dark = Image::from_size_val(
+            ImageSize {
+                width: 120,
+                height: 90,
+            },
+            0u8,
+        )
+        .unwrap();
         assert!(detect_and_describe(&dark, 500).keypoints_xy.is_empty());
-        let tiny = Image::from_size_val(ImageSize { width: 3, height: 2 }, 200u8).unwrap();
+        let tiny = Image::from_size_val(
+            ImageSize {
+                width: 3,
+                height: 2,
+            },
+            200u8,
+        )
+        .unwrap();
         assert!(detect_and_describe(&tiny, 500).keypoints_xy.is_empty());
     }
 

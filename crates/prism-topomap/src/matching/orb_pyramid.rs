@@ -64,7 +64,10 @@ pub fn reduce(source: &Image<u8, 1>, target: ImageSize) -> Option<Image<u8, 1>> 
         if !lit_rows[row] && !lit_rows[row + 1] {
             continue;
         }
-        let (top, bottom) = (&pixels[row * width..][..width], &pixels[(row + 1) * width..][..width]);
+        let (top, bottom) = (
+            &pixels[row * width..][..width],
+            &pixels[(row + 1) * width..][..width],
+        );
         let (fy, fy1) = (u64::from(fy), u64::from(Q14 - fy));
         for &(x, (col, fx)) in &columns {
             let (fx, fx1) = (u64::from(fx), u64::from(Q14 - fx));

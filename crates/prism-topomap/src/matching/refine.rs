@@ -257,7 +257,11 @@ impl<'a> NormalCache<'a> {
     /// Unit normal of the wall through wall cell `(row, col)`, if the occupied cells around
     /// it are line-like.
     fn normal(&mut self, row: usize, col: usize) -> Option<[f64; 2]> {
-        let Some(slot) = self.walls.index(row, col).and_then(|i| self.cache.get_mut(i)) else {
+        let Some(slot) = self
+            .walls
+            .index(row, col)
+            .and_then(|i| self.cache.get_mut(i))
+        else {
             return wall_normal(self.grid, row, col);
         };
         *slot.get_or_insert_with(|| wall_normal(self.grid, row, col))
@@ -324,4 +328,3 @@ fn seen_from_origin(grid: &LocalGrid, point: [f64; 2]) -> bool {
     grid.at_point([point[0] * shrink, point[1] * shrink])
         .is_known()
 }
-

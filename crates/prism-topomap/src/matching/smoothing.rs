@@ -23,7 +23,10 @@ pub fn gaussian_7x7(image: &[f32], width: usize) -> Vec<f32> {
     let height = image.len() / width.max(1);
     let mut along_rows = vec![0.0f32; image.len()];
     let mut padded = vec![0.0f32; width + 2 * RADIUS];
-    for (row, out) in image.chunks_exact(width).zip(along_rows.chunks_exact_mut(width)) {
+    for (row, out) in image
+        .chunks_exact(width)
+        .zip(along_rows.chunks_exact_mut(width))
+    {
         padded[RADIUS..RADIUS + width].copy_from_slice(row);
         for (k, weight) in kernel.iter().enumerate() {
             for (sum, value) in out.iter_mut().zip(&padded[k..k + width]) {

@@ -95,7 +95,10 @@ fn separable_blur(pixels: &[u8], width: usize, height: usize) -> Vec<u8> {
                 *sum += weight * value;
             }
         }
-        for (pixel, sum) in out[row * width + cols.start..][..span].iter_mut().zip(&sums) {
+        for (pixel, sum) in out[row * width + cols.start..][..span]
+            .iter_mut()
+            .zip(&sums)
+        {
             *pixel = round_to_u8(*sum);
         }
     }
