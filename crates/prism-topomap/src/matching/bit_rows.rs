@@ -35,8 +35,19 @@ impl BitRows {
         }
     }
 
-    fn row(&self, row: usize) -> &[u64] {
+    /// The words of row `row`.
+    pub fn row(&self, row: usize) -> &[u64] {
         &self.bits[row * self.words..(row + 1) * self.words]
+    }
+
+    /// Every row's words, row after row.
+    pub fn words(&self) -> &[u64] {
+        &self.bits
+    }
+
+    /// Words in a row.
+    pub fn words_per_row(&self) -> usize {
+        self.words
     }
 
     /// The binary dilation by a `(2·radius + 1)²` square (cells outside the mask count as

@@ -3,6 +3,7 @@
 //! search square around a point visits only its wall cells, in the order of a cell-by-cell
 //! scan (rows, then columns, ascending), and finds the same cell.
 
+use super::bit_rows::{BitRows, LabelMasks};
 use crate::grid::{Cell, GridGeometry, LocalGrid, Window};
 
 /// The occupied cells of a grid.
@@ -10,60 +11,51 @@ pub struct WallCells {
     geometry: GridGeometry,
     /// The rows and columns that hold every wall cell.
     window: Window,
-    /// Words of a row of `bits`.
-    words: usize,
-    /// Bit `c` of row `r`: cell `(window.rows.start + r, window.cols.start + c)` is a wall.
-    bits: Vec<u64>,
-    /// Wall cells before each word of `bits`: a wall's index is its rank in scan order.
+    /// The walls of `window`, a bit per cell.
+    walls: BitRows,
+    /// Wall cells before each word of `walls`: a wall's index is its rank in scan order.
     before: Vec<u32>,
+    /// How many wall cells there are.
+    count: usize,
 }
 
 impl WallCells {
     /// The wall cells of `grid`.
     pub fn of(grid: &LocalGrid) -> Self {
-        let geometry = grid.geometry();
         let window = grid
             .bounding_window(0, |cell| cell == Cell::Occupied)
             .unwrap_or(Window {
                 rows: 0..0,
                 cols: 0..0,
             });
-        let words = window.cols.len().div_ceil(64);
-        let mut bits = vec![0u64; words * window.rows.len()];
-        let size = grid.size();
-        for (r, row) in window.rows.clone().enumerate() {
-            let line = &grid.cells()[row * size..][window.cols.clone()];
-            for (c, cell) in line.iter().enumerate() {
-                if *cell == Cell::Occupied {
-                    bits[r * words + c / 64] |= 1 << (c % 64);
-                }
-            }
-        }
-        let before = bits
+        let walls = LabelMasks::of(grid, &window).walls;
+        let mut count = 0;
+        let before = walls
+            .words()
             .iter()
-            .scan(0u32, |count, word| {
-                let here = *count;
-                *count += word.count_ones();
-                Some(here)
+            .map(|word| {
+                let here = count;
+                count += word.count_ones();
+                here
             })
             .collect();
         Self {
-            geometry,
+            geometry: grid.geometry(),
             window,
-            words,
-            bits,
+            walls,
             before,
+            count: count as usize,
         }
     }
 
     /// How many wall cells there are.
     pub fn len(&self) -> usize {
-        self.bits.iter().map(|w| w.count_ones() as usize).sum()
+        self.count
     }
 
     /// True when the grid has no wall.
     pub fn is_empty(&self) -> bool {
-        self.bits.iter().all(|w| *w == 0)
+        self.count == 0
     }
 
     /// The index of wall cell `(row, col)` (its rank in scan order), `None` if it is no wall.
@@ -72,44 +64,40 @@ impl WallCells {
             return None;
         }
         let c = col - self.window.cols.start;
-        let word = (row - self.window.rows.start) * self.words + c / 64;
+        let word = (row - self.window.rows.start) * self.walls.words_per_row() + c / 64;
+        let bits = self.walls.words()[word];
         let bit = 1u64 << (c % 64);
-        (self.bits[word] & bit != 0)
-            .then(|| (self.before[word] + (self.bits[word] & (bit - 1)).count_ones()) as usize)
+        (bits & bit != 0).then(|| (self.before[word] + (bits & (bit - 1)).count_ones()) as usize)
     }
 
     /// The wall cells of grid row `row` with columns in `cols` (inclusive), ascending.
     fn in_row(&self, row: usize, cols: (usize, usize)) -> impl Iterator<Item = usize> + '_ {
         let start = self.window.cols.start;
-        let (first, last) = (
-            cols.0.max(start),
-            cols.1.min(self.window.cols.end.saturating_sub(1)),
-        );
+        let first = cols.0.max(start);
+        let last = cols.1.min(self.window.cols.end.saturating_sub(1));
         let line = if self.window.rows.contains(&row) && first <= last {
-            let r = row - self.window.rows.start;
-            &self.bits[r * self.words..(r + 1) * self.words]
+            self.walls.row(row - self.window.rows.start)
         } else {
-            &[][..]
+            &[]
         };
         let (low, high) = (first.saturating_sub(start), last.saturating_sub(start));
-        (low / 64..=high / 64)
-            .filter(move |_| !line.is_empty())
-            .flat_map(move |w| {
-                let mut word = line[w];
-                if w == low / 64 {
-                    word &= u64::MAX << (low % 64);
-                }
-                if w == high / 64 {
-                    word &= u64::MAX >> (63 - high % 64);
-                }
-                std::iter::from_fn(move || {
-                    (word != 0).then(|| {
-                        let bit = word.trailing_zeros() as usize;
-                        word &= word - 1;
-                        start + w * 64 + bit
-                    })
+        // An empty `line` (a row without walls in reach) yields no word.
+        let words = (low / 64..=high / 64).filter_map(|w| Some((w, *line.get(w)?)));
+        words.flat_map(move |(w, mut word)| {
+            if w == low / 64 {
+                word &= u64::MAX << (low % 64);
+            }
+            if w == high / 64 {
+                word &= u64::MAX >> (63 - high % 64);
+            }
+            std::iter::from_fn(move || {
+                (word != 0).then(|| {
+                    let bit = word.trailing_zeros() as usize;
+                    word &= word - 1;
+                    start + w * 64 + bit
                 })
             })
+        })
     }
 
     /// The nearest wall cell within `gate` metres of `point` (squared distance between the

@@ -155,17 +155,11 @@ fn describe_level(image: &Image<u8, 1>, level: usize, budget: usize, features: &
 /// FAST candidates of a level (the fallback threshold adds those not within 3 pixels of
 /// one found at the first), the strongest `max(20 · budget, 512)`, spread by the quadtree.
 fn level_keypoints(image: &Image<u8, 1>, budget: usize) -> Vec<Candidate> {
-    let rows = 0..image.height();
-    let mut candidates = fast_detect_rows_u8_serial(image, FAST_THRESHOLD, FAST_ARC, EDGE, rows);
+    let fast =
+        |threshold| fast_detect_rows_u8_serial(image, threshold, FAST_ARC, EDGE, 0..image.height());
+    let mut candidates = fast(FAST_THRESHOLD);
     if candidates.len() < FEW_CANDIDATES {
-        let fallback = fast_detect_rows_u8_serial(
-            image,
-            FAST_FALLBACK_THRESHOLD,
-            FAST_ARC,
-            EDGE,
-            0..image.height(),
-        );
-        for candidate in fallback {
+        for candidate in fast(FAST_FALLBACK_THRESHOLD) {
             let [r0, c0] = candidate.0;
             let near =
                 |&([r, c], _): &([usize; 2], f32)| r.abs_diff(r0) <= 3 && c.abs_diff(c0) <= 3;
@@ -203,7 +197,8 @@ fn orientation(image: &Image<u8, 1>, row: usize, col: usize) -> f32 {
         let half = DISK_HALF_WIDTHS[dr.unsigned_abs() as usize];
         let start = (row as isize + dr as isize) as usize * width + col - half;
         let line = &pixels[start..=start + 2 * half];
-        let columns = &DISK_COLUMNS[15 - half..=15 + half];
+        let centre = ORIENTATION_RADIUS as usize;
+        let columns = &DISK_COLUMNS[centre - half..=centre + half];
         let sum: i32 = line.iter().map(|p| i32::from(*p)).sum();
         let moment: i32 = line
             .iter()
