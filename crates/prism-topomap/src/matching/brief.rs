@@ -291,9 +291,10 @@ const fn axis(k: usize) -> [f32; 256] {
 }
 const AXES: [[f32; 256]; 4] = [axis(0), axis(1), axis(2), axis(3)];
 
-/// How far a point of the turned pattern can lie from the keypoint along a row or a column:
-/// `|p| ≤ 13` on both axes, so at most `13·√2` once turned.
-pub const REACH: usize = 19;
+/// Keypoints nearer the image's border than this have no descriptor: kornia's rule, which
+/// also keeps every point of the turned pattern inside the image (`|p| ≤ 13` on both axes,
+/// so at most `13·√2` from the keypoint once turned).
+pub const BORDER: usize = 20;
 
 /// The pattern's points turned by `angle` (radians, kornia's convention) as flat index
 /// offsets in an image `width` pixels wide: row `sin θ · p₀ + cos θ · p₁`, column
@@ -316,7 +317,7 @@ fn turned_offsets(angle: f32, width: usize) -> ([i32; 256], [i32; 256]) {
 
 /// The descriptor of the keypoint at pixel `(row, col)` of `smoothed` (row-major, `width`
 /// pixels a row) with the pattern turned by `angle` (0 for upright corners), or `None` when
-/// the keypoint lies within [`REACH`] of the border.
+/// the keypoint lies within [`BORDER`] of the border.
 pub fn describe<T: PartialOrd + Copy>(
     smoothed: &[T],
     width: usize,
@@ -324,7 +325,7 @@ pub fn describe<T: PartialOrd + Copy>(
     angle: f32,
 ) -> Option<[u8; 32]> {
     let height = smoothed.len() / width.max(1);
-    if row < REACH || col < REACH || row + REACH >= height || col + REACH >= width {
+    if row < BORDER || col < BORDER || row + BORDER > height || col + BORDER > width {
         return None;
     }
     let centre = row * width + col;

@@ -124,7 +124,7 @@ pub fn corner_features(
 
 /// The corners' unsteered BRIEF descriptors ([`super::brief`] on the image smoothed as
 /// kornia's extractor smooths it, [`smoothing`], intensities in [0, 1]), `None` within
-/// [`Crop::DESCRIPTOR_PAD`] of the image's border (kornia's border rule). Each group of nearby
+/// [`brief::BORDER`] of the image's border (kornia's border rule). Each group of nearby
 /// corners ([`nearby_groups`]) gets the crop around it, that pad wider, so the blur covers the
 /// corners' neighbourhoods rather than the bounding box of all of them. A descriptor reads
 /// only pixels within that pad of its corner, so every grouping gives the whole image's
@@ -138,14 +138,9 @@ fn corner_descriptors(
         let members: Vec<(usize, usize)> = group.iter().map(|i| corners[*i]).collect();
         let crop = Crop::around(&members, Crop::DESCRIPTOR_PAD, image.size());
         let smoothed = crop.smoothed_intensities(image);
-        let (width, height) = (crop.cols.len(), crop.rows.len());
-        let pad = Crop::DESCRIPTOR_PAD;
         for (index, (row, col)) in group.iter().zip(members) {
-            let (row, col) = (row - crop.rows.start, col - crop.cols.start);
-            if row < pad || col < pad || row + pad > height || col + pad > width {
-                continue;
-            }
-            descriptors[*index] = brief::describe(&smoothed, width, (row, col), 0.0);
+            let pixel = (row - crop.rows.start, col - crop.cols.start);
+            descriptors[*index] = brief::describe(&smoothed, crop.cols.len(), pixel, 0.0);
         }
     }
     descriptors
@@ -211,10 +206,10 @@ impl Crop {
     /// the BRIEF pattern is sampled; the descriptors of the crop are those of the whole image,
     /// bit for bit: BRIEF samples lie within 13 pixels of their keypoint and each blurred
     /// sample reads 3 more, so no sample's blur reaches a side cut inside the image; keypoints
-    /// within 20 pixels of the border are dropped, as kornia's extractor drops them, and a cut
-    /// side lies this far from every corner, while a side at the image border is the same
-    /// border.
-    const DESCRIPTOR_PAD: usize = 20;
+    /// within [`brief::BORDER`] of the border are dropped, as kornia's extractor drops them,
+    /// and a cut side lies this far from every corner, while a side at the image border is the
+    /// same border.
+    const DESCRIPTOR_PAD: usize = brief::BORDER;
 
     /// The bounding box of `pixels` (row, column), `pad` wider on every side within the
     /// image; `None` when there are none.

@@ -30,8 +30,6 @@ const FAST_FALLBACK_THRESHOLD: f32 = 7.0 / 255.0;
 const FEW_CANDIDATES: usize = 10;
 /// FAST looks this far inside the level's border.
 const EDGE: usize = 19;
-/// Descriptors are computed for keypoints at least this far inside the border.
-const DESCRIPTOR_BORDER: usize = 20;
 /// Half-size of the disk whose intensity centroid orients a keypoint.
 const ORIENTATION_RADIUS: i32 = 15;
 /// Half-widths of that disk's rows, by distance from the centre row (ORB-SLAM's `umax`,
@@ -128,20 +126,16 @@ fn describe_level(image: &Image<u8, 1>, level: usize, budget: usize, features: &
     if gaussian_blur_u8(image, &mut smoothed, (7, 7), (2.0, 2.0)).is_err() {
         return;
     }
-    let (width, height) = (image.width(), image.height());
+    let width = image.width();
     for keypoint in keypoints {
         // Level-0 coordinates, and back: the descriptor is read at the rounded pixel.
         let (row, col) = (keypoint.row as f32 * scale, keypoint.col as f32 * scale);
-        let (local_row, local_col) = ((row * inverse).round(), (col * inverse).round());
-        let inside = |x: f32, size: usize| {
-            let x = x as i64;
-            x >= DESCRIPTOR_BORDER as i64 && x + DESCRIPTOR_BORDER as i64 <= size as i64
-        };
-        if !inside(local_row, height) || !inside(local_col, width) {
-            continue;
-        }
+        let pixel = (
+            (row * inverse).round() as usize,
+            (col * inverse).round() as usize,
+        );
         let angle = orientation(image, keypoint.row, keypoint.col);
-        let pixel = (local_row as usize, local_col as usize);
+        // `None` near the border ([`brief::BORDER`]).
         let Some(descriptor) = brief::describe(smoothed.as_slice(), width, pixel, angle) else {
             continue;
         };
