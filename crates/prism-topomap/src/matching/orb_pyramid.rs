@@ -1,8 +1,9 @@
 //! The levels of ORB's image pyramid: each the previous one shrunk by bilinear
 //! interpolation in Q14 fixed point, the pixels of kornia-imgproc 0.2's `resize_fast_u8`
-//! byte for byte (checked in the tests below), computed only where the source is lit: a wall
-//! image is mostly dark, and a pixel whose four source pixels are dark is dark.
+//! byte for byte (checked in the tests below), computed only over the source's lit window: a
+//! wall image is mostly dark, and a pixel whose four source pixels are dark is dark.
 
+use super::wall_image::lit_window;
 use kornia_image::{Image, ImageSize};
 
 /// One in Q14 fixed point.
@@ -41,27 +42,20 @@ pub fn reduce(source: &Image<u8, 1>, target: ImageSize) -> Option<Image<u8, 1>> 
         return None;
     }
     let pixels = source.as_slice();
-    // The lit rows, and the lit columns' span: a destination pixel whose four source pixels
-    // lie in dark rows or outside the span is dark.
-    let mut lit_rows = vec![false; height];
-    let (mut first_lit, mut last_lit) = (width, 0);
-    for (lit, row) in lit_rows.iter_mut().zip(pixels.chunks_exact(width)) {
-        if let Some(first) = row.iter().position(|p| *p != 0) {
-            *lit = true;
-            first_lit = first_lit.min(first);
-            last_lit = last_lit.max(row.iter().rposition(|p| *p != 0).unwrap_or(first));
-        }
-    }
+    let mut out = vec![0u8; target.width * target.height];
+    // A destination pixel whose four source pixels lie outside the lit window is dark.
+    let Some((lit_rows, lit_cols)) = lit_window(pixels, width, height) else {
+        return Image::new(target, out).ok();
+    };
     let scale_x = width as f64 / target.width as f64;
     let scale_y = height as f64 / target.height as f64;
     let columns: Vec<(usize, (usize, u32))> = (0..target.width)
         .map(|x| (x, tap(x, scale_x, width)))
-        .filter(|(_, (col, _))| col + 1 >= first_lit && *col <= last_lit)
+        .filter(|(_, (col, _))| col + 1 >= lit_cols.start && *col < lit_cols.end)
         .collect();
-    let mut out = vec![0u8; target.width * target.height];
     for (y, out_row) in out.chunks_exact_mut(target.width).enumerate() {
         let (row, fy) = tap(y, scale_y, height);
-        if !lit_rows[row] && !lit_rows[row + 1] {
+        if row + 1 < lit_rows.start || row >= lit_rows.end {
             continue;
         }
         let (top, bottom) = (

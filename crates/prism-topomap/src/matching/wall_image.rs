@@ -115,7 +115,11 @@ fn round_to_u8(x: f32) -> u8 {
 }
 
 /// Rows and columns of the lit pixels' bounding box, one pixel wider within the image.
-fn lit_window(pixels: &[u8], width: usize, height: usize) -> Option<(Range<usize>, Range<usize>)> {
+pub(super) fn lit_window(
+    pixels: &[u8],
+    width: usize,
+    height: usize,
+) -> Option<(Range<usize>, Range<usize>)> {
     bounding_box(lit_pixels(pixels, width), 1, ImageSize { width, height })
 }
 
