@@ -14,6 +14,7 @@ impl LocalGrid {
         let Some(window) = other.reachable_window(self_from_other) else {
             return;
         };
+        self.extent.forget();
         let cells = &mut self.cells;
         other.for_each_pulled_back_in(self_from_other.inverse(), &window, |index, cell| {
             if cells[index] == Cell::Unknown {

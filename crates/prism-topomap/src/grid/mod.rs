@@ -9,6 +9,7 @@
 //! authors' code mixes round, floor and truncation,
 //! `docs/reference-differences.md#warping-and-rounding`).
 
+mod extent;
 mod fuse;
 mod iou;
 mod packed;
@@ -100,6 +101,8 @@ impl GridGeometry {
 pub struct LocalGrid {
     geometry: GridGeometry,
     cells: Vec<Cell>,
+    /// Sums of the cells, remembered until a cell changes.
+    extent: extent::Extent,
 }
 
 impl LocalGrid {
@@ -108,6 +111,7 @@ impl LocalGrid {
         Self {
             geometry,
             cells: vec![Cell::Unknown; geometry.size * geometry.size],
+            extent: extent::Extent::default(),
         }
     }
 
@@ -128,7 +132,7 @@ impl LocalGrid {
 
     /// Metric centres (grid frame) of the occupied cells, row-major.
     pub fn wall_points(&self) -> Vec<[f64; 2]> {
-        let Some(window) = self.bounding_window(0, |cell| cell == Cell::Occupied) else {
+        let Some(window) = self.wall_window(0) else {
             return Vec::new();
         };
         let geometry = self.geometry;
@@ -153,6 +157,7 @@ impl LocalGrid {
     pub fn set(&mut self, row: usize, col: usize, cell: Cell) {
         let size = self.geometry.size;
         self.cells[row * size + col] = cell;
+        self.extent.forget();
     }
 
     /// The label of the cell containing a metric point of the grid frame (unknown outside).
@@ -200,11 +205,6 @@ impl LocalGrid {
     /// Number of cells with the given label.
     pub fn count(&self, cell: Cell) -> usize {
         self.cells.iter().filter(|c| **c == cell).count()
-    }
-
-    /// Number of observed (free or occupied) cells.
-    pub fn known_cells(&self) -> usize {
-        self.cells.iter().filter(|c| c.is_known()).count()
     }
 
     /// The smallest window holding every cell that satisfies `keep`, grown by `margin` cells

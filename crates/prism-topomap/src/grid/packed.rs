@@ -31,7 +31,7 @@ struct WholeGrid {
 impl PackedGrid {
     /// Packs a grid.
     pub fn pack(grid: &LocalGrid) -> Self {
-        let window = grid.bounding_window(0, Cell::is_known).unwrap_or(Window {
+        let window = grid.known_window(0).unwrap_or(Window {
             rows: 0..0,
             cols: 0..0,
         });
@@ -57,6 +57,10 @@ impl PackedGrid {
                 grid.set(row, col, cell_at(&self.bytes, k * width + j));
             }
         }
+        // The window is the packed grid's known window exactly (`pack`).
+        let known = (!self.window.rows.is_empty() && !self.window.cols.is_empty())
+            .then(|| self.window.clone());
+        grid.extent = super::extent::Extent::with_known_window(known);
         grid
     }
 

@@ -57,7 +57,7 @@ impl LocalGrid {
     /// window's rectangle turned into `dst`, grown by a cell against rounding. Every other
     /// destination centre pulls back outside that rectangle, hence onto an unknown cell.
     pub(crate) fn reachable_window(&self, dst_from_src: Pose2) -> Option<Window> {
-        let known = self.bounding_window(0, Cell::is_known)?;
+        let known = self.known_window(0)?;
         let geometry = self.geometry();
         let (resolution, radius) = (geometry.resolution, geometry.radius());
         let metric = |cells: usize| cells as f64 * resolution - radius;
@@ -96,6 +96,7 @@ impl LocalGrid {
         self.for_each_pulled_back_in(dst_from_src.inverse(), &window, |index, cell| {
             cells[index] = cell
         });
+        out.extent.forget();
         out
     }
 }

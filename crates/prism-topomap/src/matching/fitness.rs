@@ -8,7 +8,7 @@
 //! wall evidence at all scores 0.
 
 use super::bit_rows::{BitRows, LabelMasks};
-use crate::grid::{Cell, LocalGrid, Window};
+use crate::grid::{LocalGrid, Window};
 use crate::pose::Pose2;
 
 /// Half-size of the wall dilation window, cells (a 7×7 window).
@@ -77,8 +77,8 @@ pub fn fitness_in_candidate_frame(warped: &LocalGrid, candidate: &LocalGrid) -> 
 fn known_window(warped: &LocalGrid, candidate: &LocalGrid) -> Option<Window> {
     let margin = WALL_TOLERANCE_CELLS + 1;
     match (
-        warped.bounding_window(margin, Cell::is_known),
-        candidate.bounding_window(margin, Cell::is_known),
+        warped.known_window(margin),
+        candidate.known_window(margin),
     ) {
         (Some(a), Some(b)) => Some(a.union(&b)),
         (Some(a), None) | (None, Some(a)) => Some(a),
@@ -137,7 +137,7 @@ pub struct Fitness {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::grid::GridGeometry;
+    use crate::grid::{Cell, GridGeometry};
     use proptest::prelude::*;
 
     /// The plain computation: the cell-by-cell loop over the window.

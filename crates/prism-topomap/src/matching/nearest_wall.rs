@@ -4,7 +4,7 @@
 //! scan (rows, then columns, ascending), and finds the same cell.
 
 use super::bit_rows::{BitRows, LabelMasks};
-use crate::grid::{Cell, GridGeometry, LocalGrid, Window};
+use crate::grid::{GridGeometry, LocalGrid, Window};
 
 /// The occupied cells of a grid.
 pub struct WallCells {
@@ -23,7 +23,7 @@ impl WallCells {
     /// The wall cells of `grid`.
     pub fn of(grid: &LocalGrid) -> Self {
         let window = grid
-            .bounding_window(0, |cell| cell == Cell::Occupied)
+            .wall_window(0)
             .unwrap_or(Window {
                 rows: 0..0,
                 cols: 0..0,
@@ -125,6 +125,7 @@ impl WallCells {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::grid::Cell;
     use proptest::prelude::*;
 
     /// The plain search: every cell of the square around the point.

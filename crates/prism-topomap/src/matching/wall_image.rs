@@ -29,7 +29,7 @@ const BLUR_KERNEL: [f32; 3] = [0.106_506_98, 0.786_986_05, 0.106_506_98];
 pub fn wall_image(grid: &LocalGrid) -> WallImage {
     let size = grid.size();
     let window = grid
-        .bounding_window(MARGIN, |cell| cell == Cell::Occupied)
+        .wall_window(MARGIN)
         .unwrap_or(crate::grid::Window {
             rows: 0..size,
             cols: 0..size,
