@@ -3,18 +3,42 @@
 //! (a frame's grid is warped and scored against several locations, a location's grid against
 //! every frame that tracks in it), and each of these is otherwise a pass over every cell.
 //! They are computed on first use and forgotten when a cell changes, so they always equal a
-//! fresh scan.
+//! fresh scan. Other modules keep what they derive from the cells alone the same way
+//! ([`LocalGrid::derived`]: the matcher's masks and wall cells of a location's grid).
 
 use super::{Cell, LocalGrid, Window};
-use std::sync::OnceLock;
+use std::any::Any;
+use std::sync::{Arc, Mutex, OnceLock};
+
+/// Data derived from a grid's cells, one value of each type.
+type Derived = Vec<Arc<dyn Any + Send + Sync>>;
 
 /// The remembered sums of one grid (module doc). Two grids with the same cells are equal
 /// whatever each has remembered.
-#[derive(Clone, Debug, Default)]
+#[derive(Debug, Default)]
 pub(super) struct Extent {
     known: OnceLock<Option<Window>>,
     walls: OnceLock<Option<Window>>,
     known_count: OnceLock<usize>,
+    derived: Mutex<Derived>,
+}
+
+impl Clone for Extent {
+    /// A copy of the grid has the same cells, so it may share what was derived from them.
+    fn clone(&self) -> Self {
+        Self {
+            known: self.known.clone(),
+            walls: self.walls.clone(),
+            known_count: self.known_count.clone(),
+            derived: Mutex::new(lock(&self.derived).clone()),
+        }
+    }
+}
+
+/// The derived values, also after a thread panicked while holding them (they are only ever
+/// added whole, so they are never half-written).
+fn lock(derived: &Mutex<Derived>) -> std::sync::MutexGuard<'_, Derived> {
+    derived.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
 impl PartialEq for Extent {
@@ -36,6 +60,10 @@ impl Extent {
         self.known.take();
         self.walls.take();
         self.known_count.take();
+        self.derived
+            .get_mut()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
+            .clear();
     }
 }
 
@@ -58,6 +86,30 @@ impl LocalGrid {
             .walls
             .get_or_init(|| self.bounding_window(0, |cell| cell == Cell::Occupied));
         window.as_ref().map(|w| w.grown(margin, self.size()))
+    }
+
+    /// `derive(self)`, computed on the first call for this grid and type `T` and shared by
+    /// later ones until a cell changes. `derive` must depend on the cells and geometry
+    /// alone.
+    pub fn derived<T: Any + Send + Sync>(&self, derive: impl FnOnce(&LocalGrid) -> T) -> Arc<T> {
+        let find = |derived: &Derived| {
+            derived
+                .iter()
+                .find_map(|value| value.clone().downcast::<T>().ok())
+        };
+        if let Some(value) = find(&lock(&self.extent.derived)) {
+            return value;
+        }
+        // Not held while deriving: `derive` may ask for other derived values of this grid.
+        let value = Arc::new(derive(self));
+        let mut derived = lock(&self.extent.derived);
+        match find(&derived) {
+            Some(earlier) => earlier,
+            None => {
+                derived.push(value.clone());
+                value
+            }
+        }
     }
 
     /// Number of observed (free or occupied) cells.
@@ -135,5 +187,20 @@ mod tests {
             check(&grid);
             check(&crate::grid::PackedGrid::pack(&grid).unpack());
         }
+    }
+
+    #[test]
+    fn derived_values_are_kept_per_type_until_a_cell_changes() {
+        let mut grid = LocalGrid::unknown(GridGeometry::new(0.1, 1.0));
+        grid.set(3, 4, Cell::Occupied);
+        let walls = |grid: &LocalGrid| grid.count(Cell::Occupied);
+        assert_eq!(*grid.derived(walls), 1);
+        assert_eq!(*grid.derived(|_| "other type"), "other type");
+        // Kept: a different function of the same type is not called again.
+        assert_eq!(*grid.derived(|_| 7usize), 1);
+        let copy = grid.clone();
+        grid.set(5, 5, Cell::Occupied);
+        assert_eq!(*grid.derived(walls), 2);
+        assert_eq!(*copy.derived(|_| 7usize), 1);
     }
 }

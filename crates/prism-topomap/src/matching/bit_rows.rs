@@ -35,6 +35,22 @@ impl BitRows {
         }
     }
 
+    /// An empty `width × height` mask.
+    pub fn zeros(width: usize, height: usize) -> Self {
+        let words = width.div_ceil(64);
+        Self {
+            width,
+            height,
+            words,
+            bits: vec![0u64; words * height],
+        }
+    }
+
+    /// Every row's words, row after row, to set bits in (bits past the width must stay 0).
+    pub fn words_mut(&mut self) -> &mut [u64] {
+        &mut self.bits
+    }
+
     /// The words of row `row`.
     pub fn row(&self, row: usize) -> &[u64] {
         &self.bits[row * self.words..(row + 1) * self.words]
@@ -136,13 +152,7 @@ impl LabelMasks {
     pub fn of(grid: &LocalGrid, window: &Window) -> Self {
         let (width, height) = (window.cols.len(), window.rows.len());
         let words = width.div_ceil(64);
-        let empty = || BitRows {
-            width,
-            height,
-            words,
-            bits: vec![0u64; words * height],
-        };
-        let (mut walls, mut free) = (empty(), empty());
+        let (mut walls, mut free) = (BitRows::zeros(width, height), BitRows::zeros(width, height));
         let size = grid.size();
         for (k, row) in window.rows.clone().enumerate() {
             let line = &grid.cells()[row * size..][window.cols.clone()];
@@ -157,6 +167,11 @@ impl LabelMasks {
                 free.bits[k * words + word] = free_bits;
             }
         }
+        Self::of_walls_and_free(walls, free)
+    }
+
+    /// The masks with these walls and free cells (of one size); known is either.
+    pub fn of_walls_and_free(walls: BitRows, free: BitRows) -> Self {
         let known = BitRows {
             bits: walls
                 .bits
@@ -164,7 +179,7 @@ impl LabelMasks {
                 .zip(&free.bits)
                 .map(|(w, f)| w | f)
                 .collect(),
-            ..empty()
+            ..walls
         };
         Self { walls, free, known }
     }

@@ -17,73 +17,129 @@ const WALL_TOLERANCE_CELLS: usize = 3;
 const STRICT_TOLERANCE_CELLS: usize = 1;
 /// Exponent of the IoU term.
 const IOU_EXPONENT: f64 = 0.25;
+/// Margin of the counted window around the candidate's known cells: the wall tolerance and
+/// one cell, so that every dilation that reaches a candidate cell is whole (below).
+const WINDOW_MARGIN: usize = WALL_TOLERANCE_CELLS + 1;
 
-/// The fitness of `candidate_from_reference` and the IoU it gives, in `[0, 1]`.
+/// The fitness of `candidate_from_reference` and the IoU it gives, in `[0, 1]`. The
+/// reference is pulled into the candidate frame ([`LocalGrid::warped`]) straight into the
+/// masks of the counted window, without a warped grid.
 pub fn fitness(
     reference: &LocalGrid,
     candidate: &LocalGrid,
     candidate_from_reference: Pose2,
 ) -> Fitness {
-    fitness_in_candidate_frame(&reference.warped(candidate_from_reference), candidate)
+    let target = candidate.derived(FitnessTarget::of);
+    let Some(target) = target.as_ref() else {
+        return Fitness::NONE;
+    };
+    let (masks, known) = warped_masks(reference, candidate_from_reference, &target.window);
+    target.fitness(&masks, known)
 }
 
 /// [`fitness`] of a reference already expressed in the candidate frame (`warped`).
 pub fn fitness_in_candidate_frame(warped: &LocalGrid, candidate: &LocalGrid) -> Fitness {
-    let Some(window) = known_window(warped, candidate) else {
-        return Fitness {
-            score: 0.0,
-            wall_agreement: 0.0,
-            iou: 0.0,
-            strict_agreement: 0.0,
-        };
+    let target = candidate.derived(FitnessTarget::of);
+    let Some(target) = target.as_ref() else {
+        return Fitness::NONE;
     };
-    let LabelMasks {
-        walls: walls_reference,
-        free: free_reference,
-        known: known_reference,
-    } = LabelMasks::of(warped, &window);
-    let LabelMasks {
-        walls: walls_candidate,
-        free: free_candidate,
-        known: known_candidate,
-    } = LabelMasks::of(candidate, &window);
-    let near_reference = walls_reference.dilated(WALL_TOLERANCE_CELLS);
-    let near_candidate = walls_candidate.dilated(WALL_TOLERANCE_CELLS);
-    let adjacent_candidate = walls_candidate.dilated(STRICT_TOLERANCE_CELLS);
-    let overlapping_walls = BitRows::count(&[&walls_reference, &known_candidate], &[]);
-    let adjacent_walls = BitRows::count(
-        &[&walls_reference, &known_candidate, &adjacent_candidate],
-        &[],
-    );
-    // A reference wall is good near a candidate wall, bad on clearly free candidate space;
-    // and a candidate wall on clearly free reference space is bad.
-    let good = BitRows::count(&[&walls_reference, &near_candidate], &[]);
-    let bad = BitRows::count(&[&walls_reference, &free_candidate], &[&near_candidate])
-        + BitRows::count(&[&walls_candidate, &free_reference], &[&near_reference]);
-    Counts {
-        good,
-        bad,
-        intersection: BitRows::count(&[&known_reference, &known_candidate], &[]),
-        union: BitRows::count_either(&known_reference, &known_candidate),
-        overlapping_walls,
-        adjacent_walls,
-    }
-    .fitness()
+    let masks = LabelMasks::of(warped, &target.window);
+    target.fitness(&masks, warped.known_cells())
 }
 
-/// The window of either grid's known cells, grown by the wall tolerance and one cell: cells
-/// outside it are unknown in both grids and add nothing, and the margin keeps the dilations
-/// exact. `None` when neither grid has a known cell.
-fn known_window(warped: &LocalGrid, candidate: &LocalGrid) -> Option<Window> {
-    let margin = WALL_TOLERANCE_CELLS + 1;
-    match (
-        warped.known_window(margin),
-        candidate.known_window(margin),
-    ) {
-        (Some(a), Some(b)) => Some(a.union(&b)),
-        (Some(a), None) | (None, Some(a)) => Some(a),
-        (None, None) => None,
+/// The candidate's side of the fitness, shared by every alignment scored against it (a
+/// location's grid is scored against every frame that tracks in it): its masks over its
+/// known window grown by [`WINDOW_MARGIN`], and its walls dilated.
+///
+/// Every count but the union needs a candidate cell that is known, a candidate wall, or a
+/// cell within the wall tolerance of one, so it lies in that window, and a reference wall
+/// within the tolerance of such a cell lies inside the margin: counted over the window, each
+/// is the count over the whole grid. The union is `|known_ref| + |known_cand| −
+/// intersection`, with `|known_ref|` counted over the whole warped reference.
+struct FitnessTarget {
+    window: Window,
+    masks: LabelMasks,
+    /// Walls dilated by the wall tolerance.
+    near: BitRows,
+    /// Walls dilated by the strict tolerance.
+    adjacent: BitRows,
+    /// Known cells, all of them inside `window`.
+    known: usize,
+}
+
+impl FitnessTarget {
+    /// `None` for a grid without a known cell, against which every fitness is 0.
+    fn of(candidate: &LocalGrid) -> Option<Self> {
+        let window = candidate.known_window(WINDOW_MARGIN)?;
+        let masks = LabelMasks::of(candidate, &window);
+        Some(Self {
+            near: masks.walls.dilated(WALL_TOLERANCE_CELLS),
+            adjacent: masks.walls.dilated(STRICT_TOLERANCE_CELLS),
+            known: candidate.known_cells(),
+            window,
+            masks,
+        })
     }
+
+    /// The fitness of a reference with these masks over `window` and `known` known cells in
+    /// all.
+    fn fitness(&self, reference: &LabelMasks, known: usize) -> Fitness {
+        let candidate = &self.masks;
+        let near_reference = reference.walls.dilated(WALL_TOLERANCE_CELLS);
+        let overlapping_walls = BitRows::count(&[&reference.walls, &candidate.known], &[]);
+        let adjacent_walls = BitRows::count(
+            &[&reference.walls, &candidate.known, &self.adjacent],
+            &[],
+        );
+        // A reference wall is good near a candidate wall, bad on clearly free candidate space;
+        // and a candidate wall on clearly free reference space is bad.
+        let good = BitRows::count(&[&reference.walls, &self.near], &[]);
+        let bad = BitRows::count(&[&reference.walls, &candidate.free], &[&self.near])
+            + BitRows::count(&[&candidate.walls, &reference.free], &[&near_reference]);
+        let intersection = BitRows::count(&[&reference.known, &candidate.known], &[]);
+        Counts {
+            good,
+            bad,
+            intersection,
+            union: known + self.known - intersection,
+            overlapping_walls,
+            adjacent_walls,
+        }
+        .fitness()
+    }
+}
+
+/// The masks over `window` of `reference` warped by `candidate_from_reference`, and the
+/// warped grid's known cells in all, from one pass over the cells the warp can reach.
+fn warped_masks(
+    reference: &LocalGrid,
+    candidate_from_reference: Pose2,
+    window: &Window,
+) -> (LabelMasks, usize) {
+    let (width, height) = (window.cols.len(), window.rows.len());
+    let (mut walls, mut free) = (BitRows::zeros(width, height), BitRows::zeros(width, height));
+    let mut known = 0;
+    if let Some(reach) = reference.reachable_window(candidate_from_reference) {
+        let words = walls.words_per_row();
+        let (walls_bits, free_bits) = (walls.words_mut(), free.words_mut());
+        let (mut row, mut col) = (reach.rows.start, reach.cols.start);
+        let inverse = candidate_from_reference.inverse();
+        reference.for_each_pulled_back_in(inverse, &reach, |_, cell| {
+            let code = cell as u64;
+            known += usize::from(code != 0);
+            if code != 0 && window.rows.contains(&row) && window.cols.contains(&col) {
+                let c = col - window.cols.start;
+                let word = (row - window.rows.start) * words + c / 64;
+                walls_bits[word] |= (code >> 1) << (c % 64);
+                free_bits[word] |= (code & 1) << (c % 64);
+            }
+            col += 1;
+            if col == reach.cols.end {
+                (row, col) = (row + 1, reach.cols.start);
+            }
+        });
+    }
+    (LabelMasks::of_walls_and_free(walls, free), known)
 }
 
 /// The cell counts a fitness is made of (module doc).
@@ -134,6 +190,16 @@ pub struct Fitness {
     pub strict_agreement: f64,
 }
 
+impl Fitness {
+    /// The fitness of a pair without wall evidence.
+    const NONE: Fitness = Fitness {
+        score: 0.0,
+        wall_agreement: 0.0,
+        iou: 0.0,
+        strict_agreement: 0.0,
+    };
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -147,8 +213,12 @@ mod tests {
         candidate_from_reference: Pose2,
     ) -> Fitness {
         let warped = reference.warped(candidate_from_reference);
-        let Some(window) = known_window(&warped, candidate) else {
-            return fitness(reference, candidate, candidate_from_reference);
+        let margin = WALL_TOLERANCE_CELLS + 1;
+        let known = |grid: &LocalGrid| grid.bounding_window(margin, Cell::is_known);
+        let window = match (known(&warped), known(candidate)) {
+            (Some(a), Some(b)) => a.union(&b),
+            (Some(a), None) | (None, Some(a)) => a,
+            (None, None) => return Fitness::NONE,
         };
         let (height, width) = (window.rows.len(), window.cols.len());
         let cut = |grid: &LocalGrid| -> Vec<Cell> {

@@ -79,7 +79,7 @@ pub fn refine_with_constraint(
     if walls.len() < MIN_PAIRS {
         return unrefined;
     }
-    let wall_cells = WallCells::of(candidate);
+    let wall_cells = candidate.derived(WallCells::of);
     let mut normals = NormalCache::new(candidate, &wall_cells);
     let mut estimate = guess;
     let mut constraint = 0.0;
