@@ -8,6 +8,7 @@
 
 use super::{Cell, LocalGrid, Window};
 use std::any::Any;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 
 /// Data derived from a grid's cells, one value of each type.
@@ -21,6 +22,9 @@ pub(super) struct Extent {
     walls: OnceLock<Option<Window>>,
     known_count: OnceLock<usize>,
     derived: Mutex<Derived>,
+    /// Set once anything is remembered, so that forgetting nothing (a grid being built cell
+    /// by cell) is one test.
+    remembers: AtomicBool,
 }
 
 impl Clone for Extent {
@@ -31,6 +35,7 @@ impl Clone for Extent {
             walls: self.walls.clone(),
             known_count: self.known_count.clone(),
             derived: Mutex::new(lock(&self.derived).clone()),
+            remembers: AtomicBool::new(self.remembers.load(Ordering::Relaxed)),
         }
     }
 }
@@ -52,11 +57,19 @@ impl Extent {
     pub(super) fn with_known_window(window: Option<Window>) -> Self {
         let extent = Self::default();
         let _ = extent.known.set(window);
+        extent.remember();
         extent
+    }
+
+    fn remember(&self) {
+        self.remembers.store(true, Ordering::Relaxed);
     }
 
     /// Forgets everything; called whenever a cell may have changed.
     pub(super) fn forget(&mut self) {
+        if !std::mem::take(self.remembers.get_mut()) {
+            return;
+        }
         self.known.take();
         self.walls.take();
         self.known_count.take();
@@ -72,19 +85,19 @@ impl LocalGrid {
     /// cells and clipped to the grid; `None` when no cell is known. Equal to
     /// `bounding_window(margin, Cell::is_known)`, computed once.
     pub fn known_window(&self, margin: usize) -> Option<Window> {
-        let window = self
-            .extent
-            .known
-            .get_or_init(|| self.bounding_window(0, Cell::is_known));
+        let window = self.extent.known.get_or_init(|| {
+            self.extent.remember();
+            self.bounding_window(0, Cell::is_known)
+        });
         window.as_ref().map(|w| w.grown(margin, self.size()))
     }
 
     /// [`Self::known_window`] of the occupied cells.
     pub fn wall_window(&self, margin: usize) -> Option<Window> {
-        let window = self
-            .extent
-            .walls
-            .get_or_init(|| self.bounding_window(0, |cell| cell == Cell::Occupied));
+        let window = self.extent.walls.get_or_init(|| {
+            self.extent.remember();
+            self.bounding_window(0, |cell| cell == Cell::Occupied)
+        });
         window.as_ref().map(|w| w.grown(margin, self.size()))
     }
 
@@ -106,6 +119,7 @@ impl LocalGrid {
         match find(&derived) {
             Some(earlier) => earlier,
             None => {
+                self.extent.remember();
                 derived.push(value.clone());
                 value
             }
@@ -115,6 +129,7 @@ impl LocalGrid {
     /// Number of observed (free or occupied) cells.
     pub fn known_cells(&self) -> usize {
         *self.extent.known_count.get_or_init(|| {
+            self.extent.remember();
             let Some(window) = self.known_window(0) else {
                 return 0;
             };

@@ -51,10 +51,11 @@ impl PackedGrid {
     /// Unpacks into a full grid.
     pub fn unpack(&self) -> LocalGrid {
         let mut grid = LocalGrid::unknown(self.geometry);
-        let width = self.window.cols.len();
+        let (width, size) = (self.window.cols.len(), self.geometry.size);
         for (k, row) in self.window.rows.clone().enumerate() {
-            for (j, col) in self.window.cols.clone().enumerate() {
-                grid.set(row, col, cell_at(&self.bytes, k * width + j));
+            let line = &mut grid.cells[row * size..][self.window.cols.clone()];
+            for (j, cell) in line.iter_mut().enumerate() {
+                *cell = cell_at(&self.bytes, k * width + j);
             }
         }
         // The window is the packed grid's known window exactly (`pack`).

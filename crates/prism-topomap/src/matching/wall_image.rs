@@ -35,20 +35,23 @@ pub fn wall_image(grid: &LocalGrid) -> WallImage {
             cols: 0..size,
         });
     let (height, width) = (window.rows.len(), window.cols.len());
+    // 2×2 dilation: a wall cell also lights its right, lower and lower-right neighbours, so a
+    // pixel is lit when its cell, the one to its left, above or above-left is a wall. Each
+    // row is the OR of its walls and those of the row above, each moved one column right.
     let mut walls = vec![0u8; width * height];
-    // 2×2 dilation: a wall cell also lights its right, lower and lower-right neighbours.
+    let mut previous = vec![0u8; width];
+    let mut current = vec![0u8; width];
     for row in 0..height {
-        for col in 0..width {
-            if grid.get(row + window.rows.start, col + window.cols.start) != Cell::Occupied {
-                continue;
-            }
-            for (dr, dc) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
-                let (r, c) = (row + dr, col + dc);
-                if r < height && c < width {
-                    walls[r * width + c] = WALL;
-                }
-            }
+        let line = &grid.cells()[(row + window.rows.start) * size..][window.cols.clone()];
+        for (lit, cell) in current.iter_mut().zip(line) {
+            *lit = if *cell == Cell::Occupied { WALL } else { 0 };
         }
+        let out = &mut walls[row * width..][..width];
+        for col in 0..width {
+            let left = col.checked_sub(1).map_or(0, |c| current[c] | previous[c]);
+            out[col] = current[col] | previous[col] | left;
+        }
+        std::mem::swap(&mut previous, &mut current);
     }
     let blurred = separable_blur(&walls, width, height);
     let image_size = ImageSize { width, height };
@@ -120,7 +123,18 @@ pub(super) fn lit_window(
     width: usize,
     height: usize,
 ) -> Option<(Range<usize>, Range<usize>)> {
-    bounding_box(lit_pixels(pixels, width), 1, ImageSize { width, height })
+    // A row at a time: most rows are dark, which a branch-free OR over the row tells.
+    let lit_rows = pixels
+        .chunks_exact(width.max(1))
+        .take(height)
+        .enumerate()
+        .filter(|(_, line)| line.iter().fold(0u8, |acc, p| acc | p) != 0);
+    let ends = lit_rows.flat_map(|(row, line)| {
+        let first = line.iter().position(|p| *p > 0).unwrap_or(0);
+        let last = line.iter().rposition(|p| *p > 0).unwrap_or(first);
+        [(row, first), (row, last)]
+    });
+    bounding_box(ends, 1, ImageSize { width, height })
 }
 
 /// `(row, col)` of the lit pixels of a row-major image `width` pixels wide.
@@ -178,7 +192,62 @@ mod tests {
             .collect()
     }
 
+    /// The plain 2×2 dilation: every wall cell lights itself and its right, lower and
+    /// lower-right neighbours.
+    fn dilated_plain(grid: &LocalGrid, origin: (usize, usize), width: usize, height: usize) -> Vec<u8> {
+        let mut walls = vec![0u8; width * height];
+        for row in 0..height {
+            for col in 0..width {
+                if grid.get(row + origin.0, col + origin.1) != Cell::Occupied {
+                    continue;
+                }
+                for (dr, dc) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+                    let (r, c) = (row + dr, col + dc);
+                    if r < height && c < width {
+                        walls[r * width + c] = WALL;
+                    }
+                }
+            }
+        }
+        walls
+    }
+
     proptest! {
+        #[test]
+        fn the_wall_image_is_the_blur_of_the_dilated_walls(
+            walls in proptest::collection::vec((0usize..100, 0usize..100), 0..30),
+        ) {
+            let mut grid = LocalGrid::unknown(crate::grid::GridGeometry::new(0.1, 5.0));
+            for (row, col) in walls {
+                grid.set(row, col, Cell::Occupied);
+            }
+            let image = wall_image(&grid);
+            let size = image.image.size();
+            let dilated = dilated_plain(&grid, image.origin, size.width, size.height);
+            prop_assert_eq!(
+                image.image.as_slice(),
+                &blur_everywhere(&dilated, size.width, size.height)[..]
+            );
+        }
+
+        #[test]
+        fn the_lit_window_bounds_the_lit_pixels(
+            width in 1usize..80,
+            height in 1usize..10,
+            lit in proptest::collection::vec((0usize..10, 0usize..80), 0..5),
+        ) {
+            let mut pixels = vec![0u8; width * height];
+            for (row, col) in lit {
+                if row < height && col < width {
+                    pixels[row * width + col] = 1;
+                }
+            }
+            prop_assert_eq!(
+                lit_window(&pixels, width, height),
+                bounding_box(lit_pixels(&pixels, width), 1, ImageSize { width, height })
+            );
+        }
+
         #[test]
         fn rounding_is_rounding(x in 0.0f32..256.0) {
             prop_assert_eq!(round_to_u8(x), x.round().clamp(0.0, 255.0) as u8);
