@@ -102,23 +102,45 @@ impl WallCells {
 
     /// The nearest wall cell within `gate` metres of `point` (squared distance between the
     /// point and the cell's centre; the first in scan order among equally near ones), if any.
+    ///
+    /// The rows of the search square are visited from the point's row outwards. A row's
+    /// cells are at least its squared distance along x, `dx²`, away, which grows row by row
+    /// in each direction; once it exceeds the nearest distance found (or the gate), no cell
+    /// of that row or of the rows beyond can be nearer, or as near. Ties go to the cell first
+    /// in scan order, `(row, col)` ascending, as in a scan of the whole square.
     pub fn nearest(&self, point: [f64; 2], gate: f64) -> Option<(usize, usize)> {
         let (row, col) = self.geometry.cell_of(point)?;
         let reach = (gate / self.geometry.resolution).ceil() as usize;
         let last = self.geometry.size - 1;
         let cols = (col.saturating_sub(reach), (col + reach).min(last));
         let gate_squared = gate * gate;
-        let mut best: Option<((usize, usize), f64)> = None;
-        for r in row.saturating_sub(reach)..=(row + reach).min(last) {
+        let mut best: Option<(f64, (usize, usize))> = None;
+        // Searches row `r`; false once it and the rows beyond it are too far.
+        let mut search_row = |r: usize| -> bool {
+            let dx_squared = (self.geometry.centre_of(r, 0)[0] - point[0]).powi(2);
+            if dx_squared > gate_squared || best.is_some_and(|(b, _)| dx_squared > b) {
+                return false;
+            }
             for c in self.in_row(r, cols) {
                 let centre = self.geometry.centre_of(r, c);
                 let d = (centre[0] - point[0]).powi(2) + (centre[1] - point[1]).powi(2);
-                if d <= gate_squared && best.is_none_or(|(_, b)| d < b) {
-                    best = Some(((r, c), d));
+                let better = best.is_none_or(|(b, cell)| d < b || (d == b && (r, c) < cell));
+                if d <= gate_squared && better {
+                    best = Some((d, (r, c)));
                 }
             }
+            true
+        };
+        search_row(row);
+        let (mut below, mut above) = (true, true);
+        for k in 1..=reach {
+            below = below && k <= row && search_row(row - k);
+            above = above && row + k <= last && search_row(row + k);
+            if !below && !above {
+                break;
+            }
         }
-        best.map(|(cell, _)| cell)
+        best.map(|(_, cell)| cell)
     }
 }
 
@@ -168,6 +190,9 @@ mod tests {
             let cells = WallCells::of(&grid);
             for (x, y) in points {
                 prop_assert_eq!(cells.nearest([x, y], gate), nearest_by_scan(&grid, [x, y], gate));
+                // On cell corners and edge midpoints, where walls tie.
+                let snapped = [(x / 0.05).round() * 0.05, (y / 0.05).round() * 0.05];
+                prop_assert_eq!(cells.nearest(snapped, gate), nearest_by_scan(&grid, snapped, gate));
             }
             // The indices number the walls in scan order.
             let size = grid.size();
