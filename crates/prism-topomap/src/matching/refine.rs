@@ -22,6 +22,7 @@ use super::nearest_wall::WallCells;
 use crate::grid::{Cell, LocalGrid};
 use crate::pose::Pose2;
 use crate::uncertainty::{Covariance, invert};
+use std::sync::OnceLock;
 
 /// Correspondence gates of the ICP iterations, metres.
 const GATES: [f64; 12] = [
@@ -80,7 +81,7 @@ pub fn refine_with_constraint(
         return unrefined;
     }
     let wall_cells = candidate.derived(WallCells::of);
-    let mut normals = NormalCache::new(candidate, &wall_cells);
+    let normals = candidate.derived(WallNormals::of);
     let mut estimate = guess;
     let mut constraint = 0.0;
     let mut covariance = None;
@@ -101,7 +102,7 @@ pub fn refine_with_constraint(
                 cos * point[0] - sin * point[1],
             ];
             let residual = [q[0] - c[0], q[1] - c[1]];
-            match normals.normal(row, col) {
+            match normals.normal(candidate, &wall_cells, row, col) {
                 Some(n) => normal_equations.add(
                     [n[0], n[1], n[0] * d_theta[0] + n[1] * d_theta[1]],
                     n[0] * residual[0] + n[1] * residual[1],
@@ -238,46 +239,53 @@ impl NormalEquations {
     }
 }
 
-/// Wall directions of the candidate grid, computed on demand, one slot per wall cell.
-struct NormalCache<'a> {
-    grid: &'a LocalGrid,
-    walls: &'a WallCells,
-    cache: Vec<Option<Option<[f64; 2]>>>,
+/// Wall directions of a grid, computed on demand and kept with the grid
+/// ([`LocalGrid::derived`]), one slot per wall cell in [`WallCells`] order: a location's grid
+/// is refined against by every frame that tracks in it.
+struct WallNormals {
+    slots: Vec<OnceLock<Option<[f64; 2]>>>,
 }
 
-impl<'a> NormalCache<'a> {
-    fn new(grid: &'a LocalGrid, walls: &'a WallCells) -> Self {
+impl WallNormals {
+    fn of(grid: &LocalGrid) -> Self {
+        let walls = grid.derived(WallCells::of).len();
         Self {
-            grid,
-            walls,
-            cache: vec![None; walls.len()],
+            slots: (0..walls).map(|_| OnceLock::new()).collect(),
         }
     }
 
-    /// Unit normal of the wall through wall cell `(row, col)`, if the occupied cells around
-    /// it are line-like.
-    fn normal(&mut self, row: usize, col: usize) -> Option<[f64; 2]> {
-        let Some(slot) = self
-            .walls
-            .index(row, col)
-            .and_then(|i| self.cache.get_mut(i))
-        else {
-            return wall_normal(self.grid, row, col);
-        };
-        *slot.get_or_insert_with(|| wall_normal(self.grid, row, col))
+    /// Unit normal of the wall through wall cell `(row, col)` of `grid` (whose wall cells
+    /// are `walls`), if the occupied cells around it are line-like.
+    fn normal(
+        &self,
+        grid: &LocalGrid,
+        walls: &WallCells,
+        row: usize,
+        col: usize,
+    ) -> Option<[f64; 2]> {
+        match walls.index(row, col).and_then(|i| self.slots.get(i)) {
+            Some(slot) => *slot.get_or_init(|| wall_normal(grid, row, col)),
+            None => wall_normal(grid, row, col),
+        }
     }
 }
+
+/// Cells of the window whose occupied cells give a wall's direction.
+const NORMAL_WINDOW_CELLS: usize = (2 * NORMAL_WINDOW + 1) * (2 * NORMAL_WINDOW + 1);
 
 fn wall_normal(grid: &LocalGrid, row: usize, col: usize) -> Option<[f64; 2]> {
     let size = grid.size();
-    let mut cells = Vec::new();
+    let mut cells = [[0.0f64; 2]; NORMAL_WINDOW_CELLS];
+    let mut count = 0;
     for r in row.saturating_sub(NORMAL_WINDOW)..=(row + NORMAL_WINDOW).min(size - 1) {
         for c in col.saturating_sub(NORMAL_WINDOW)..=(col + NORMAL_WINDOW).min(size - 1) {
             if grid.get(r, c) == Cell::Occupied {
-                cells.push([r as f64, c as f64]);
+                cells[count] = [r as f64, c as f64];
+                count += 1;
             }
         }
     }
+    let cells = &cells[..count];
     if cells.len() < 3 {
         return None;
     }
@@ -287,7 +295,7 @@ fn wall_normal(grid: &LocalGrid, row: usize, col: usize) -> Option<[f64; 2]> {
         cells.iter().map(|p| p[1]).sum::<f64>() / n,
     ];
     let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
-    for p in &cells {
+    for p in cells {
         let (dx, dy) = (p[0] - mean[0], p[1] - mean[1]);
         sxx += dx * dx;
         syy += dy * dy;
