@@ -149,7 +149,7 @@ impl Mapper {
         if config.feature_votes == 0 || self.votes.is_empty() {
             return (Vec::new(), None);
         }
-        let features = Arc::new(self.global_matcher.features(&snapshot.grid));
+        let features = self.global_matcher.shared_features(&snapshot.grid);
         let voted = self
             .votes
             .vote(&features.descriptors, config.vote_distance, |_| true)

@@ -302,8 +302,8 @@ impl Mapper {
             center: increment,
             radius: base.distance + 3.0 * spread.position,
         };
-        let grid_features = self.global_matcher.features(grid);
-        let previous_features = self.global_matcher.features(previous_grid);
+        let grid_features = self.global_matcher.shared_features(grid);
+        let previous_features = self.global_matcher.shared_features(previous_grid);
         let alignment = self
             .global_matcher
             .align_features_in(

@@ -308,7 +308,7 @@ impl Mapper {
     ) -> Option<Alignment> {
         let location_grid = self.cache.grid(&self.map, location)?;
         let features = self.cache.orb(&self.map, location, &self.global_matcher);
-        let grid_features = self.global_matcher.features(grid);
+        let grid_features = self.global_matcher.shared_features(grid);
         self.global_matcher
             .align_features_in(grid, &grid_features, &location_grid, &features, region)
             .ok()

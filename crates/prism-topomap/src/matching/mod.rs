@@ -38,6 +38,7 @@ use crate::pose::Pose2;
 use crate::uncertainty::{Covariance, UncertainPose};
 use features::Features;
 use fitness::Fitness;
+use std::sync::{Arc, Mutex, OnceLock};
 
 /// Pyramid levels between ORB keypoints that may match (the grids share one scale).
 const MAX_OCTAVE_GAP: u8 = 2;
@@ -176,6 +177,32 @@ impl Prealigned {
     }
 }
 
+/// The features of one grid by detector setting ([`ScanMatcher::shared_features`]).
+#[derive(Default)]
+struct SharedFeatures {
+    slots: Mutex<Vec<(FeatureSetting, FeatureSlot)>>,
+}
+
+/// What a grid's features depend on besides the grid: the detector and the feature budget.
+type FeatureSetting = (DetectorType, usize);
+type FeatureSlot = Arc<OnceLock<Arc<Features>>>;
+
+impl SharedFeatures {
+    /// The slot of a setting, made empty on first use.
+    fn slot(&self, setting: FeatureSetting) -> FeatureSlot {
+        let mut slots = self
+            .slots
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
+        if let Some((_, slot)) = slots.iter().find(|(s, _)| *s == setting) {
+            return slot.clone();
+        }
+        let slot = FeatureSlot::default();
+        slots.push((setting, slot.clone()));
+        slot
+    }
+}
+
 /// A scan matcher with its parameters.
 #[derive(Clone, Debug)]
 pub struct ScanMatcher {
@@ -205,6 +232,16 @@ impl ScanMatcher {
                 features::corner_features(&image, &geometry, self.config.max_features)
             }
         }
+    }
+
+    /// [`Self::features`], computed once per grid and detector setting and kept with the
+    /// grid ([`LocalGrid::derived`]): a frame's grid is matched globally by several stages of
+    /// one update and by the localization in its thread. A caller that asks while another
+    /// thread computes them waits for that result instead of computing them again.
+    pub fn shared_features(&self, grid: &LocalGrid) -> Arc<Features> {
+        let setting = (self.config.detector_type, self.config.max_features);
+        let slot = grid.derived(|_| SharedFeatures::default()).slot(setting);
+        slot.get_or_init(|| Arc::new(self.features(grid))).clone()
     }
 
     /// Aligns `reference` to `candidate` without a guess (global localization).
