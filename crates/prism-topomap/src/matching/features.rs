@@ -10,7 +10,7 @@
 //!
 //! Keypoints are returned as metric points of the grid frame.
 
-use super::wall_image::{WallImage, bounding_box, lit_pixels};
+use super::wall_image::{WallImage, bounding_box, lit_box};
 use super::{brief, smoothing};
 use crate::grid::GridGeometry;
 use kornia_image::{Image, ImageSize};
@@ -166,10 +166,11 @@ fn nearby_groups(corners: &[(usize, usize)], cell: usize) -> Vec<Vec<usize>> {
 /// maximum above it. So the corners are those of the whole image.
 fn harris_corners(image: &Image<u8, 1>, limit: usize) -> Vec<(usize, usize)> {
     let size = image.size();
-    let lit = lit_pixels(image.as_slice(), size.width);
-    let Some(crop) = Crop::spanning(lit, Crop::HARRIS_PAD, size) else {
+    let lit = lit_box(image.as_slice(), size.width, size.height, Crop::HARRIS_PAD);
+    let Some((rows, cols)) = lit else {
         return Vec::new();
     };
+    let crop = Crop { rows, cols };
     let Some(cropped) = crop.pixels(image) else {
         return Vec::new();
     };

@@ -123,6 +123,17 @@ pub(super) fn lit_window(
     width: usize,
     height: usize,
 ) -> Option<(Range<usize>, Range<usize>)> {
+    lit_box(pixels, width, height, 1)
+}
+
+/// Rows and columns of the lit pixels' bounding box, `pad` wider on every side within the
+/// image (`bounding_box` of the lit pixels); `None` when every pixel is dark.
+pub(super) fn lit_box(
+    pixels: &[u8],
+    width: usize,
+    height: usize,
+    pad: usize,
+) -> Option<(Range<usize>, Range<usize>)> {
     // A row at a time: most rows are dark, which a branch-free OR over the row tells.
     let lit_rows = pixels
         .chunks_exact(width.max(1))
@@ -134,10 +145,11 @@ pub(super) fn lit_window(
         let last = line.iter().rposition(|p| *p > 0).unwrap_or(first);
         [(row, first), (row, last)]
     });
-    bounding_box(ends, 1, ImageSize { width, height })
+    bounding_box(ends, pad, ImageSize { width, height })
 }
 
 /// `(row, col)` of the lit pixels of a row-major image `width` pixels wide.
+#[cfg(test)]
 pub(super) fn lit_pixels(pixels: &[u8], width: usize) -> impl Iterator<Item = (usize, usize)> {
     pixels
         .iter()
@@ -231,10 +243,11 @@ mod tests {
         }
 
         #[test]
-        fn the_lit_window_bounds_the_lit_pixels(
+        fn the_lit_box_bounds_the_lit_pixels(
             width in 1usize..80,
             height in 1usize..10,
             lit in proptest::collection::vec((0usize..10, 0usize..80), 0..5),
+            pad in 0usize..6,
         ) {
             let mut pixels = vec![0u8; width * height];
             for (row, col) in lit {
@@ -243,8 +256,8 @@ mod tests {
                 }
             }
             prop_assert_eq!(
-                lit_window(&pixels, width, height),
-                bounding_box(lit_pixels(&pixels, width), 1, ImageSize { width, height })
+                lit_box(&pixels, width, height, pad),
+                bounding_box(lit_pixels(&pixels, width), pad, ImageSize { width, height })
             );
         }
 
