@@ -43,7 +43,9 @@ impl Clone for Extent {
 /// The derived values, also after a thread panicked while holding them (they are only ever
 /// added whole, so they are never half-written).
 fn lock(derived: &Mutex<Derived>) -> std::sync::MutexGuard<'_, Derived> {
-    derived.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+    derived
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
 impl PartialEq for Extent {

@@ -218,8 +218,8 @@ impl LocalizationJob {
                 continue;
             };
             let features = candidate.features_or_compute(&self.global_matcher, true, &mut computed);
-            let snapshot_features = snapshot_features
-                .get_or_insert_with(|| self.global_matcher.shared_features(grid));
+            let snapshot_features =
+                snapshot_features.get_or_insert_with(|| self.global_matcher.shared_features(grid));
             match self.global_matcher.align_features_in(
                 grid,
                 snapshot_features,

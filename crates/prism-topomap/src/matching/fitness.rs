@@ -87,10 +87,8 @@ impl FitnessTarget {
         let candidate = &self.masks;
         let near_reference = reference.walls.dilated(WALL_TOLERANCE_CELLS);
         let overlapping_walls = BitRows::count(&[&reference.walls, &candidate.known], &[]);
-        let adjacent_walls = BitRows::count(
-            &[&reference.walls, &candidate.known, &self.adjacent],
-            &[],
-        );
+        let adjacent_walls =
+            BitRows::count(&[&reference.walls, &candidate.known, &self.adjacent], &[]);
         // A reference wall is good near a candidate wall, bad on clearly free candidate space;
         // and a candidate wall on clearly free reference space is bad.
         let good = BitRows::count(&[&reference.walls, &self.near], &[]);

@@ -22,12 +22,10 @@ pub struct WallCells {
 impl WallCells {
     /// The wall cells of `grid`.
     pub fn of(grid: &LocalGrid) -> Self {
-        let window = grid
-            .wall_window(0)
-            .unwrap_or(Window {
-                rows: 0..0,
-                cols: 0..0,
-            });
+        let window = grid.wall_window(0).unwrap_or(Window {
+            rows: 0..0,
+            cols: 0..0,
+        });
         let walls = LabelMasks::of(grid, &window).walls;
         let mut count = 0;
         let before = walls

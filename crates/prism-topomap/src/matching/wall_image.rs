@@ -28,12 +28,10 @@ const BLUR_KERNEL: [f32; 3] = [0.106_506_98, 0.786_986_05, 0.106_506_98];
 /// no wall).
 pub fn wall_image(grid: &LocalGrid) -> WallImage {
     let size = grid.size();
-    let window = grid
-        .wall_window(MARGIN)
-        .unwrap_or(crate::grid::Window {
-            rows: 0..size,
-            cols: 0..size,
-        });
+    let window = grid.wall_window(MARGIN).unwrap_or(crate::grid::Window {
+        rows: 0..size,
+        cols: 0..size,
+    });
     let (height, width) = (window.rows.len(), window.cols.len());
     // 2×2 dilation: a wall cell also lights its right, lower and lower-right neighbours, so a
     // pixel is lit when its cell, the one to its left, above or above-left is a wall. Each
@@ -206,7 +204,12 @@ mod tests {
 
     /// The plain 2×2 dilation: every wall cell lights itself and its right, lower and
     /// lower-right neighbours.
-    fn dilated_plain(grid: &LocalGrid, origin: (usize, usize), width: usize, height: usize) -> Vec<u8> {
+    fn dilated_plain(
+        grid: &LocalGrid,
+        origin: (usize, usize),
+        width: usize,
+        height: usize,
+    ) -> Vec<u8> {
         let mut walls = vec![0u8; width * height];
         for row in 0..height {
             for col in 0..width {
