@@ -330,6 +330,19 @@ impl Mapper {
         !(distance <= MAX_TRACKING_JUMP && angle <= MAX_TRACKING_TURN)
     }
 
+    /// The spread of the dead-reckoning error since the tracked pose was last fixed by a
+    /// match ([`drift::spread`]), uncapped.
+    pub(super) fn tracking_spread(&self) -> drift::Spread {
+        let now = self.clock.now().unwrap_or(f64::NEG_INFINITY);
+        drift::spread(
+            Drift {
+                travelled: self.odometer - self.last_match.odometer,
+                elapsed: now - self.last_match.stamp,
+            },
+            &self.config.topomap,
+        )
+    }
+
     /// How far a match may move the tracked pose: the configured jump thresholds widened by
     /// the dead-reckoning error since the pose was last fixed ([`drift_jump`]).
     pub(super) fn tracking_jump(&self) -> Jump {

@@ -3,6 +3,10 @@
 
 use super::*;
 
+/// The widest heading error a sweep of the tracked pose's heading searches, radians
+/// ([`Mapper::searched_over_heading`]).
+const MAX_HEADING_SWEEP: f64 = std::f64::consts::FRAC_PI_4;
+
 impl Mapper {
     /// Stage 3: switches to a localized location that passes the gates. A consistent one (close
     /// along the graph) is taken when the current location was left or the robot is nearer to
@@ -243,6 +247,9 @@ impl Mapper {
     /// neither measure alone resolves a couple of degrees of heading reliably: for scans a
     /// metre or two apart, each often fails to prefer the true heading over one turned by a
     /// couple of degrees. Asking both to improve keeps the corrections on which they agree.
+    /// A dense-only fit is swept over the heading when the dead reckoning may have turned the
+    /// pose beyond the corner gate ([`Self::searched_over_heading`]) and must be predicted by
+    /// the tracked pose ([`Self::tracking_predicts`]).
     pub(super) fn match_tracked(
         &mut self,
         grid: &LocalGrid,
@@ -255,6 +262,15 @@ impl Mapper {
             Some(alignment) => alignment,
             None => self.global_match_within(grid, location, guess, jump)?,
         };
+        let alignment = self.searched_over_heading(grid, location, guess, jump, alignment);
+        if !self.tracking_predicts(location, &alignment) {
+            tracing::debug!(
+                "frame {}: correction in {location} by {:?} refused: the tracked pose does not predict it",
+                self.frame_index - 1,
+                guess.between(&alignment.candidate_from_reference)
+            );
+            return None;
+        }
         let location_grid = self.cache.grid(&self.map, location)?;
         let at_guess = prealigned.fitness(&location_grid);
         if at_guess.score < alignment.score
@@ -273,6 +289,56 @@ impl Mapper {
             strict_agreement: at_guess.strict_agreement,
             ..alignment
         })
+    }
+
+    /// The match of the tracked pose swept over its heading when the dead reckoning may have
+    /// turned it beyond the corner matcher's reach. The corners are gated around the guess
+    /// (`jump_angle_threshold`), so once the heading's standard deviation `σ_θ` since the last
+    /// match ([`Self::tracking_spread`]) exceeds that gate, a guess turned by the error finds
+    /// no feature pairs and the dense refinement settles in the nearest local optimum of the
+    /// wall fit. The along-edge match is then started again from guesses turned by multiples
+    /// `k·δ` of the gate (`δ`) out to `3σ_θ` (at most [`MAX_HEADING_SWEEP`]); a start whose
+    /// match has feature pairs, lands within the tracking jump's distance and `δ + 3σ_θ` of
+    /// the guess, and fits better than the match found, wins.
+    fn searched_over_heading(
+        &mut self,
+        grid: &LocalGrid,
+        location: LocationId,
+        guess: Pose2,
+        jump: Jump,
+        alignment: Alignment,
+    ) -> Alignment {
+        let step = Jump::of(self.edge_matcher.config()).angle;
+        let heading_std = self.tracking_spread().heading;
+        if alignment.inliers > 0 || !(heading_std > step && step > 0.0) {
+            return alignment;
+        }
+        let reach = (3.0 * heading_std).min(MAX_HEADING_SWEEP);
+        let admitted = Jump {
+            distance: jump.distance,
+            angle: step + reach,
+        };
+        let steps = (reach / step).floor() as i32;
+        let mut best = alignment;
+        for k in (-steps..=steps).filter(|&k| k != 0) {
+            let turned = guess * Pose2::new(0.0, 0.0, k as f64 * step);
+            let prealigned = Prealigned::new(grid, turned);
+            let Some(found) = self.match_within(
+                grid,
+                &prealigned,
+                location,
+                Jump::of(self.edge_matcher.config()),
+            ) else {
+                continue;
+            };
+            if found.inliers > 0
+                && found.score > best.score
+                && admitted.admits(guess, found.candidate_from_reference)
+            {
+                best = found;
+            }
+        }
+        best
     }
 
     /// Global (ORB, rotation-invariant) matching of a grid against a location within `jump`

@@ -203,6 +203,23 @@ impl Mapper {
             .plus(&drift::covariance(since, &self.config.topomap))
     }
 
+    /// False for a dense-only fit (no feature pairs) in the current location that the
+    /// tracked pose `x` (covariance `P`) does not predict: the fit `z`, with its covariance `R`
+    /// (Gauss–Newton plus the grid's own error, [`Alignment::uncertain_pose`]), must pass
+    /// `(z − x)ᵀ (P + R)⁻¹ (z − x) ≤ χ²₃(0.99)`. A dense fit is a local optimizer: along a
+    /// corridor it can settle on the next door frame and still report a tight covariance, and
+    /// only the prediction shows the slide. After a pause `P` has grown with the dead
+    /// reckoning and the test admits what the time allows. Matches with feature pairs, and
+    /// matches in other locations (whose prior goes through an edge), are not tested here.
+    pub(super) fn tracking_predicts(&self, location: LocationId, alignment: &Alignment) -> bool {
+        let Some(prior) = self.tracked_pose().filter(|_| {
+            alignment.inliers == 0 && self.tracking.is_some_and(|t| t.current == location)
+        }) else {
+            return true;
+        };
+        within_chi_square_99(prior.disagreement(&alignment.uncertain_pose()))
+    }
+
     /// The tracked pose with its covariance.
     pub(super) fn tracked_pose(&self) -> Option<UncertainPose> {
         self.tracking
