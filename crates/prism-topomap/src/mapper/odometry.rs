@@ -333,25 +333,18 @@ impl Mapper {
     /// The spread of the dead-reckoning error since the tracked pose was last fixed by a
     /// match ([`drift::spread`]), uncapped.
     pub(super) fn tracking_spread(&self) -> drift::Spread {
-        let now = self.clock.now().unwrap_or(f64::NEG_INFINITY);
-        drift::spread(
-            Drift {
-                travelled: self.odometer - self.last_match.odometer,
-                elapsed: now - self.last_match.stamp,
-            },
-            &self.config.topomap,
-        )
+        drift::spread(self.drift_since_match(), &self.config.topomap)
     }
 
     /// How far a match may move the tracked pose: the configured jump thresholds widened by
     /// the dead-reckoning error since the pose was last fixed ([`drift_jump`]).
     pub(super) fn tracking_jump(&self) -> Jump {
-        let now = self.clock.now().unwrap_or(f64::NEG_INFINITY);
+        let since = self.drift_since_match();
         drift_jump(
             Jump::of(&self.config.scan_matching_along_edge),
             &self.config.topomap,
-            now - self.last_match.stamp,
-            self.odometer - self.last_match.odometer,
+            since.elapsed,
+            since.travelled,
         )
     }
 }

@@ -308,7 +308,8 @@ impl Mapper {
         jump: Jump,
         alignment: Alignment,
     ) -> Alignment {
-        let step = Jump::of(self.edge_matcher.config()).angle;
+        let gate = Jump::of(self.edge_matcher.config());
+        let step = gate.angle;
         let heading_std = self.tracking_spread().heading;
         if alignment.inliers > 0 || !(heading_std > step && step > 0.0) {
             return alignment;
@@ -323,12 +324,7 @@ impl Mapper {
         for k in (-steps..=steps).filter(|&k| k != 0) {
             let turned = guess * Pose2::new(0.0, 0.0, k as f64 * step);
             let prealigned = Prealigned::new(grid, turned);
-            let Some(found) = self.match_within(
-                grid,
-                &prealigned,
-                location,
-                Jump::of(self.edge_matcher.config()),
-            ) else {
+            let Some(found) = self.match_within(grid, &prealigned, location, gate) else {
                 continue;
             };
             if found.inliers > 0

@@ -191,16 +191,22 @@ impl Mapper {
         };
     }
 
-    /// Covariance of the tracked pose: the last match's plus the dead reckoning since.
-    pub(super) fn tracked_covariance(&self) -> Covariance {
+    /// What odometry has run since the tracked pose was last fixed by a match (a time of
+    /// `-∞` before the clock has a stamp, which every drift model counts as none).
+    pub(super) fn drift_since_match(&self) -> drift::Drift {
         let now = self.clock.now().unwrap_or(f64::NEG_INFINITY);
-        let since = drift::Drift {
+        drift::Drift {
             travelled: self.odometer - self.last_match.odometer,
             elapsed: now - self.last_match.stamp,
-        };
-        self.last_match
-            .covariance
-            .plus(&drift::covariance(since, &self.config.topomap))
+        }
+    }
+
+    /// Covariance of the tracked pose: the last match's plus the dead reckoning since.
+    pub(super) fn tracked_covariance(&self) -> Covariance {
+        self.last_match.covariance.plus(&drift::covariance(
+            self.drift_since_match(),
+            &self.config.topomap,
+        ))
     }
 
     /// False for a dense-only fit (no feature pairs) in the current location that the
