@@ -127,6 +127,9 @@ pub struct LocalizationJob {
     edge_matcher: ScanMatcher,
     /// The snapshot's ORB features, when computed before the job (for retrieval by votes).
     snapshot_features: Option<Arc<Features>>,
+    /// The snapshot's grid completed by the recent scans ([`Mapper::seen_lately`]), matched
+    /// along the predicted poses of the nearby locations.
+    seen_lately: Option<Arc<LocalGrid>>,
 }
 
 /// A finished [`LocalizationJob`]: the localization, the location features it computed (for
@@ -193,12 +196,20 @@ impl LocalizationJob {
             global_matcher: matchers.0.clone(),
             edge_matcher: matchers.1.clone(),
             snapshot_features: None,
+            seen_lately: None,
         }
     }
 
     /// The job with the snapshot's ORB features already computed.
     pub fn with_snapshot_features(mut self, features: Option<Arc<Features>>) -> Self {
         self.snapshot_features = features;
+        self
+    }
+
+    /// The job with the snapshot's grid completed by the recent scans for the nearby
+    /// locations.
+    pub fn with_seen_lately(mut self, grid: Option<Arc<LocalGrid>>) -> Self {
+        self.seen_lately = grid;
         self
     }
 
@@ -250,13 +261,13 @@ impl LocalizationJob {
             }
             retrieved.push(candidate.location);
             let features = candidate.features_or_compute(&self.edge_matcher, false, &mut computed);
-            if let Ok(alignment) = self.edge_matcher.align_with_guess_within(
-                grid,
-                &candidate.grid,
-                &features,
-                predicted,
-                jump,
-            ) {
+            let align = |grid: &LocalGrid| {
+                self.edge_matcher
+                    .align_with_guess_within(grid, &candidate.grid, &features, predicted, jump)
+                    .ok()
+            };
+            let alignment = align(grid).or_else(|| self.seen_lately.as_deref().and_then(align));
+            if let Some(alignment) = alignment {
                 matched.push(LocalizedCandidate::of(candidate.location, &alignment, true));
             }
         }

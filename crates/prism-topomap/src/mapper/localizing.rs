@@ -39,6 +39,23 @@ pub(super) struct Collected {
 }
 
 impl Mapper {
+    /// What the localizer matches: the frame's grid completed by the scans of the last
+    /// `fusion_path` metres, placed at the tracked pose ([`RecentScans::fuse_into`], as a new
+    /// location's grid is). A 180° laser on a robot that comes back the other way sees now
+    /// what the old location's grid does not hold, but it saw the old location's side on the
+    /// way here: the fused grid overlaps a location passed in the opposite direction where the
+    /// scan alone does not. Without a tracked pose the frame's grid is all there is.
+    pub(super) fn seen_lately(&self, snapshot: &Snapshot) -> Option<Arc<LocalGrid>> {
+        let tracking = self.tracking?;
+        Some(Arc::new(self.recent_scans.fuse_into(
+            &snapshot.grid,
+            &self.map,
+            tracking.current,
+            tracking.location_from_base,
+            self.config.topomap.max_edge_length,
+        )))
+    }
+
     /// Localizes `snapshot` now, in this thread (placing a robot that is not tracked).
     pub(super) fn run_localization(&mut self, snapshot: &Snapshot) {
         let outcome = self.localization_job(snapshot).run();
@@ -140,6 +157,7 @@ impl Mapper {
             &nearby,
         )
         .with_snapshot_features(snapshot_features)
+        .with_seen_lately(self.seen_lately(snapshot))
     }
 
     /// The `feature_votes` locations that the snapshot's ORB features vote for

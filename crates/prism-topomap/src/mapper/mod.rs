@@ -273,6 +273,9 @@ pub struct Mapper {
     decisions: Vec<CandidateDecision>,
     /// The localization that a move at the latest frame used up (for diagnostics).
     consumed_localization: Option<Localization>,
+    /// The frame's grid completed by the recent scans at the tracked pose, once stage 1 has
+    /// fixed it ([`Self::seen_lately`]): what the overlap tests of stages 1–3 read.
+    seen_lately: Option<Arc<LocalGrid>>,
     /// Where a robot that got lost (localization only) was last tracked, and when.
     lost_at: Option<RobotState>,
     /// The last match that fixed the robot pose in a location.
@@ -398,6 +401,7 @@ impl Mapper {
             recent_scans: RecentScans::default(),
             decisions: Vec::new(),
             consumed_localization: None,
+            seen_lately: None,
             lost_at: None,
             last_match: LastMatch::default(),
             last_verified: None,
@@ -547,6 +551,7 @@ impl Mapper {
         self.deferred_scan_odometry = None;
         self.decisions.clear();
         self.consumed_localization = None;
+        self.seen_lately = None;
         let snapshot = (grid.known_cells() > 0).then(|| Snapshot {
             stamp,
             odom_from_base: frame.odom_from_base,

@@ -76,6 +76,7 @@ impl Mapper {
                 tracking.current
             );
         }
+        self.seen_lately = self.seen_lately(snapshot);
         let stay =
             verified && self.fits_location(&location_grid, &snapshot.grid, location_from_base);
         if !stay {
@@ -88,7 +89,7 @@ impl Mapper {
                     self.config.topomap.inside_margin
                 ),
                 location_from_base.translation_norm(),
-                location_grid.coverage_of(&snapshot.grid, location_from_base)
+                self.coverage(&location_grid, &snapshot.grid, location_from_base)
             );
         }
         stay
@@ -203,6 +204,21 @@ impl Mapper {
         let margin = self.config.topomap.inside_margin;
         location_grid.observed_near([location_from_base.x, location_from_base.y], margin)
             && location_from_base.translation_norm() <= self.config.topomap.max_edge_length
-            && location_grid.coverage_of(grid, location_from_base) >= iou_threshold
+            && self.coverage(location_grid, grid, location_from_base) >= iou_threshold
+    }
+
+    /// How much of what the robot sees `location_grid` covers at `location_from_base`: of the
+    /// frame's `grid`, or of the frame's grid completed by the recent scans
+    /// ([`Self::seen_lately`]), whichever is more.
+    pub(super) fn coverage(
+        &self,
+        location_grid: &LocalGrid,
+        grid: &LocalGrid,
+        location_from_base: Pose2,
+    ) -> f64 {
+        let now = location_grid.coverage_of(grid, location_from_base);
+        self.seen_lately.as_ref().map_or(now, |seen| {
+            now.max(location_grid.coverage_of(seen, location_from_base))
+        })
     }
 }
