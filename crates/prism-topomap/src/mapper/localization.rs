@@ -9,6 +9,7 @@
 //! (odom_from_snapshot⁻¹ · odom_from_base_now)`.
 
 use super::location_features::FeatureCache;
+use super::recent_scans::SeenLately;
 use crate::graph::{LocationId, TopoMap};
 use crate::grid::LocalGrid;
 use crate::matching::features::Features;
@@ -127,9 +128,9 @@ pub struct LocalizationJob {
     edge_matcher: ScanMatcher,
     /// The snapshot's ORB features, when computed before the job (for retrieval by votes).
     snapshot_features: Option<Arc<Features>>,
-    /// The snapshot's grid completed by the recent scans ([`Mapper::seen_lately`]), matched
-    /// along the predicted poses of the nearby locations.
-    seen_lately: Option<Arc<LocalGrid>>,
+    /// What the robot saw over the last metres ([`SeenLately`]), matched along the predicted
+    /// pose of a nearby location where the snapshot's grid alone finds no pose.
+    seen_lately: Option<Arc<SeenLately>>,
 }
 
 /// A finished [`LocalizationJob`]: the localization, the location features it computed (for
@@ -206,10 +207,9 @@ impl LocalizationJob {
         self
     }
 
-    /// The job with the snapshot's grid completed by the recent scans for the nearby
-    /// locations.
-    pub fn with_seen_lately(mut self, grid: Option<Arc<LocalGrid>>) -> Self {
-        self.seen_lately = grid;
+    /// The job with what the robot saw over the last metres, for the nearby locations.
+    pub(crate) fn with_seen_lately(mut self, seen: Option<Arc<SeenLately>>) -> Self {
+        self.seen_lately = seen;
         self
     }
 
@@ -266,7 +266,11 @@ impl LocalizationJob {
                     .align_with_guess_within(grid, &candidate.grid, &features, predicted, jump)
                     .ok()
             };
-            let alignment = align(grid).or_else(|| self.seen_lately.as_deref().and_then(align));
+            let alignment = align(grid).or_else(|| {
+                self.seen_lately
+                    .as_ref()
+                    .and_then(|seen| align(seen.grid()))
+            });
             if let Some(alignment) = alignment {
                 matched.push(LocalizedCandidate::of(candidate.location, &alignment, true));
             }

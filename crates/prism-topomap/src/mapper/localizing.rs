@@ -1,5 +1,6 @@
 //! When the mapper localizes, with which candidates, and how long a result stays usable.
 
+use super::recent_scans::SeenLately;
 use super::*;
 use crate::matching::features::Features;
 
@@ -39,21 +40,17 @@ pub(super) struct Collected {
 }
 
 impl Mapper {
-    /// What the localizer matches: the frame's grid completed by the scans of the last
-    /// `fusion_path` metres, placed at the tracked pose ([`RecentScans::fuse_into`], as a new
-    /// location's grid is). A 180° laser on a robot that comes back the other way sees now
-    /// what the old location's grid does not hold, but it saw the old location's side on the
-    /// way here: the fused grid overlaps a location passed in the opposite direction where the
-    /// scan alone does not. Without a tracked pose the frame's grid is all there is.
-    pub(super) fn seen_lately(&self, snapshot: &Snapshot) -> Option<Arc<LocalGrid>> {
+    /// What the robot saw over the last metres, placed at the tracked pose
+    /// ([`SeenLately`]); `None` without a tracked pose or recent scans.
+    pub(super) fn seen_lately(&self, snapshot: &Snapshot) -> Option<Arc<SeenLately>> {
         let tracking = self.tracking?;
-        Some(Arc::new(self.recent_scans.fuse_into(
-            &snapshot.grid,
+        let scans = self.recent_scans.placed(
             &self.map,
             tracking.current,
             tracking.location_from_base,
             self.config.topomap.max_edge_length,
-        )))
+        );
+        SeenLately::new(snapshot.grid.clone(), scans).map(Arc::new)
     }
 
     /// Localizes `snapshot` now, in this thread (placing a robot that is not tracked).

@@ -275,7 +275,7 @@ pub struct Mapper {
     consumed_localization: Option<Localization>,
     /// The frame's grid completed by the recent scans at the tracked pose, once stage 1 has
     /// fixed it ([`Self::seen_lately`]): what the overlap tests of stages 1–3 read.
-    seen_lately: Option<Arc<LocalGrid>>,
+    seen_lately: Option<Arc<recent_scans::SeenLately>>,
     /// Where a robot that got lost (localization only) was last tracked, and when.
     lost_at: Option<RobotState>,
     /// The last match that fixed the robot pose in a location.

@@ -76,8 +76,23 @@ impl RecentScans {
         current_from_new: Pose2,
         max_distance: f64,
     ) -> LocalGrid {
-        let mut fused = grid.clone();
+        fused(
+            grid,
+            &self.placed(map, current, current_from_new, max_distance),
+        )
+    }
+
+    /// The recent scans (newest first) that can be placed in a frame at `current_from_new` in
+    /// `current`, each with its pose `new_from_scan`, within `max_distance` of that frame.
+    pub(super) fn placed(
+        &self,
+        map: &TopoMap,
+        current: LocationId,
+        current_from_new: Pose2,
+        max_distance: f64,
+    ) -> Vec<(Arc<LocalGrid>, Pose2)> {
         let new_from_current = current_from_new.inverse();
+        let mut placed = Vec::new();
         for scan in self.scans.iter().rev() {
             let current_from_location = if scan.location == current {
                 Some(Pose2::IDENTITY)
@@ -89,14 +104,52 @@ impl RecentScans {
             };
             let new_from_scan = new_from_current * current_from_location * scan.location_from_base;
             if new_from_scan.translation_norm() <= max_distance {
-                fused.fill_unknown_from(&scan.grid, new_from_scan);
+                placed.push((scan.grid.clone(), new_from_scan));
             }
         }
-        fused
+        placed
     }
 
     /// Forgets every scan (after an odometry jump, when their poses are no longer known).
     pub(super) fn clear(&mut self) {
         self.scans.clear();
+    }
+}
+
+/// `grid` with its unknown cells filled from the placed scans, in order.
+fn fused(grid: &LocalGrid, placed: &[(Arc<LocalGrid>, Pose2)]) -> LocalGrid {
+    let mut fused = grid.clone();
+    for (scan, grid_from_scan) in placed {
+        fused.fill_unknown_from(scan, *grid_from_scan);
+    }
+    fused
+}
+
+/// What the robot saw over the last `fusion_path` metres, in the frame of the robot now: the
+/// frame's grid and the recent scans placed at the tracked pose, fused into one grid only
+/// when a test asks for it ([`SeenLately::grid`]).
+///
+/// A 180° laser on a robot that comes back the other way sees now what the old location's
+/// grid does not hold, but it saw the old location's side on the way here: the fused grid
+/// overlaps a location passed in the opposite direction where the scan alone does not.
+pub(crate) struct SeenLately {
+    frame: Arc<LocalGrid>,
+    scans: Vec<(Arc<LocalGrid>, Pose2)>,
+    fused: std::sync::OnceLock<LocalGrid>,
+}
+
+impl SeenLately {
+    /// The frame's grid with the placed recent scans; `None` without any.
+    pub(super) fn new(frame: Arc<LocalGrid>, scans: Vec<(Arc<LocalGrid>, Pose2)>) -> Option<Self> {
+        (!scans.is_empty()).then(|| Self {
+            frame,
+            scans,
+            fused: std::sync::OnceLock::new(),
+        })
+    }
+
+    /// The frame's grid completed by the recent scans (fused at the first call).
+    pub(crate) fn grid(&self) -> &LocalGrid {
+        self.fused.get_or_init(|| fused(&self.frame, &self.scans))
     }
 }

@@ -89,7 +89,7 @@ impl Mapper {
                     self.config.topomap.inside_margin
                 ),
                 location_from_base.translation_norm(),
-                self.coverage(&location_grid, &snapshot.grid, location_from_base)
+                location_grid.coverage_of(&snapshot.grid, location_from_base)
             );
         }
         stay
@@ -204,21 +204,26 @@ impl Mapper {
         let margin = self.config.topomap.inside_margin;
         location_grid.observed_near([location_from_base.x, location_from_base.y], margin)
             && location_from_base.translation_norm() <= self.config.topomap.max_edge_length
-            && self.coverage(location_grid, grid, location_from_base) >= iou_threshold
+            && self.coverage(location_grid, grid, location_from_base, iou_threshold)
+                >= iou_threshold
     }
 
     /// How much of what the robot sees `location_grid` covers at `location_from_base`: of the
-    /// frame's `grid`, or of the frame's grid completed by the recent scans
-    /// ([`Self::seen_lately`]), whichever is more.
+    /// frame's `grid`, or, where that is below `enough`, of what the robot saw over the last
+    /// metres ([`SeenLately`](recent_scans::SeenLately)), whichever is more.
     pub(super) fn coverage(
         &self,
         location_grid: &LocalGrid,
         grid: &LocalGrid,
         location_from_base: Pose2,
+        enough: f64,
     ) -> f64 {
         let now = location_grid.coverage_of(grid, location_from_base);
-        self.seen_lately.as_ref().map_or(now, |seen| {
-            now.max(location_grid.coverage_of(seen, location_from_base))
-        })
+        match &self.seen_lately {
+            Some(seen) if now < enough => {
+                now.max(location_grid.coverage_of(seen.grid(), location_from_base))
+            }
+            _ => now,
+        }
     }
 }
