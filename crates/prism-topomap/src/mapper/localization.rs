@@ -119,7 +119,9 @@ enum Search {
 /// last placed), each verified by global (ORB) matching within `region_of(location)` where
 /// that gives a region (the drift region of a location of this run:
 /// [`super::gates::drift_region`]), then the locations that the graph predicts near the
-/// robot (`nearby`, with their predicted poses), verified by the along-edge matcher.
+/// robot (`nearby`, with their predicted poses), verified by the along-edge matcher on the
+/// snapshot's grid or, where that finds no pose, on what the robot saw over the last metres
+/// (a location passed the other way: [`SeenLately`]).
 pub struct LocalizationJob {
     snapshot: Snapshot,
     retrieved: Vec<LocationId>,

@@ -273,8 +273,9 @@ pub struct Mapper {
     decisions: Vec<CandidateDecision>,
     /// The localization that a move at the latest frame used up (for diagnostics).
     consumed_localization: Option<Localization>,
-    /// The frame's grid completed by the recent scans at the tracked pose, once stage 1 has
-    /// fixed it ([`Self::seen_lately`]): what the overlap tests of stages 1–3 read.
+    /// What the robot saw over the last metres, placed at the tracked pose once stage 1 has
+    /// fixed it ([`Self::seen_lately`]): the overlap tests of stages 1–3 read it where the
+    /// frame's scan alone falls short ([`Self::coverage`]).
     seen_lately: Option<Arc<recent_scans::SeenLately>>,
     /// Where a robot that got lost (localization only) was last tracked, and when.
     lost_at: Option<RobotState>,

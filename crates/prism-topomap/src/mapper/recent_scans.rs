@@ -148,8 +148,86 @@ impl SeenLately {
         })
     }
 
+    /// True when `grid` is the frame's grid that this completes.
+    pub(super) fn completes(&self, grid: &LocalGrid) -> bool {
+        std::ptr::eq(grid, &*self.frame)
+    }
+
     /// The frame's grid completed by the recent scans (fused at the first call).
     pub(crate) fn grid(&self) -> &LocalGrid {
         self.fused.get_or_init(|| fused(&self.frame, &self.scans))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::GridConfig;
+    use crate::frame::{LaserScan, RangeData};
+    use std::f64::consts::{FRAC_PI_2, PI};
+
+    /// The grid of a 180° scan taken at `pose` in a corridor 2 m wide, closed at x = ±20 m.
+    fn corridor_scan(pose: Pose2) -> LocalGrid {
+        let ranges = (0..181)
+            .map(|k| {
+                let angle = pose.theta + (k as f64 - 90.0).to_radians();
+                let (s, c) = angle.sin_cos();
+                let to_side = if s.abs() > 1e-9 {
+                    (s.signum() - pose.y) / s
+                } else {
+                    f64::INFINITY
+                };
+                let to_end = if c.abs() > 1e-9 {
+                    (20.0 * c.signum() - pose.x) / c
+                } else {
+                    f64::INFINITY
+                };
+                to_side.min(to_end).min(30.0) as f32
+            })
+            .collect();
+        let scan = RangeData::Scan(LaserScan {
+            angle_min: -FRAC_PI_2,
+            angle_increment: PI / 180.0,
+            ranges,
+            range_max: 40.0,
+            base_from_laser: Pose2::IDENTITY,
+        });
+        LocalGrid::from_range(&scan, &GridConfig::default())
+    }
+
+    #[test]
+    fn what_was_seen_on_the_way_back_covers_a_location_passed_the_other_way() {
+        // A location made at the origin facing +x; the robot comes back facing −x, with
+        // scans every metre from x = 7 m, and is now at x = 2 m.
+        let location = corridor_scan(Pose2::IDENTITY);
+        let mut recent = RecentScans::default();
+        for k in 0..5 {
+            let pose = Pose2::new(7.0 - k as f64, 0.0, PI);
+            recent.record(
+                &Arc::new(corridor_scan(pose)),
+                (0, pose),
+                pose,
+                k as f64,
+                5.0,
+            );
+        }
+        let now = Pose2::new(2.0, 0.0, PI);
+        let frame = Arc::new(corridor_scan(now));
+        let scans = recent.placed(&TopoMap::new(), 0, now, 5.0);
+        assert_eq!(scans.len(), 5);
+        let seen = SeenLately::new(frame.clone(), scans).expect("recent scans were placed");
+
+        let scan_alone = location.coverage_of(&frame, now);
+        let lately = location.coverage_of(seen.grid(), now);
+        assert!(
+            lately > scan_alone + 0.1,
+            "scan alone {scan_alone:.2}, with the recent scans {lately:.2}"
+        );
+        assert!(seen.grid().known_cells() > frame.known_cells());
+        assert!(seen.completes(&frame) && !seen.completes(&location));
+        // Nothing to add without recent scans; scans of another location without an edge
+        // to the current one cannot be placed.
+        assert!(SeenLately::new(frame.clone(), Vec::new()).is_none());
+        assert!(recent.placed(&TopoMap::new(), 1, now, 5.0).is_empty());
     }
 }

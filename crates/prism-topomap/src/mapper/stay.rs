@@ -17,8 +17,9 @@ pub(super) struct FailedStayMatch {
 impl Mapper {
     /// Stage 1: true when the robot is still inside the current location (an observed cell
     /// lies within `inside_margin` of it, the location observed at least `iou_threshold` of
-    /// the current grid's observed cells, and it is within `max_edge_length`). Periodically
-    /// corrects the pose by matching against it.
+    /// the current grid's observed cells, or of what the robot saw over the last metres
+    /// ([`Self::coverage`]), and it is within `max_edge_length`). Periodically corrects the
+    /// pose by matching against it.
     pub(super) fn stay_in_current(&mut self, snapshot: &Snapshot, tracking: Tracking) -> bool {
         let Some(location_grid) = self.cache.grid(&self.map, tracking.current) else {
             return false;
@@ -210,7 +211,8 @@ impl Mapper {
 
     /// How much of what the robot sees `location_grid` covers at `location_from_base`: of the
     /// frame's `grid`, or, where that is below `enough`, of what the robot saw over the last
-    /// metres ([`SeenLately`](recent_scans::SeenLately)), whichever is more.
+    /// metres ([`SeenLately`](recent_scans::SeenLately)), whichever is more. Another grid
+    /// than the frame's is taken alone.
     pub(super) fn coverage(
         &self,
         location_grid: &LocalGrid,
@@ -220,7 +222,7 @@ impl Mapper {
     ) -> f64 {
         let now = location_grid.coverage_of(grid, location_from_base);
         match &self.seen_lately {
-            Some(seen) if now < enough => {
+            Some(seen) if now < enough && seen.completes(grid) => {
                 now.max(location_grid.coverage_of(seen.grid(), location_from_base))
             }
             _ => now,
