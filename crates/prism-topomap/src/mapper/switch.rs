@@ -492,7 +492,7 @@ impl Mapper {
             pending.location_from_base_at(snapshot.odom_from_base),
         );
         let alignment = self.match_along(&snapshot.grid, location, guess)?;
-        if alignment.strict_agreement < self.config.topomap.loop_strict_agreement {
+        if alignment.inliers == 0 || alignment.score < self.config.topomap.loop_score_threshold {
             return None;
         }
         let location_from_base = alignment.candidate_from_reference;
