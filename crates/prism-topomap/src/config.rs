@@ -245,7 +245,9 @@ pub struct TopoMapConfig {
     /// `scan_matching.score_threshold`, which suffices for links the graph confirms).
     pub loop_score_threshold: f64,
     /// A loop closure needs at least this share of walls within one cell of the location's
-    /// walls, in the localization match and in the confirming match.
+    /// walls, in the localization match that proposes it and in a localization match that
+    /// confirms it; a confirmation along the proposal's prediction needs feature inliers and
+    /// `loop_score_threshold` instead.
     pub loop_strict_agreement: f64,
     /// A loop closure found by global (ORB) matching is refused when a distinctly different
     /// pose explains the walls nearly as well: the rival's wall support over the winner's

@@ -472,7 +472,11 @@ impl Mapper {
     }
 
     /// Confirms the newest loop candidate proposed at an earlier frame by matching the current
-    /// frame against it along its predicted pose (an independent scan and matcher).
+    /// frame against it along its predicted pose (an independent scan and matcher). The match
+    /// needs feature pairs and `loop_score_threshold`, not the proposal's strict wall
+    /// agreement: a frame that the features place where the proposal predicts is the
+    /// independent evidence, and on real grids (fused from scans at drifting poses) a correct
+    /// match's strict agreement varies from frame to frame around the threshold.
     pub(super) fn confirm_pending_loop(
         &mut self,
         snapshot: &Snapshot,
