@@ -56,6 +56,10 @@ pub struct LocalizedCandidate {
     /// Found by matching along a pose predicted by the graph (the along-edge matcher) rather
     /// than by place recognition and global (ORB) matching.
     pub along_prediction: bool,
+    /// Matched on what the robot saw over the last metres ([`SeenLately`]) rather than on the
+    /// snapshot's scan alone. Such a match shares most of its scans with the next frames'
+    /// and is no independent evidence of a loop.
+    pub on_seen_lately: bool,
 }
 
 impl LocalizedCandidate {
@@ -71,6 +75,7 @@ impl LocalizedCandidate {
             constraint: alignment.constraint,
             covariance: alignment.uncertain_pose().covariance,
             along_prediction,
+            on_seen_lately: false,
         }
     }
 }
@@ -268,13 +273,15 @@ impl LocalizationJob {
                     .align_with_guess_within(grid, &candidate.grid, &features, predicted, jump)
                     .ok()
             };
-            let alignment = align(grid).or_else(|| {
-                self.seen_lately
-                    .as_ref()
-                    .and_then(|seen| align(seen.grid()))
+            let alignment = align(grid).map(|alignment| (alignment, false)).or_else(|| {
+                let seen = self.seen_lately.as_ref()?;
+                align(seen.grid()).map(|alignment| (alignment, true))
             });
-            if let Some(alignment) = alignment {
-                matched.push(LocalizedCandidate::of(candidate.location, &alignment, true));
+            if let Some((alignment, on_seen_lately)) = alignment {
+                matched.push(LocalizedCandidate {
+                    on_seen_lately,
+                    ..LocalizedCandidate::of(candidate.location, &alignment, true)
+                });
             }
         }
         matched.sort_by(|a, b| b.score.total_cmp(&a.score));

@@ -41,7 +41,9 @@ pub(super) struct Collected {
 
 impl Mapper {
     /// What the robot saw over the last metres, placed at the tracked pose
-    /// ([`SeenLately`]); `None` without a tracked pose or recent scans.
+    /// ([`SeenLately`]); `None` without a tracked pose or recent scans that can be placed. A
+    /// localization job takes it before stage 1 corrects the pose, at the dead-reckoned pose
+    /// that the nearby locations' predictions are made from too.
     pub(super) fn seen_lately(&self, snapshot: &Snapshot) -> Option<Arc<SeenLately>> {
         let tracking = self.tracking?;
         let scans = self.recent_scans.placed(

@@ -213,8 +213,9 @@ mod tests {
         }
         let now = Pose2::new(2.0, 0.0, PI);
         let frame = Arc::new(corridor_scan(now));
-        let scans = recent.placed(&TopoMap::new(), 0, now, 5.0);
+        let scans = recent.placed(&TopoMap::new(), 0, now, 5.5);
         assert_eq!(scans.len(), 5);
+        assert_eq!(recent.placed(&TopoMap::new(), 0, now, 4.5).len(), 4);
         let seen = SeenLately::new(frame.clone(), scans).expect("recent scans were placed");
 
         let scan_alone = location.coverage_of(&frame, now);
@@ -224,7 +225,8 @@ mod tests {
             "scan alone {scan_alone:.2}, with the recent scans {lately:.2}"
         );
         assert!(seen.grid().known_cells() > frame.known_cells());
-        assert!(seen.completes(&frame) && !seen.completes(&location));
+        // Only the frame's own grid, not a copy of it, is completed.
+        assert!(seen.completes(&frame) && !seen.completes(&(*frame).clone()));
         // Nothing to add without recent scans; scans of another location without an edge
         // to the current one cannot be placed.
         assert!(SeenLately::new(frame.clone(), Vec::new()).is_none());

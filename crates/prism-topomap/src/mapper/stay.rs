@@ -90,7 +90,12 @@ impl Mapper {
                     self.config.topomap.inside_margin
                 ),
                 location_from_base.translation_norm(),
-                location_grid.coverage_of(&snapshot.grid, location_from_base)
+                self.coverage(
+                    &location_grid,
+                    &snapshot.grid,
+                    location_from_base,
+                    self.config.topomap.iou_threshold
+                )
             );
         }
         stay
@@ -167,7 +172,8 @@ impl Mapper {
     /// The stay test of stage 1 for the robot at `location_from_base` in a location's grid:
     /// an observed cell lies within `inside_margin` of the robot, it is within
     /// `max_edge_length` of the origin, and the location covers at least `iou_threshold` of
-    /// the current grid ([`LocalGrid::coverage_of`]). Moves and switches use it too,
+    /// the current grid or of what the robot saw over the last metres ([`Self::coverage`]).
+    /// Moves and switches use it too,
     /// so that the robot never enters a location it would leave at once.
     pub(super) fn fits_location(
         &self,

@@ -472,7 +472,7 @@ impl Mapper {
     }
 
     /// Confirms the newest loop candidate proposed at an earlier frame by matching the current
-    /// frame against it along its predicted pose (an independent scan and matcher). The match
+    /// frame's scan against it along its predicted pose (an independent scan). The match
     /// needs feature pairs and `loop_score_threshold`, not the proposal's strict wall
     /// agreement: a frame that the features place where the proposal predicts is the
     /// independent evidence, and on real grids (fused from scans at drifting poses) a correct
@@ -511,15 +511,17 @@ impl Mapper {
             .then_some((location, alignment.uncertain_pose()))
     }
 
-    /// The loop-closure acceptance of a localization match ([`gates::passes_loop_thresholds`]).
+    /// The loop-closure acceptance of a localization match ([`gates::passes_loop_thresholds`]),
+    /// of its scan alone ([`LocalizedCandidate::on_seen_lately`]).
     pub(super) fn passes_loop_acceptance(&self, candidate: &LocalizedCandidate) -> bool {
-        gates::passes_loop_thresholds(
-            candidate.inliers,
-            candidate.score,
-            candidate.strict_agreement,
-            candidate.ambiguity,
-            &self.config.topomap,
-        )
+        !candidate.on_seen_lately
+            && gates::passes_loop_thresholds(
+                candidate.inliers,
+                candidate.score,
+                candidate.strict_agreement,
+                candidate.ambiguity,
+                &self.config.topomap,
+            )
     }
 
     /// True when independent matches have confirmed the loop candidate `loop_confirmations`

@@ -121,6 +121,8 @@ impl Mapper {
         self.tracking = None;
         self.failed_relocalizations = 0;
         self.pending_closures.clear();
+        // Their poses were the drifting ones that lost the robot.
+        self.recent_scans.clear();
     }
 
     /// Whether a relocalization of a lost robot in `location` at `location_from_base` is
