@@ -173,8 +173,8 @@ impl Mapper {
     /// an observed cell lies within `inside_margin` of the robot, it is within
     /// `max_edge_length` of the origin, and the location covers at least `iou_threshold` of
     /// the current grid or of what the robot saw over the last metres ([`Self::coverage`]).
-    /// Moves and switches use it too,
-    /// so that the robot never enters a location it would leave at once.
+    /// Moves and switches use it too, so that the robot never enters a location it would
+    /// leave at once.
     pub(super) fn fits_location(
         &self,
         location_grid: &LocalGrid,
