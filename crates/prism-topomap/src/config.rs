@@ -241,13 +241,16 @@ pub struct TopoMapConfig {
     /// Paths up to this long are checked by the `path_agreement` tolerances (a consistent
     /// link); longer ones (a loop) by the cycle test with their edges' covariances, metres.
     pub max_path_estimate_length: f64,
-    /// A loop closure needs a localization score of at least this (stricter than
-    /// `scan_matching.score_threshold`, which suffices for links the graph confirms).
+    /// A localization match proposes a loop closure on its own with a score of at least this
+    /// (stricter than `scan_matching.score_threshold`, which suffices for links the graph
+    /// confirms) and `loop_strict_agreement`. A feature match below either is weak evidence:
+    /// its loop needs one confirmation more than `loop_confirmations`, each from a later
+    /// frame's global match.
     pub loop_score_threshold: f64,
-    /// A loop closure needs at least this share of walls within one cell of the location's
-    /// walls, in the localization match that proposes it and in a localization match that
-    /// confirms it; a confirmation along the proposal's prediction needs feature inliers and
-    /// `loop_score_threshold` instead.
+    /// A localization match proposes a loop closure on its own, or confirms one, with at
+    /// least this share of walls within one cell of the location's walls (and
+    /// `loop_score_threshold`); a confirmation along the proposal's prediction needs feature
+    /// inliers and `loop_score_threshold` instead.
     pub loop_strict_agreement: f64,
     /// A loop closure found by global (ORB) matching is refused when a distinctly different
     /// pose explains the walls nearly as well: the rival's wall support over the winner's
@@ -257,7 +260,8 @@ pub struct TopoMapConfig {
     pub loop_max_ambiguity: f64,
     /// Later frames whose own matches must agree with a loop candidate (carried forward by
     /// odometry) before it closes the loop: each is an independent scan, so an aliased place
-    /// that fits one scan must keep fitting as the robot moves.
+    /// that fits one scan must keep fitting as the robot moves. A candidate proposed by a
+    /// weak match (below `loop_score_threshold` or `loop_strict_agreement`) needs one more.
     pub loop_confirmations: u32,
     /// Locations that the graph's own path estimate places near the robot, verified at each
     /// localization besides the `top_k` retrieved ones (0: place recognition only).

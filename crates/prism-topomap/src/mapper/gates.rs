@@ -24,7 +24,10 @@
 //!
 //! A loop candidate closes a loop only after `loop_confirmations` later frames, each an
 //! independent scan, have agreed with it ([`PendingClosure`]): one lucky match in a repetitive
-//! corridor, or of an aliased facade, is not enough.
+//! corridor, or of an aliased facade, is not enough. A candidate whose feature match misses
+//! `loop_score_threshold` or `loop_strict_agreement` needs one agreeing frame more, each found
+//! by global matching ([`LoopEvidence`], [`PendingClosure::accepts`]): the evidence is weighed
+//! over the frames rather than asked of one.
 
 pub use super::drift::{Drift, drift_tolerance};
 use crate::config::TopoMapConfig;
@@ -220,9 +223,57 @@ pub fn region_around(predicted: Pose2, since: Drift, config: &TopoMapConfig) -> 
     }
 }
 
-/// The loop-closure thresholds of a match: feature inliers (a pose from dense refinement
-/// alone stays where its guess put it), `loop_score_threshold`, `loop_strict_agreement` and
-/// `loop_max_ambiguity`.
+/// What one match tells of a loop closure (Sec. IV-B's acceptance of a loop candidate).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LoopEvidence {
+    /// No feature pairs (a pose from dense refinement alone stays where its guess put it), or
+    /// an ambiguous match: no evidence.
+    None,
+    /// A feature match that `loop_score_threshold` or `loop_strict_agreement` refuses: the
+    /// features place the scan, but the walls fit less well than a single frame needs to
+    /// propose a loop on its own (a place seen before from another side overlaps less).
+    Weak,
+    /// Passes every threshold ([`passes_loop_thresholds`]).
+    Strict,
+}
+
+impl LoopEvidence {
+    /// Independent later frames that must agree with a loop proposed on this evidence before
+    /// it closes: `loop_confirmations`, and one more for a weak proposal. The strict test is
+    /// a single frame's evidence; a later frame that the features place where the proposal
+    /// predicts is evidence of the same kind, from another scan.
+    pub fn confirmations_needed(self, config: &TopoMapConfig) -> u32 {
+        match self {
+            Self::Weak => config.loop_confirmations + 1,
+            _ => config.loop_confirmations,
+        }
+    }
+}
+
+/// The loop-closure evidence of a match: feature inliers (a pose from dense refinement
+/// alone stays where its guess put it) and `loop_max_ambiguity` make it
+/// [`LoopEvidence::Weak`], `loop_score_threshold` and `loop_strict_agreement` as well
+/// [`LoopEvidence::Strict`].
+pub fn loop_evidence(
+    inliers: usize,
+    score: f64,
+    strict_agreement: f64,
+    ambiguity: f64,
+    config: &TopoMapConfig,
+) -> LoopEvidence {
+    if inliers == 0 || ambiguity > config.loop_max_ambiguity {
+        LoopEvidence::None
+    } else if score >= config.loop_score_threshold
+        && strict_agreement >= config.loop_strict_agreement
+    {
+        LoopEvidence::Strict
+    } else {
+        LoopEvidence::Weak
+    }
+}
+
+/// The loop-closure thresholds of a match: feature inliers, `loop_score_threshold`,
+/// `loop_strict_agreement` and `loop_max_ambiguity` ([`loop_evidence`]).
 pub fn passes_loop_thresholds(
     inliers: usize,
     score: f64,
@@ -230,10 +281,7 @@ pub fn passes_loop_thresholds(
     ambiguity: f64,
     config: &TopoMapConfig,
 ) -> bool {
-    inliers > 0
-        && score >= config.loop_score_threshold
-        && strict_agreement >= config.loop_strict_agreement
-        && ambiguity <= config.loop_max_ambiguity
+    loop_evidence(inliers, score, strict_agreement, ambiguity, config) == LoopEvidence::Strict
 }
 
 /// A loop candidate waiting for an independent match to confirm it.
@@ -253,6 +301,27 @@ pub struct PendingClosure {
     pub attempts: u32,
     /// Independent later frames that agreed with it so far.
     pub confirmations: u32,
+    /// What the proposing match told of the loop.
+    pub evidence: LoopEvidence,
+    /// Independent later frames that must agree before it closes the loop
+    /// ([`LoopEvidence::confirmations_needed`]).
+    pub needed: u32,
+}
+
+/// A localization match of one frame that proposes or confirms a loop closure.
+#[derive(Clone, Copy, Debug)]
+pub struct LoopMatch {
+    /// The matched location.
+    pub location: LocationId,
+    /// The robot's matched pose in it.
+    pub location_from_base: Pose2,
+    /// Stamp of the localization that found it.
+    pub stamp: f64,
+    /// What it tells of a loop closure.
+    pub evidence: LoopEvidence,
+    /// Found along the graph's prediction of the location's pose rather than by global
+    /// matching.
+    pub along_prediction: bool,
 }
 
 impl PendingClosure {
@@ -272,6 +341,31 @@ impl PendingClosure {
         self.frame = frame;
         self.attempts = 0;
         self.confirmations += 1;
+    }
+
+    /// Whether an agreeing match of another frame counts as a confirmation. A strict proposal
+    /// is confirmed by strict matches. A weak one is confirmed by global matches, weak or
+    /// strict, and not by matches started from a prediction (its own carried forward, or the
+    /// graph's): in a periodic place (a facade, a row of equal doors) a match started on an
+    /// alias settles on the alias again, frame after frame, so only matches that searched the
+    /// drift region on their own weigh against a proposal that one frame did not make strict.
+    pub fn accepts(&self, found: &LoopMatch) -> bool {
+        match self.evidence {
+            LoopEvidence::Strict => found.evidence == LoopEvidence::Strict,
+            LoopEvidence::Weak => found.evidence != LoopEvidence::None && !found.along_prediction,
+            LoopEvidence::None => false,
+        }
+    }
+
+    /// True when a match along its own prediction may confirm it
+    /// ([`PendingClosure::accepts`]).
+    pub fn confirmed_along_prediction(&self) -> bool {
+        self.evidence == LoopEvidence::Strict
+    }
+
+    /// True once enough independent frames have agreed with it to close the loop.
+    pub fn closes(&self) -> bool {
+        self.confirmations >= self.needed
     }
 
     /// The pending match carried forward to the odometry pose `odom_from_base`.
@@ -420,5 +514,68 @@ mod tests {
             matched(106.0),
             &config
         ));
+    }
+
+    #[test]
+    fn a_weak_loop_proposal_waits_for_one_more_frame_found_by_global_matching() {
+        let config = TopoMapConfig::default();
+        let evidence = |inliers, score, strict, ambiguity| {
+            loop_evidence(inliers, score, strict, ambiguity, &config)
+        };
+        let strict = config.loop_strict_agreement;
+        let score = config.loop_score_threshold;
+        assert_eq!(evidence(10, score, strict, 0.0), LoopEvidence::Strict);
+        assert_eq!(evidence(10, score, strict - 0.05, 0.0), LoopEvidence::Weak);
+        assert_eq!(evidence(10, score - 0.03, 1.0, 0.0), LoopEvidence::Weak);
+        // Dense refinement alone, or a pose that a rival explains as well: nothing.
+        assert_eq!(evidence(0, 1.0, 1.0, 0.0), LoopEvidence::None);
+        let ambiguous = config.loop_max_ambiguity + 0.05;
+        assert_eq!(evidence(10, 1.0, 1.0, ambiguous), LoopEvidence::None);
+        assert!(passes_loop_thresholds(10, score, strict, 0.0, &config));
+        assert!(!passes_loop_thresholds(
+            10,
+            score,
+            strict - 0.05,
+            0.0,
+            &config
+        ));
+
+        let proposal = |evidence: LoopEvidence| PendingClosure {
+            location: 3,
+            location_from_base: Pose2::IDENTITY,
+            odom_from_base: Pose2::IDENTITY,
+            stamp: 0.0,
+            frame: 10,
+            attempts: 0,
+            confirmations: 0,
+            evidence,
+            needed: evidence.confirmations_needed(&config),
+        };
+        let found = |evidence, along_prediction| LoopMatch {
+            location: 3,
+            location_from_base: Pose2::IDENTITY,
+            stamp: 1.0,
+            evidence,
+            along_prediction,
+        };
+        let strong = proposal(LoopEvidence::Strict);
+        assert_eq!(strong.needed, config.loop_confirmations);
+        assert!(strong.confirmed_along_prediction());
+        assert!(strong.accepts(&found(LoopEvidence::Strict, true)));
+        assert!(!strong.accepts(&found(LoopEvidence::Weak, false)));
+
+        let mut weak = proposal(LoopEvidence::Weak);
+        assert_eq!(weak.needed, config.loop_confirmations + 1);
+        // A match started from a prediction may settle on the same alias as the proposal.
+        assert!(!weak.confirmed_along_prediction());
+        assert!(!weak.accepts(&found(LoopEvidence::Strict, true)));
+        assert!(weak.accepts(&found(LoopEvidence::Weak, false)));
+        assert!(weak.accepts(&found(LoopEvidence::Strict, false)));
+        assert!(!weak.accepts(&found(LoopEvidence::None, false)));
+        for frame in 11..11 + u64::from(weak.needed) {
+            assert!(!weak.closes());
+            weak.confirm(Pose2::IDENTITY, Pose2::IDENTITY, frame as f64, frame);
+        }
+        assert!(weak.closes());
     }
 }

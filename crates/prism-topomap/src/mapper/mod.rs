@@ -44,7 +44,7 @@ use crate::matching::{Alignment, Jump, MATCH_COVARIANCE_FLOOR, Prealigned, ScanM
 use crate::place::{FlatIndex, PlaceRecognizer, VoteIndex};
 use crate::pose::Pose2;
 use crate::uncertainty::{Covariance, UncertainPose, within_chi_square_99};
-use gates::{PendingClosure, Rejection, RobotState, Verdict};
+use gates::{LoopEvidence, LoopMatch, PendingClosure, Rejection, RobotState, Verdict};
 use localization::{
     Localization, LocalizationJob, LocalizationOutcome, LocalizedCandidate, Snapshot,
 };
@@ -691,7 +691,7 @@ impl Mapper {
                 l.stamp,
                 l.matched
                     .iter()
-                    .filter(|c| self.passes_loop_acceptance(c))
+                    .filter(|c| self.loop_evidence(c) == LoopEvidence::Strict)
                     .map(|c| (c.location, self.carried_forward(l, c, snapshot)))
                     .filter(|(location, pose)| self.lost_robot_allows(snapshot, *location, *pose))
                     .collect(),
@@ -701,7 +701,14 @@ impl Mapper {
         let best = acceptable
             .into_iter()
             .find(|(location, location_from_base)| {
-                self.loop_confirmed(*location, location_from_base.pose, stamp, snapshot)
+                let found = LoopMatch {
+                    location: *location,
+                    location_from_base: location_from_base.pose,
+                    stamp,
+                    evidence: LoopEvidence::Strict,
+                    along_prediction: false,
+                };
+                self.loop_confirmed(found, snapshot)
             });
         if let Some((location, location_from_base)) = best {
             tracing::info!("frame {frame_index}: relocalized in location {location}");

@@ -123,15 +123,18 @@ impl Mapper {
         // A loop closure is verified by feature-based matching (Sec. IV-B): a pose from dense
         // refinement alone (no inliers) of a graph prediction stays wherever the drifted
         // prediction put it along a corridor.
-        if !self.passes_loop_acceptance(candidate) {
+        let evidence = self.loop_evidence(candidate);
+        if evidence == LoopEvidence::None {
             return Err(Outcome::BelowLoopThresholds);
         }
-        if !self.loop_confirmed(
-            candidate.location,
-            candidate_from_base,
-            localization_stamp,
-            snapshot,
-        ) {
+        let found = LoopMatch {
+            location: candidate.location,
+            location_from_base: candidate_from_base,
+            stamp: localization_stamp,
+            evidence,
+            along_prediction: candidate.along_prediction,
+        };
+        if !self.loop_confirmed(found, snapshot) {
             return Err(Outcome::AwaitingConfirmation);
         }
         Ok(verdict)
@@ -471,8 +474,9 @@ impl Mapper {
         );
     }
 
-    /// Confirms the newest loop candidate proposed at an earlier frame by matching the current
-    /// frame's scan against it along its predicted pose (an independent scan). The match
+    /// Confirms the newest loop candidate proposed at an earlier frame by a strict match
+    /// ([`PendingClosure::confirmed_along_prediction`]) by matching the current frame's scan
+    /// against it along its predicted pose (an independent scan). The match
     /// needs feature pairs and `loop_score_threshold`, not the proposal's strict wall
     /// agreement: a frame that the features place where the proposal predicts is the
     /// independent evidence, and on real grids (fused from scans at drifting poses) a correct
@@ -486,7 +490,11 @@ impl Mapper {
             .pending_closures
             .iter()
             .enumerate()
-            .filter(|(_, p)| p.frame < frame && p.attempts < LOOP_CONFIRMATION_ATTEMPTS)
+            .filter(|(_, p)| {
+                p.frame < frame
+                    && p.attempts < LOOP_CONFIRMATION_ATTEMPTS
+                    && p.confirmed_along_prediction()
+            })
             .max_by_key(|(_, p)| p.frame)
             .map(|(index, _)| index)?;
         let pending = &mut self.pending_closures[index];
@@ -496,7 +504,17 @@ impl Mapper {
             pending.location_from_base_at(snapshot.odom_from_base),
         );
         let alignment = self.match_along(&snapshot.grid, location, guess)?;
-        if alignment.inliers == 0 || alignment.score < self.config.topomap.loop_score_threshold {
+        let agrees =
+            alignment.inliers > 0 && alignment.score >= self.config.topomap.loop_score_threshold;
+        tracing::debug!(
+            "frame {frame}: pending loop to {location} matched along its prediction at {:?} (score {:.2}, strict {:.2}, {} inliers): {}",
+            alignment.candidate_from_reference,
+            alignment.score,
+            alignment.strict_agreement,
+            alignment.inliers,
+            if agrees { "agrees" } else { "no confirmation" }
+        );
+        if !agrees {
             return None;
         }
         let location_from_base = alignment.candidate_from_reference;
@@ -507,77 +525,121 @@ impl Mapper {
             snapshot.stamp,
             frame,
         );
-        (pending.confirmations >= self.config.topomap.loop_confirmations)
+        pending
+            .closes()
             .then_some((location, alignment.uncertain_pose()))
     }
 
-    /// The loop-closure acceptance of a localization match ([`gates::passes_loop_thresholds`]),
-    /// of its scan alone ([`LocalizedCandidate::on_seen_lately`]).
-    pub(super) fn passes_loop_acceptance(&self, candidate: &LocalizedCandidate) -> bool {
-        !candidate.on_seen_lately
-            && gates::passes_loop_thresholds(
-                candidate.inliers,
-                candidate.score,
-                candidate.strict_agreement,
-                candidate.ambiguity,
-                &self.config.topomap,
-            )
+    /// The loop-closure evidence of a localization match ([`gates::loop_evidence`]), of its
+    /// scan alone: a match on what the robot saw lately ([`LocalizedCandidate::on_seen_lately`])
+    /// shares its scans with the next frames' matches, so it is none.
+    pub(super) fn loop_evidence(&self, candidate: &LocalizedCandidate) -> LoopEvidence {
+        if candidate.on_seen_lately {
+            return LoopEvidence::None;
+        }
+        gates::loop_evidence(
+            candidate.inliers,
+            candidate.score,
+            candidate.strict_agreement,
+            candidate.ambiguity,
+            &self.config.topomap,
+        )
     }
 
-    /// True when independent matches have confirmed the loop candidate `loop_confirmations`
-    /// times: each a match from another frame's localization, of the same location or one
-    /// close along the graph to it, that agrees with the pending match carried forward by
-    /// odometry. Otherwise the candidate is remembered for later.
-    pub(super) fn loop_confirmed(
-        &mut self,
-        location: LocationId,
-        location_from_base: Pose2,
-        localization_stamp: f64,
-        snapshot: &Snapshot,
-    ) -> bool {
-        let max_age = self.config.topomap.localization_max_age;
-        self.pending_closures
-            .retain(|p| snapshot.stamp - p.stamp <= max_age);
+    /// True when independent matches have confirmed the loop candidate as often as its
+    /// evidence needs ([`LoopEvidence::confirmations_needed`]): each a match from another
+    /// frame's localization, of the same location or one close along the graph to it, that
+    /// agrees with the pending match carried forward by odometry and that the pending
+    /// candidate accepts ([`PendingClosure::accepts`]), or for a strict proposal a match along
+    /// that prediction ([`Self::confirm_pending_loop`]). Otherwise the match is remembered
+    /// as a candidate for later, unless it is a weak one that agrees with a pending candidate
+    /// already (a second candidate would start the count again).
+    pub(super) fn loop_confirmed(&mut self, found: LoopMatch, snapshot: &Snapshot) -> bool {
+        self.forget_stale_closures(snapshot.stamp);
+        let frame = self.frame_index.saturating_sub(1);
         // Only another frame's scan is independent evidence: the same scan matched against
         // two neighbouring old locations agrees with itself, right or wrong (an aliased place
         // matches both the same way).
         let (map, max_path) = (&self.map, self.config.topomap.max_path_estimate_length);
-        let frame = self.frame_index.saturating_sub(1);
-        let agreeing = self.pending_closures.iter_mut().find(|p| {
-            p.stamp != localization_stamp
+        let agrees = |p: &PendingClosure| {
+            p.stamp != found.stamp
                 && p.confirmed_by(
                     map,
-                    location,
-                    location_from_base,
+                    found.location,
+                    found.location_from_base,
                     snapshot.odom_from_base,
                     max_path,
                 )
-        });
-        let confirmed = match agreeing {
+        };
+        let agreed = self.pending_closures.iter().any(agrees);
+        let confirming = self
+            .pending_closures
+            .iter_mut()
+            .find(|p| agrees(p) && p.accepts(&found));
+        let confirmed = match confirming {
             Some(pending) => {
                 pending.confirm(
                     pending.location_from_base_at(snapshot.odom_from_base),
                     snapshot.odom_from_base,
-                    localization_stamp,
+                    found.stamp,
                     frame,
                 );
-                pending.confirmations >= self.config.topomap.loop_confirmations
+                tracing::debug!(
+                    "frame {frame}: {:?} match of {} confirms the pending loop to {} ({} of {})",
+                    found.evidence,
+                    found.location,
+                    pending.location,
+                    pending.confirmations,
+                    pending.needed
+                );
+                pending.closes()
             }
             None => false,
         };
-        let pending = |p: &PendingClosure| p.stamp == localization_stamp && p.location == location;
-        if !confirmed && !self.pending_closures.iter().any(pending) {
-            self.pending_closures.push(PendingClosure {
-                location,
-                location_from_base,
-                odom_from_base: snapshot.odom_from_base,
-                stamp: localization_stamp,
-                frame,
-                attempts: 0,
-                confirmations: 0,
-            });
+        let proposes = found.evidence == LoopEvidence::Strict || !agreed;
+        if proposes && !confirmed {
+            self.remember_loop_candidate(found, snapshot.odom_from_base);
         }
         confirmed
+    }
+
+    /// Drops the pending loop candidates that no evidence has backed for
+    /// `LOOP_CONFIRMATION_ATTEMPTS` frames and `localization_max_age` seconds: whichever is
+    /// longer, since a log with a scan every few seconds would lose a candidate to the seconds
+    /// before the next frame could confirm it.
+    fn forget_stale_closures(&mut self, stamp: f64) {
+        let frame = self.frame_index.saturating_sub(1);
+        let max_age = self.config.topomap.localization_max_age;
+        self.pending_closures.retain(|p| {
+            frame.saturating_sub(p.frame) <= u64::from(LOOP_CONFIRMATION_ATTEMPTS)
+                || stamp - p.stamp <= max_age
+        });
+    }
+
+    /// Keeps a localization match as a loop candidate for later frames to confirm, once per
+    /// localization and location.
+    fn remember_loop_candidate(&mut self, found: LoopMatch, odom_from_base: Pose2) {
+        let same = |p: &PendingClosure| p.stamp == found.stamp && p.location == found.location;
+        if self.pending_closures.iter().any(same) {
+            return;
+        }
+        let frame = self.frame_index.saturating_sub(1);
+        tracing::debug!(
+            "frame {frame}: {:?} match of {} proposes a loop closure",
+            found.evidence,
+            found.location
+        );
+        self.pending_closures.push(PendingClosure {
+            location: found.location,
+            location_from_base: found.location_from_base,
+            odom_from_base,
+            stamp: found.stamp,
+            frame,
+            attempts: 0,
+            confirmations: 0,
+            evidence: found.evidence,
+            needed: found.evidence.confirmations_needed(&self.config.topomap),
+        });
     }
 }
 
