@@ -223,11 +223,33 @@ impl LocalizationJob {
     /// Verifies the retrieved locations by global matching, then the nearby ones that global
     /// matching did not confirm by matching along their predicted poses; the matches, best
     /// score first.
-    pub fn run(self) -> LocalizationOutcome {
+    pub fn run(mut self) -> LocalizationOutcome {
         let started = std::time::Instant::now();
-        let grid = &self.snapshot.grid;
         let mut computed = Vec::new();
-        let mut retrieved = self.retrieved;
+        let mut retrieved = std::mem::take(&mut self.retrieved);
+        let mut matched = self.match_globally(&mut computed);
+        matched.sort_by(|a, b| b.score.total_cmp(&a.score));
+        self.match_along_predictions(&mut matched, &mut retrieved, &mut computed);
+        matched.sort_by(|a, b| b.score.total_cmp(&a.score));
+        LocalizationOutcome {
+            localization: Localization {
+                stamp: self.snapshot.stamp,
+                odom_from_snapshot: self.snapshot.odom_from_base,
+                retrieved,
+                matched,
+            },
+            computed,
+            seconds: started.elapsed().as_secs_f64(),
+        }
+    }
+
+    /// The global (ORB) matches of the snapshot against the candidates searched in their
+    /// drift region (or everywhere).
+    fn match_globally(
+        &self,
+        computed: &mut Vec<(LocationId, bool, Arc<Features>)>,
+    ) -> Vec<LocalizedCandidate> {
+        let grid = &self.snapshot.grid;
         let mut matched = Vec::new();
         // The snapshot's own features, computed at the first global candidate.
         let mut snapshot_features = self.snapshot_features.clone();
@@ -235,7 +257,7 @@ impl LocalizationJob {
             let Search::Global(region) = candidate.search else {
                 continue;
             };
-            let features = candidate.features_or_compute(&self.global_matcher, true, &mut computed);
+            let features = candidate.features_or_compute(&self.global_matcher, true, computed);
             let snapshot_features =
                 snapshot_features.get_or_insert_with(|| self.global_matcher.shared_features(grid));
             match self.global_matcher.align_features_in(
@@ -255,9 +277,21 @@ impl LocalizationJob {
                 }
             }
         }
-        matched.sort_by(|a, b| b.score.total_cmp(&a.score));
-        // The along-edge matcher cannot slide far from a predicted pose, so corridor aliasing
-        // cannot enter through these.
+        matched
+    }
+
+    /// The matches along the graph's predictions of the nearby candidates that global
+    /// matching did not place, added to `matched` (and to `retrieved`): of the snapshot, or of
+    /// what the robot saw lately where the snapshot alone finds no pose. The along-edge
+    /// matcher cannot slide far from a predicted pose, so corridor aliasing cannot enter
+    /// through these.
+    fn match_along_predictions(
+        &self,
+        matched: &mut Vec<LocalizedCandidate>,
+        retrieved: &mut Vec<LocationId>,
+        computed: &mut Vec<(LocationId, bool, Arc<Features>)>,
+    ) {
+        let grid = &self.snapshot.grid;
         let jump = Jump::of(self.edge_matcher.config());
         for candidate in &self.candidates {
             let Search::Along(predicted) = candidate.search else {
@@ -267,7 +301,7 @@ impl LocalizationJob {
                 continue;
             }
             retrieved.push(candidate.location);
-            let features = candidate.features_or_compute(&self.edge_matcher, false, &mut computed);
+            let features = candidate.features_or_compute(&self.edge_matcher, false, computed);
             let align = |grid: &LocalGrid| {
                 self.edge_matcher
                     .align_with_guess_within(grid, &candidate.grid, &features, predicted, jump)
@@ -283,17 +317,6 @@ impl LocalizationJob {
                     ..LocalizedCandidate::of(candidate.location, &alignment, true)
                 });
             }
-        }
-        matched.sort_by(|a, b| b.score.total_cmp(&a.score));
-        LocalizationOutcome {
-            localization: Localization {
-                stamp: self.snapshot.stamp,
-                odom_from_snapshot: self.snapshot.odom_from_base,
-                retrieved,
-                matched,
-            },
-            computed,
-            seconds: started.elapsed().as_secs_f64(),
         }
     }
 }

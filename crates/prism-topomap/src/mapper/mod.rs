@@ -578,7 +578,19 @@ impl Mapper {
                 self.remember_frame(snapshot, frame, frame_index);
             }
         }
-        // A localization still in its thread (no stage read it) is applied at this frame too.
+        Ok(self.report(frame_index, started, localized_here, events))
+    }
+
+    /// The frame's report: where the robot is, what happened, and the update's time without
+    /// the localization (run here, `localized_here` seconds, or waited for in its thread).
+    /// A localization still in its thread (no stage read it) is applied at this frame too.
+    fn report(
+        &mut self,
+        frame_index: u64,
+        started: Instant,
+        localized_here: Option<f64>,
+        events: Vec<Event>,
+    ) -> UpdateReport {
         self.collect_localization();
         let collected = self.collected.take();
         let (localization_seconds, localization_latency_seconds) =
@@ -588,7 +600,7 @@ impl Mapper {
                 (None, None) => (None, None),
             };
         let total = started.elapsed().as_secs_f64();
-        Ok(UpdateReport {
+        UpdateReport {
             frame_index,
             location: self.tracking.map(|t| t.current),
             location_from_base: self
@@ -600,7 +612,7 @@ impl Mapper {
                 - collected.map_or(0.0, |c| c.waited),
             localization_seconds,
             localization_latency_seconds,
-        })
+        }
     }
 
     /// Keeps the frame for later stages: among the recent scans that complete a new
@@ -680,36 +692,7 @@ impl Mapper {
         {
             self.run_localization(snapshot);
         }
-        // Placing the robot in a loaded map closes a loop against the whole map: it needs the
-        // loop-closure acceptance and a second localization that confirms it. Real buildings
-        // have rooms that match each other turned by a large angle; from the first acceptable
-        // match alone, the robot can be placed metres off and then track the wrong place.
-        let (stamp, acceptable): (f64, Vec<(LocationId, UncertainPose)>) = match &self
-            .last_localization
-        {
-            Some(l) => (
-                l.stamp,
-                l.matched
-                    .iter()
-                    .filter(|c| self.loop_evidence(c) == LoopEvidence::Strict)
-                    .map(|c| (c.location, self.carried_forward(l, c, snapshot)))
-                    .filter(|(location, pose)| self.lost_robot_allows(snapshot, *location, *pose))
-                    .collect(),
-            ),
-            None => (snapshot.stamp, Vec::new()),
-        };
-        let best = acceptable
-            .into_iter()
-            .find(|(location, location_from_base)| {
-                let found = LoopMatch {
-                    location: *location,
-                    location_from_base: location_from_base.pose,
-                    stamp,
-                    evidence: LoopEvidence::Strict,
-                    along_prediction: false,
-                };
-                self.loop_confirmed(found, snapshot)
-            });
+        let best = self.confirmed_relocalization(snapshot);
         if let Some((location, location_from_base)) = best {
             tracing::info!("frame {frame_index}: relocalized in location {location}");
             self.place_robot(
@@ -731,6 +714,39 @@ impl Mapper {
             );
             self.add_location(snapshot, frame, frame_index, events);
         }
+    }
+
+    /// The localized location that places the robot in a loaded map, if any. Placing it there
+    /// closes a loop against the whole map: it needs the loop-closure acceptance (a strict
+    /// match) and a second localization that confirms it ([`Self::loop_confirmed`]). Real
+    /// buildings have rooms that match each other turned by a large angle; from the first
+    /// acceptable match alone, the robot can be placed metres off and then track the wrong
+    /// place.
+    fn confirmed_relocalization(
+        &mut self,
+        snapshot: &Snapshot,
+    ) -> Option<(LocationId, UncertainPose)> {
+        let localization = self.last_localization.as_ref()?;
+        let stamp = localization.stamp;
+        let acceptable: Vec<(LocationId, UncertainPose)> = localization
+            .matched
+            .iter()
+            .filter(|c| self.loop_evidence(c) == LoopEvidence::Strict)
+            .map(|c| (c.location, self.carried_forward(localization, c, snapshot)))
+            .filter(|(location, pose)| self.lost_robot_allows(snapshot, *location, *pose))
+            .collect();
+        acceptable
+            .into_iter()
+            .find(|(location, location_from_base)| {
+                let found = LoopMatch {
+                    location: *location,
+                    location_from_base: location_from_base.pose,
+                    stamp,
+                    evidence: LoopEvidence::Strict,
+                    along_prediction: false,
+                };
+                self.loop_confirmed(found, snapshot)
+            })
     }
 
     /// Localization only, outside every location: dead reckoning, until no match has fixed

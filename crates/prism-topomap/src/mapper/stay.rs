@@ -27,36 +27,7 @@ impl Mapper {
         if snapshot.stamp - self.last_correction_stamp >= self.config.topomap.pose_correction_period
         {
             self.last_correction_stamp = snapshot.stamp;
-            let alignment = self.match_tracked(
-                &snapshot.grid,
-                tracking.current,
-                tracking.location_from_base,
-            );
-            if alignment.is_none() {
-                self.failed_stay_match = Some(FailedStayMatch {
-                    frame: self.frame_index,
-                    location: tracking.current,
-                    guess: tracking.location_from_base,
-                    jump: self.tracking_jump(),
-                });
-            }
-            if let Some(alignment) = alignment {
-                self.stats.pose_corrections += 1;
-                tracing::debug!(
-                    "frame {}: pose corrected in {} by {:?} (score {:.2}, {} inliers)",
-                    self.frame_index - 1,
-                    tracking.current,
-                    tracking
-                        .location_from_base
-                        .between(&alignment.candidate_from_reference),
-                    alignment.score,
-                    alignment.inliers
-                );
-                let corrected = self.fuse_tracked(&alignment);
-                self.mark_matched(corrected.covariance, alignment.inliers > 0);
-                self.last_correction_turn = corrected.pose.angle_to(&tracking.location_from_base);
-                self.set_pose(corrected.pose);
-            }
+            self.correct_in_current(snapshot, tracking);
         }
         if self.last_match.frame != self.frame_index {
             // The matching above ran beside a threaded localization; the relocalization
@@ -99,6 +70,43 @@ impl Mapper {
             );
         }
         stay
+    }
+
+    /// The stay test's match of the frame against the current location along the tracked
+    /// pose ([`Self::match_tracked`]): a match corrects the tracked pose
+    /// ([`Self::fuse_tracked`]); a failed one is remembered, so that a new location's odometry
+    /// link does not repeat it.
+    fn correct_in_current(&mut self, snapshot: &Snapshot, tracking: Tracking) {
+        let alignment = self.match_tracked(
+            &snapshot.grid,
+            tracking.current,
+            tracking.location_from_base,
+        );
+        if alignment.is_none() {
+            self.failed_stay_match = Some(FailedStayMatch {
+                frame: self.frame_index,
+                location: tracking.current,
+                guess: tracking.location_from_base,
+                jump: self.tracking_jump(),
+            });
+        }
+        if let Some(alignment) = alignment {
+            self.stats.pose_corrections += 1;
+            tracing::debug!(
+                "frame {}: pose corrected in {} by {:?} (score {:.2}, {} inliers)",
+                self.frame_index - 1,
+                tracking.current,
+                tracking
+                    .location_from_base
+                    .between(&alignment.candidate_from_reference),
+                alignment.score,
+                alignment.inliers
+            );
+            let corrected = self.fuse_tracked(&alignment);
+            self.mark_matched(corrected.covariance, alignment.inliers > 0);
+            self.last_correction_turn = corrected.pose.angle_to(&tracking.location_from_base);
+            self.set_pose(corrected.pose);
+        }
     }
 
     /// The tracked pose corrected by a match against the current location: the Kalman

@@ -55,29 +55,51 @@ impl Mapper {
                     return true;
                 }
                 Ok(_) => {
-                    let switch =
-                        self.consistent_switch(snapshot, tracking, &candidate, candidate_from_base);
-                    let Some(location_from_base) = switch else {
-                        self.record(
-                            &candidate,
-                            candidate_from_base.pose,
-                            Outcome::NoSecondOpinion,
-                        );
-                        continue;
-                    };
-                    self.record(&candidate, location_from_base.pose, Outcome::Taken);
-                    events.push(Event::Relocalized {
-                        from: tracking.current,
-                        to: candidate.location,
-                    });
-                    let by_features = candidate.inliers > 0;
-                    self.switch_to(candidate.location, location_from_base, by_features);
-                    return true;
+                    if self.switch_to_consistent(
+                        snapshot,
+                        tracking,
+                        &candidate,
+                        candidate_from_base,
+                        events,
+                    ) {
+                        return true;
+                    }
+                    continue;
                 }
             };
             self.record(&candidate, candidate_from_base.pose, outcome);
         }
         false
+    }
+
+    /// Switches to a consistent candidate that passed the gates, at the pose of its second
+    /// opinion ([`Self::consistent_switch`]); false, and the candidate recorded as without
+    /// one, when there is none.
+    fn switch_to_consistent(
+        &mut self,
+        snapshot: &Snapshot,
+        tracking: Tracking,
+        candidate: &LocalizedCandidate,
+        candidate_from_base: UncertainPose,
+        events: &mut Vec<Event>,
+    ) -> bool {
+        let switch = self.consistent_switch(snapshot, tracking, candidate, candidate_from_base);
+        let Some(location_from_base) = switch else {
+            self.record(
+                candidate,
+                candidate_from_base.pose,
+                Outcome::NoSecondOpinion,
+            );
+            return false;
+        };
+        self.record(candidate, location_from_base.pose, Outcome::Taken);
+        events.push(Event::Relocalized {
+            from: tracking.current,
+            to: candidate.location,
+        });
+        let by_features = candidate.inliers > 0;
+        self.switch_to(candidate.location, location_from_base, by_features);
+        true
     }
 
     /// The gates of stage 3 for one localized candidate, in the order they apply: the graph
