@@ -593,11 +593,15 @@ impl Mapper {
                     max_path,
                 )
         };
-        let agreed = self.pending_closures.iter().any(agrees);
-        let confirming = self
-            .pending_closures
-            .iter_mut()
-            .find(|p| agrees(p) && p.accepts(&found));
+        // Each pending candidate is tested once: another location's agreement walks the graph.
+        let agreeing: Vec<usize> = (0..self.pending_closures.len())
+            .filter(|&i| agrees(&self.pending_closures[i]))
+            .collect();
+        let agreed = !agreeing.is_empty();
+        let confirming = agreeing
+            .into_iter()
+            .find(|&i| self.pending_closures[i].accepts(&found))
+            .map(|i| &mut self.pending_closures[i]);
         let confirmed = match confirming {
             Some(pending) => {
                 pending.confirm(
