@@ -1,6 +1,6 @@
 //! Feature detection on wall images, behind our own types so that the detector crate
-//! (kornia-imgproc 0.2, whose FAST, Harris response and blur are used) can change without
-//! touching the matcher.
+//! (kornia-imgproc 0.2, whose FAST and blur are used, and whose Harris response
+//! [`super::harris`] gives value for value) can change without touching the matcher.
 //!
 //! - ORB (oriented FAST + rotated BRIEF, 8-level pyramid, [`super::orb`]) for matching without
 //!   a guess.
@@ -11,10 +11,9 @@
 //! Keypoints are returned as metric points of the grid frame.
 
 use super::wall_image::{WallImage, bounding_box, lit_box};
-use super::{brief, smoothing};
+use super::{brief, harris, smoothing};
 use crate::grid::GridGeometry;
 use kornia_image::{Image, ImageSize};
-use kornia_imgproc::features::HarrisResponse;
 
 /// A 256-bit BRIEF descriptor.
 pub type BinaryDescriptor = [u8; 32];
@@ -171,21 +170,13 @@ fn harris_corners(image: &Image<u8, 1>, limit: usize) -> Vec<(usize, usize)> {
         return Vec::new();
     };
     let crop = Crop { rows, cols };
-    let Some(cropped) = crop.pixels(image) else {
+    let crop_size = crop.size();
+    let pixels = crop.values(image, |p| p);
+    let response = harris::harris_response(&pixels, crop_size.width, crop_size.height, HARRIS_K);
+    let Some(response) = response else {
         return Vec::new();
     };
-    let crop_size = cropped.size();
-    let Ok(mut response) = Image::<f32, 1>::from_size_val(crop_size, 0.0) else {
-        return Vec::new();
-    };
-    if HarrisResponse::new(crop_size)
-        .with_k(HARRIS_K)
-        .compute_u8(&cropped, &mut response)
-        .is_err()
-    {
-        return Vec::new();
-    }
-    strongest_local_maxima(response.as_slice(), crop_size, limit)
+    strongest_local_maxima(&response, crop_size, limit)
         .into_iter()
         .map(|(row, col)| (row + crop.rows.start, col + crop.cols.start))
         .collect()
@@ -247,11 +238,6 @@ impl Crop {
         values
     }
 
-    /// The crop of `image`.
-    fn pixels(&self, image: &Image<u8, 1>) -> Option<Image<u8, 1>> {
-        Image::<u8, 1>::new(self.size(), self.values(image, |p| p)).ok()
-    }
-
     /// The crop of `image` as intensities in [0, 1], smoothed for the descriptors.
     fn smoothed_intensities(&self, image: &Image<u8, 1>) -> Vec<f32> {
         let intensities = self.values(image, |p| f32::from(p) / 255.0);
@@ -301,7 +287,7 @@ mod tests {
     use super::*;
     use crate::grid::{Cell, GridGeometry, LocalGrid};
     use crate::matching::wall_image::wall_image;
-    use kornia_imgproc::features::OrbDetector;
+    use kornia_imgproc::features::{HarrisResponse, OrbDetector};
     use proptest::prelude::*;
 
     /// The plain computation: kornia's extractor over the whole wall image.

@@ -20,6 +20,7 @@ pub mod correspondences;
 pub mod features;
 pub mod fitness;
 pub mod hamming;
+pub mod harris;
 pub mod hypotheses;
 pub mod nearest_wall;
 pub mod orb;

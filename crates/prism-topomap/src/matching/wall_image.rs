@@ -44,10 +44,14 @@ pub fn wall_image(grid: &LocalGrid) -> WallImage {
         for (lit, cell) in current.iter_mut().zip(line) {
             *lit = if *cell == Cell::Occupied { WALL } else { 0 };
         }
+        // `previous` becomes the OR of the two rows, then each pixel ORs in its left one.
+        for (both, lit) in previous.iter_mut().zip(&current) {
+            *both |= lit;
+        }
         let out = &mut walls[row * width..][..width];
-        for col in 0..width {
-            let left = col.checked_sub(1).map_or(0, |c| current[c] | previous[c]);
-            out[col] = current[col] | previous[col] | left;
+        out[0] = previous[0];
+        for ((pixel, here), left) in out[1..].iter_mut().zip(&previous[1..]).zip(&previous) {
+            *pixel = here | left;
         }
         std::mem::swap(&mut previous, &mut current);
     }
@@ -61,38 +65,47 @@ pub fn wall_image(grid: &LocalGrid) -> WallImage {
 }
 
 /// The 3×3 blur of `pixels` (borders replicated), computed only over the lit pixels' bounding
-/// box one pixel wider: every other pixel reads dark pixels only and stays 0. Each pass adds
-/// the kernel's three terms in order from zero, a tap at a time over a whole row, so the
-/// compiler vectorises it and every pixel gets the sum of the plain per-pixel loop.
+/// box one pixel wider: every other pixel reads dark pixels only and stays 0, and so does the
+/// horizontal pass of every row outside the box, which is therefore kept for the box's rows
+/// only. Each pass adds the kernel's three terms in order from zero, a tap at a time over a
+/// whole row, so the compiler vectorises it and every pixel gets the sum of the plain
+/// per-pixel loop.
 fn separable_blur(pixels: &[u8], width: usize, height: usize) -> Vec<u8> {
     let mut out = vec![0u8; width * height];
     let Some((rows, cols)) = lit_window(pixels, width, height) else {
         return out;
     };
     let span = cols.len();
-    // Rows outside the window stay 0, as the walls' blur is there.
-    let mut horizontal = vec![0f32; width * height];
+    // Row `rows.start + i` of the horizontal pass over the box's columns at `i · span`.
+    let mut horizontal = vec![0f32; rows.len() * span];
     let mut padded = vec![0f32; span + 2];
-    for row in rows.clone() {
+    for (row, sums) in rows.clone().zip(horizontal.chunks_exact_mut(span)) {
         let line = &pixels[row * width..][..width];
-        for (k, value) in padded.iter_mut().enumerate() {
-            let col = (cols.start + k).saturating_sub(1).min(width - 1);
-            *value = f32::from(line[col]);
+        // Columns cols.start − 1 ..= cols.end, clamped to the image (borders replicated).
+        padded[0] = f32::from(line[cols.start.saturating_sub(1)]);
+        for (value, pixel) in padded[1..=span].iter_mut().zip(&line[cols.clone()]) {
+            *value = f32::from(*pixel);
         }
-        let sums = &mut horizontal[row * width + cols.start..][..span];
+        padded[span + 1] = f32::from(line[cols.end.min(width - 1)]);
         for (k, weight) in BLUR_KERNEL.iter().enumerate() {
             for (sum, value) in sums.iter_mut().zip(&padded[k..k + span]) {
                 *sum += weight * value;
             }
         }
     }
+    let dark = vec![0f32; span];
+    let horizontal_row = |row: usize| -> &[f32] {
+        match row.checked_sub(rows.start).filter(|i| *i < rows.len()) {
+            Some(i) => &horizontal[i * span..][..span],
+            None => &dark,
+        }
+    };
     let mut sums = vec![0f32; span];
-    for row in rows {
+    for row in rows.clone() {
         sums.fill(0.0);
         for (k, weight) in BLUR_KERNEL.iter().enumerate() {
             let source = (row + k).saturating_sub(1).min(height - 1);
-            let source = &horizontal[source * width + cols.start..][..span];
-            for (sum, value) in sums.iter_mut().zip(source) {
+            for (sum, value) in sums.iter_mut().zip(horizontal_row(source)) {
                 *sum += weight * value;
             }
         }
