@@ -11,13 +11,13 @@
 use super::location_features::FeatureCache;
 use super::recent_scans::SeenLately;
 use crate::graph::{LocationId, TopoMap};
-use crate::grid::LocalGrid;
+use crate::grid::{LocalGrid, PackedGrid};
 use crate::matching::features::Features;
 use crate::matching::{Alignment, Jump, PoseRegion, ScanMatcher};
 use crate::place::FlatIndex;
 use crate::pose::Pose2;
 use crate::uncertainty::Covariance;
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 /// What the localizer sees of one frame.
 #[derive(Clone, Debug)]
@@ -108,9 +108,43 @@ impl Localization {
 /// search: a region for global matching, or a predicted pose for matching along it.
 struct Candidate {
     location: LocationId,
-    grid: Arc<LocalGrid>,
+    grid: Arc<CandidateGrid>,
     features: Option<Arc<Features>>,
     search: Search,
+}
+
+/// A candidate's grid: unpacked from the location's packed grid at its first use, so that a
+/// job run in the worker thread unpacks there.
+struct CandidateGrid {
+    packed: Option<PackedGrid>,
+    unpacked: OnceLock<Arc<LocalGrid>>,
+}
+
+impl CandidateGrid {
+    fn unpacked(grid: Arc<LocalGrid>) -> Self {
+        Self {
+            packed: None,
+            unpacked: OnceLock::from(grid),
+        }
+    }
+
+    fn packed(grid: PackedGrid) -> Self {
+        Self {
+            packed: Some(grid),
+            unpacked: OnceLock::new(),
+        }
+    }
+
+    /// The unpacked grid.
+    fn get(&self) -> &LocalGrid {
+        self.unpacked.get_or_init(|| {
+            let packed = self.packed.as_ref();
+            // A grid without its packed form was made unpacked.
+            Arc::new(
+                packed.map_or_else(|| unreachable!("unpacked at creation"), PackedGrid::unpack),
+            )
+        })
+    }
 }
 
 enum Search {
@@ -176,9 +210,24 @@ impl LocalizationJob {
                 retrieved.push(*location);
             }
         }
+        // One grid a location, shared by its candidates; a grid the cache holds unpacked is
+        // taken from it, any other is unpacked by the job, off the update's thread.
+        let mut grids: Vec<(LocationId, Arc<CandidateGrid>)> = Vec::new();
+        let mut grid_of = |cache: &mut FeatureCache, location| -> Option<Arc<CandidateGrid>> {
+            if let Some((_, grid)) = grids.iter().find(|(id, _)| *id == location) {
+                return Some(grid.clone());
+            }
+            let grid = match cache.unpacked(location) {
+                Some(unpacked) => CandidateGrid::unpacked(unpacked),
+                None => CandidateGrid::packed(map.location(location)?.grid.clone()),
+            };
+            let grid = Arc::new(grid);
+            grids.push((location, grid.clone()));
+            Some(grid)
+        };
         let mut candidates = Vec::new();
         for &location in &retrieved {
-            if let Some(grid) = cache.grid(map, location) {
+            if let Some(grid) = grid_of(cache, location) {
                 candidates.push(Candidate {
                     location,
                     grid,
@@ -188,7 +237,7 @@ impl LocalizationJob {
             }
         }
         for &(location, predicted) in nearby {
-            if let Some(grid) = cache.grid(map, location) {
+            if let Some(grid) = grid_of(cache, location) {
                 candidates.push(Candidate {
                     location,
                     grid,
@@ -263,7 +312,7 @@ impl LocalizationJob {
             match self.global_matcher.align_features_in(
                 grid,
                 snapshot_features,
-                &candidate.grid,
+                candidate.grid.get(),
                 &features,
                 region,
             ) {
@@ -304,7 +353,7 @@ impl LocalizationJob {
             let features = candidate.features_or_compute(&self.edge_matcher, false, computed);
             let align = |grid: &LocalGrid| {
                 self.edge_matcher
-                    .align_with_guess_within(grid, &candidate.grid, &features, predicted, jump)
+                    .align_with_guess_within(grid, candidate.grid.get(), &features, predicted, jump)
                     .ok()
             };
             let alignment = align(grid).map(|alignment| (alignment, false)).or_else(|| {
@@ -333,7 +382,7 @@ impl Candidate {
         if let Some(features) = &self.features {
             return features.clone();
         }
-        let features = Arc::new(matcher.features(&self.grid));
+        let features = Arc::new(matcher.features(self.grid.get()));
         computed.push((self.location, orb, features.clone()));
         features
     }

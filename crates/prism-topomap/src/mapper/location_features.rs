@@ -74,10 +74,7 @@ impl RecentFeatures {
 impl FeatureCache {
     /// The unpacked grid of a location.
     pub fn grid(&mut self, map: &TopoMap, location: LocationId) -> Option<Arc<LocalGrid>> {
-        if let Some(position) = self.unpacked.iter().position(|(id, _)| *id == location) {
-            let entry = self.unpacked.remove(position);
-            let grid = entry.1.clone();
-            self.unpacked.push(entry);
+        if let Some(grid) = self.unpacked(location) {
             return Some(grid);
         }
         let grid = Arc::new(map.location(location)?.grid.unpack());
@@ -85,6 +82,15 @@ impl FeatureCache {
             self.unpacked.remove(0);
         }
         self.unpacked.push((location, grid.clone()));
+        Some(grid)
+    }
+
+    /// The unpacked grid of a location when it is kept unpacked (without unpacking it).
+    pub fn unpacked(&mut self, location: LocationId) -> Option<Arc<LocalGrid>> {
+        let position = self.unpacked.iter().position(|(id, _)| *id == location)?;
+        let entry = self.unpacked.remove(position);
+        let grid = entry.1.clone();
+        self.unpacked.push(entry);
         Some(grid)
     }
 

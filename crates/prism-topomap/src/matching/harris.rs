@@ -30,22 +30,34 @@ impl Products {
 
     /// The products of inner row `row` (`1 ≤ row < height − 1`).
     fn compute(&mut self, pixels: &[u8], width: usize, row: usize) {
-        let line = |r: usize| &pixels[r * width..(r + 1) * width];
-        let (above, here, below) = (line(row - 1), line(row), line(row + 1));
-        for col in 1..width - 1 {
-            let v11 = f32::from(above[col - 1]);
-            let v12 = f32::from(above[col]);
-            let v13 = f32::from(above[col + 1]);
-            let v21 = f32::from(here[col - 1]);
-            let v23 = f32::from(here[col + 1]);
-            let v31 = f32::from(below[col - 1]);
-            let v32 = f32::from(below[col]);
-            let v33 = f32::from(below[col + 1]);
+        let inner = width - 2;
+        // The neighbourhood's columns c − 1, c and c + 1 of inner column c, as slices of
+        // `inner` pixels, so that the loop below indexes within bounds and vectorises.
+        let shifted = |r: usize| {
+            let line = &pixels[r * width..(r + 1) * width];
+            [&line[..inner], &line[1..inner + 1], &line[2..inner + 2]]
+        };
+        let ([a1, a2, a3], [h1, _, h3], [b1, b2, b3]) =
+            (shifted(row - 1), shifted(row), shifted(row + 1));
+        let (xx, yy, xy) = (
+            &mut self.xx[1..inner + 1],
+            &mut self.yy[1..inner + 1],
+            &mut self.xy[1..inner + 1],
+        );
+        for i in 0..inner {
+            let v11 = f32::from(a1[i]);
+            let v12 = f32::from(a2[i]);
+            let v13 = f32::from(a3[i]);
+            let v21 = f32::from(h1[i]);
+            let v23 = f32::from(h3[i]);
+            let v31 = f32::from(b1[i]);
+            let v32 = f32::from(b2[i]);
+            let v33 = f32::from(b3[i]);
             let dx = (-v33 + v31 - 2.0 * v23 + 2.0 * v21 - v13 + v11) * 0.125;
             let dy = (-v33 - 2.0 * v32 - v31 + v13 + 2.0 * v12 + v11) * 0.125;
-            self.xx[col] = dx * dx;
-            self.yy[col] = dy * dy;
-            self.xy[col] = dx * dy;
+            xx[i] = dx * dx;
+            yy[i] = dy * dy;
+            xy[i] = dx * dy;
         }
     }
 
@@ -56,16 +68,19 @@ impl Products {
     }
 }
 
-/// The 3×3 window sum at `col` of one product over the rows above, at and below, in kornia's
-/// order (row by row, left to right, from zero).
-fn window_sum(rows: [&[f32]; 3], col: usize) -> f32 {
-    let mut sum = 0.0;
+/// The 3×3 window sums of one product at columns `1..width − 1` over the rows above, at and
+/// below, into `sums[..width − 2]`, in kornia's order (row by row, left to right, from zero),
+/// a term at a time over the whole row so that the compiler vectorises it.
+fn window_sums(rows: [&[f32]; 3], sums: &mut [f32]) {
+    sums.fill(0.0);
     for row in rows {
-        sum += row[col - 1];
-        sum += row[col];
-        sum += row[col + 1];
+        let (left, middle, right) = (row, &row[1..], &row[2..]);
+        for (sum, ((a, b), c)) in sums.iter_mut().zip(left.iter().zip(middle).zip(right)) {
+            *sum += a;
+            *sum += b;
+            *sum += c;
+        }
     }
-    sum
 }
 
 /// The Harris response (module doc) of a row-major `width × height` image with sensitivity
@@ -86,6 +101,8 @@ pub fn harris_response(pixels: &[u8], width: usize, height: usize, k: f32) -> Op
     if height > 2 {
         products[1].compute(pixels, width, 1);
     }
+    let inner = width - 2;
+    let (mut m11, mut m22, mut m12) = (vec![0.0; inner], vec![0.0; inner], vec![0.0; inner]);
     for row in 1..height - 1 {
         let next = &mut products[(row + 1) % 3];
         if row + 1 < height - 1 {
@@ -95,12 +112,11 @@ pub fn harris_response(pixels: &[u8], width: usize, height: usize, k: f32) -> Op
         }
         let rows =
             |pick: fn(&Products) -> &[f32]| [row - 1, row, row + 1].map(|r| pick(&products[r % 3]));
-        let (xx, yy, xy) = (rows(|p| &p.xx), rows(|p| &p.yy), rows(|p| &p.xy));
-        let out = &mut response[row * width..(row + 1) * width];
-        for (col, value) in out.iter_mut().enumerate().take(width - 1).skip(1) {
-            let m11 = window_sum(xx, col);
-            let m22 = window_sum(yy, col);
-            let m12 = window_sum(xy, col);
+        window_sums(rows(|p| &p.xx), &mut m11);
+        window_sums(rows(|p| &p.yy), &mut m22);
+        window_sums(rows(|p| &p.xy), &mut m12);
+        let out = &mut response[row * width + 1..][..inner];
+        for (value, ((m11, m22), m12)) in out.iter_mut().zip(m11.iter().zip(&m22).zip(&m12)) {
             let det = m11 * m22 - m12 * m12;
             let trace = m11 + m22;
             *value = f32::max(0.0, det - k * trace * trace);
