@@ -73,11 +73,15 @@ impl GridGeometry {
         self.size as f64 * self.resolution / 2.0
     }
 
-    /// The cell containing a metric point of the grid frame, if inside the grid.
+    /// The cell containing a metric point of the grid frame, if inside the grid: the floor of
+    /// its continuous cell coordinates `(p + radius) / resolution`. Those are tested against
+    /// `[0, size)` before the floor, which the cast then takes (it truncates, and they are not
+    /// negative): `⌊u⌋ ∈ [0, size) ⟺ u ∈ [0, size)` for an integer `size`, and the floor
+    /// is a library call on CPUs before SSE4.1, where this runs for every step of every ray.
     pub fn cell_of(&self, point: [f64; 2]) -> Option<(usize, usize)> {
         let radius = self.radius();
-        let row = ((point[0] + radius) / self.resolution).floor();
-        let col = ((point[1] + radius) / self.resolution).floor();
+        let row = (point[0] + radius) / self.resolution;
+        let col = (point[1] + radius) / self.resolution;
         let limit = self.size as f64;
         if row >= 0.0 && col >= 0.0 && row < limit && col < limit {
             Some((row as usize, col as usize))
@@ -268,6 +272,27 @@ mod tests {
     use proptest::prelude::*;
 
     proptest! {
+        /// Points inside, outside and on the cell borders of the grid: the cell is the floor
+        /// of the continuous coordinates, when that lies in the grid.
+        #[test]
+        fn the_cell_of_a_point_is_the_floor_of_its_coordinates(
+            cells in (-3i32..40, -3i32..40),
+            offsets in (prop_oneof![Just(0.0), Just(-1e-12), Just(1e-12), -1.0..1.0f64], -1.0..1.0f64),
+        ) {
+            let geometry = GridGeometry::new(0.1, 1.5);
+            let radius = geometry.radius();
+            let point = [
+                (f64::from(cells.0) + offsets.0) * 0.1 - radius,
+                (f64::from(cells.1) + offsets.1) * 0.1 - radius,
+            ];
+            let floor = |x: f64| ((x + radius) / geometry.resolution).floor();
+            let (row, col) = (floor(point[0]), floor(point[1]));
+            let limit = geometry.size as f64;
+            let expected = (row >= 0.0 && col >= 0.0 && row < limit && col < limit)
+                .then(|| (row as usize, col as usize));
+            prop_assert_eq!(geometry.cell_of(point), expected);
+        }
+
         /// The window of every label set, cell by cell.
         #[test]
         fn bounding_window_holds_exactly_the_kept_cells(
