@@ -100,14 +100,23 @@ impl PlaceRecognizer for ScanContext {
         let bins = self.polar_bins(range);
         let sectors = self.num_sectors;
         let mut descriptor = Vec::with_capacity(self.dimension());
+        // `(cos φ, sin φ)` of `φ = −2π·h·s / sectors`, harmonic `h` at `(h − 1)·sectors + s`:
+        // the same for every ring.
+        let twiddles: Vec<(f64, f64)> = (1..=HARMONICS)
+            .flat_map(|harmonic| {
+                (0..sectors).map(move |s| {
+                    let phase = -2.0 * PI * (harmonic * s) as f64 / sectors as f64;
+                    (phase.cos(), phase.sin())
+                })
+            })
+            .collect();
         for ring in bins.chunks_exact(sectors) {
             descriptor.push(ring.iter().sum::<f32>() / sectors as f32);
-            for harmonic in 1..=HARMONICS {
+            for harmonic in twiddles.chunks_exact(sectors.max(1)) {
                 let (mut re, mut im) = (0.0f64, 0.0f64);
-                for (s, value) in ring.iter().enumerate() {
-                    let phase = -2.0 * PI * (harmonic * s) as f64 / sectors as f64;
-                    re += f64::from(*value) * phase.cos();
-                    im += f64::from(*value) * phase.sin();
+                for (value, (cos, sin)) in ring.iter().zip(harmonic) {
+                    re += f64::from(*value) * cos;
+                    im += f64::from(*value) * sin;
                 }
                 descriptor.push((re.hypot(im) / sectors as f64) as f32);
             }
