@@ -15,10 +15,12 @@ impl LocalGrid {
             return;
         };
         self.extent.forget();
+        let size = self.size();
         let cells = &mut self.cells;
-        other.for_each_pulled_back_in(self_from_other.inverse(), &window, |index, cell| {
-            if cells[index] == Cell::Unknown {
-                cells[index] = cell;
+        other.for_each_pulled_back_in(self_from_other.inverse(), &window, |row, col, cell| {
+            let own = &mut cells[row * size + col];
+            if *own == Cell::Unknown {
+                *own = cell;
             }
         });
     }

@@ -32,9 +32,9 @@ impl LocalGrid {
         let Some(window) = other.reachable_window(self_from_other) else {
             return counts;
         };
-        let cells = self.cells();
-        other.for_each_pulled_back_in(self_from_other.inverse(), &window, |index, cell_b| {
-            let known_a = cells[index].is_known();
+        let (cells, size) = (self.cells(), self.size());
+        other.for_each_pulled_back_in(self_from_other.inverse(), &window, |row, col, cell_b| {
+            let known_a = cells[row * size + col].is_known();
             let known_b = cell_b.is_known();
             counts.both += usize::from(known_a && known_b);
             counts.either += usize::from(!known_a && known_b);

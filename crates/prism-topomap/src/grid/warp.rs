@@ -10,44 +10,65 @@ use crate::pose::Pose2;
 
 impl LocalGrid {
     /// Visits the cells of `window` of a destination grid with this grid's geometry, passing
-    /// each one's row-major index and the label of `self` found at `src_from_dst · centre`.
+    /// each one's row, column and the label of `self` found at `src_from_dst · centre`.
     ///
     /// The pulled-back point moves by the constant step `R · (0, resolution)` along a row; it
     /// is accumulated from column 0 whatever the window, so that a cell's label does not
-    /// depend on the window it was visited in.
+    /// depend on the window it was visited in. Rows are visited two at a time, column by
+    /// column (the order is otherwise unspecified): each row's accumulation is a chain of
+    /// dependent additions, and two chains side by side take the time of one.
     pub(crate) fn for_each_pulled_back_in(
         &self,
         src_from_dst: Pose2,
         window: &Window,
-        mut visit: impl FnMut(usize, Cell),
+        mut visit: impl FnMut(usize, usize, Cell),
     ) {
         let geometry = self.geometry();
-        let size = geometry.size;
         let resolution = geometry.resolution;
         let radius = geometry.radius();
         let (sin, cos) = src_from_dst.theta.sin_cos();
         // Column step of the pulled-back point: R · (0, resolution).
         let step = [-sin * resolution, cos * resolution];
-        let limit = size as f64;
+        let limit = geometry.size as f64;
         let (du, dv) = (step[0] / resolution, step[1] / resolution);
-        for row in window.rows.clone() {
+        // Continuous cell coordinates in the source grid of the pulled-back centre of the
+        // window's first column of `row`.
+        let start = |row: usize| {
             let first = src_from_dst.transform_point(geometry.centre_of(row, 0));
-            // Continuous cell coordinates of the pulled-back point in the source grid.
             let mut u = (first[0] + radius) / resolution;
             let mut v = (first[1] + radius) / resolution;
             for _ in 0..window.cols.start {
                 u += du;
                 v += dv;
             }
-            for col in window.cols.clone() {
-                let cell = if u >= 0.0 && v >= 0.0 && u < limit && v < limit {
-                    self.get(u as usize, v as usize)
-                } else {
-                    Cell::Unknown
-                };
-                visit(row * size + col, cell);
-                u += du;
-                v += dv;
+            (u, v)
+        };
+        let label = |u: f64, v: f64| {
+            if u >= 0.0 && v >= 0.0 && u < limit && v < limit {
+                self.get(u as usize, v as usize)
+            } else {
+                Cell::Unknown
+            }
+        };
+        let mut rows = window.rows.clone();
+        while let Some(row) = rows.next() {
+            let (mut u, mut v) = start(row);
+            match rows.next() {
+                Some(next) => {
+                    let (mut u_next, mut v_next) = start(next);
+                    for col in window.cols.clone() {
+                        visit(row, col, label(u, v));
+                        visit(next, col, label(u_next, v_next));
+                        (u, v) = (u + du, v + dv);
+                        (u_next, v_next) = (u_next + du, v_next + dv);
+                    }
+                }
+                None => {
+                    for col in window.cols.clone() {
+                        visit(row, col, label(u, v));
+                        (u, v) = (u + du, v + dv);
+                    }
+                }
             }
         }
     }
@@ -92,9 +113,9 @@ impl LocalGrid {
         let Some(window) = self.reachable_window(dst_from_src) else {
             return out;
         };
-        let cells = &mut out.cells;
-        self.for_each_pulled_back_in(dst_from_src.inverse(), &window, |index, cell| {
-            cells[index] = cell
+        let (cells, size) = (&mut out.cells, self.size());
+        self.for_each_pulled_back_in(dst_from_src.inverse(), &window, |row, col, cell| {
+            cells[row * size + col] = cell
         });
         out.extent.forget();
         out
@@ -145,7 +166,7 @@ mod tests {
             let mut every_cell = LocalGrid::unknown(grid.geometry());
             let size = grid.size();
             let all = Window { rows: 0..size, cols: 0..size };
-            grid.for_each_pulled_back_in(dst_from_src.inverse(), &all, |index, cell| every_cell.cells[index] = cell);
+            grid.for_each_pulled_back_in(dst_from_src.inverse(), &all, |row, col, cell| every_cell.cells[row * size + col] = cell);
             prop_assert_eq!(grid.warped(dst_from_src), every_cell);
         }
 

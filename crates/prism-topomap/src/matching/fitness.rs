@@ -120,9 +120,8 @@ fn warped_masks(
     if let Some(reach) = reference.reachable_window(candidate_from_reference) {
         let words = walls.words_per_row();
         let (walls_bits, free_bits) = (walls.words_mut(), free.words_mut());
-        let (mut row, mut col) = (reach.rows.start, reach.cols.start);
         let inverse = candidate_from_reference.inverse();
-        reference.for_each_pulled_back_in(inverse, &reach, |_, cell| {
+        reference.for_each_pulled_back_in(inverse, &reach, |row, col, cell| {
             let code = cell as u64;
             known += usize::from(code != 0);
             if code != 0 && window.rows.contains(&row) && window.cols.contains(&col) {
@@ -130,10 +129,6 @@ fn warped_masks(
                 let word = (row - window.rows.start) * words + c / 64;
                 walls_bits[word] |= (code >> 1) << (c % 64);
                 free_bits[word] |= (code & 1) << (c % 64);
-            }
-            col += 1;
-            if col == reach.cols.end {
-                (row, col) = (row + 1, reach.cols.start);
             }
         });
     }
