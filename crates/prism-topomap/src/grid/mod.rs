@@ -289,7 +289,7 @@ mod tests {
             let (row, col) = (floor(point[0]), floor(point[1]));
             let limit = geometry.size as f64;
             let expected = (row >= 0.0 && col >= 0.0 && row < limit && col < limit)
-                .then(|| (row as usize, col as usize));
+                .then_some((row as usize, col as usize));
             prop_assert_eq!(geometry.cell_of(point), expected);
         }
 

@@ -113,37 +113,20 @@ struct Candidate {
     search: Search,
 }
 
-/// A candidate's grid: unpacked from the location's packed grid at its first use, so that a
-/// job run in the worker thread unpacks there.
-struct CandidateGrid {
-    packed: Option<PackedGrid>,
-    unpacked: OnceLock<Arc<LocalGrid>>,
+/// A candidate's grid: the cache's unpacked grid, or the location's packed grid, unpacked at
+/// its first use, so that a job run in the worker thread unpacks there.
+enum CandidateGrid {
+    Unpacked(Arc<LocalGrid>),
+    Packed(PackedGrid, OnceLock<Arc<LocalGrid>>),
 }
 
 impl CandidateGrid {
-    fn unpacked(grid: Arc<LocalGrid>) -> Self {
-        Self {
-            packed: None,
-            unpacked: OnceLock::from(grid),
-        }
-    }
-
-    fn packed(grid: PackedGrid) -> Self {
-        Self {
-            packed: Some(grid),
-            unpacked: OnceLock::new(),
-        }
-    }
-
     /// The unpacked grid.
     fn get(&self) -> &LocalGrid {
-        self.unpacked.get_or_init(|| {
-            let packed = self.packed.as_ref();
-            // A grid without its packed form was made unpacked.
-            Arc::new(
-                packed.map_or_else(|| unreachable!("unpacked at creation"), PackedGrid::unpack),
-            )
-        })
+        match self {
+            Self::Unpacked(grid) => grid,
+            Self::Packed(packed, unpacked) => unpacked.get_or_init(|| Arc::new(packed.unpack())),
+        }
     }
 }
 
@@ -218,8 +201,10 @@ impl LocalizationJob {
                 return Some(grid.clone());
             }
             let grid = match cache.unpacked(location) {
-                Some(unpacked) => CandidateGrid::unpacked(unpacked),
-                None => CandidateGrid::packed(map.location(location)?.grid.clone()),
+                Some(unpacked) => CandidateGrid::Unpacked(unpacked),
+                None => {
+                    CandidateGrid::Packed(map.location(location)?.grid.clone(), OnceLock::new())
+                }
             };
             let grid = Arc::new(grid);
             grids.push((location, grid.clone()));
