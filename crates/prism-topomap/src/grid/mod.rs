@@ -75,9 +75,9 @@ impl GridGeometry {
 
     /// The cell containing a metric point of the grid frame, if inside the grid: the floor of
     /// its continuous cell coordinates `(p + radius) / resolution`. Those are tested against
-    /// `[0, size)` before the floor, which the cast then takes (it truncates, and they are not
-    /// negative): `⌊u⌋ ∈ [0, size) ⟺ u ∈ [0, size)` for an integer `size`, and the floor
-    /// is a library call on CPUs before SSE4.1, where this runs for every step of every ray.
+    /// `[0, size)` first, and the cast then takes the floor (it truncates, and they are not
+    /// negative): `⌊u⌋ ∈ [0, size) ⟺ u ∈ [0, size)` for an integer `size`. This runs at every
+    /// step of every ray, so it saves the rounding there.
     pub fn cell_of(&self, point: [f64; 2]) -> Option<(usize, usize)> {
         let radius = self.radius();
         let row = (point[0] + radius) / self.resolution;
