@@ -3,19 +3,19 @@
 //! bit for bit (its defaults: 8 levels of scale 1.2, FAST-9 at 20/255 with a 7/255
 //! fallback, ORB-SLAM's quadtree distribution), on the caller's thread.
 //!
-//! kornia's FAST detector and blur are called as they are. What is ours: the levels run one
-//! after the other instead of as tasks of the shared thread pool (a wall image is small, so
-//! the tasks cost more than they save and compete with the mapper's own threads), a level is
-//! shrunk only where the walls are ([`super::orb_pyramid`]), the Harris score of each
-//! keypoint, which kornia computes and drops, is not computed, and the pattern is turned
-//! without a rounding call per offset ([`super::brief`]).
+//! kornia's FAST detector is called as it is. What is ours: the levels run one after the
+//! other on the caller's thread instead of as tasks of the shared thread pool (a wall image
+//! is small, so the tasks cost more than they save and compete with the mapper's own
+//! threads), and so does the blur ([`super::smoothing`]); a level is shrunk only where the
+//! walls are ([`super::orb_pyramid`]); the Harris score of each keypoint, which kornia
+//! computes and drops, is not computed; the orientation sums a disk row in one fixed-width
+//! pass; and the pattern is turned without a rounding call per offset ([`super::brief`]).
 
 use super::brief;
 use super::orb_octree::{self, Candidate};
-use super::orb_pyramid;
+use super::{orb_pyramid, smoothing};
 use kornia_image::Image;
 use kornia_imgproc::features::{fast_detect_rows_u8_serial, suppress_direct_standalone};
-use kornia_imgproc::filter::gaussian_blur_u8;
 
 /// Scale between pyramid levels.
 const SCALE_FACTOR: f32 = 1.2;
@@ -35,16 +35,34 @@ const ORIENTATION_RADIUS: i32 = 15;
 /// Half-widths of that disk's rows, by distance from the centre row (ORB-SLAM's `umax`,
 /// symmetric about the diagonal).
 const DISK_HALF_WIDTHS: [usize; 16] = [15, 15, 15, 15, 14, 14, 14, 13, 13, 12, 11, 10, 9, 8, 6, 3];
-/// Column offsets `-15..=15` of the disk's widest row.
-const DISK_COLUMNS: [i32; 31] = {
-    let mut columns = [0; 31];
-    let mut i = 0;
-    while i < 31 {
-        columns[i] = i as i32 - ORIENTATION_RADIUS;
-        i += 1;
+/// A disk row read as one window of this many pixels, `col − 16 ..= col + 15`.
+const WINDOW: usize = 32;
+/// The window's first pixel, left of the keypoint's column.
+const WINDOW_LEFT: usize = 16;
+/// Per distance from the centre row, the window's weights for the intensity sum (1 inside
+/// the disk's row, 0 outside) and for the column moment (the column offset inside, 0
+/// outside), so that a row is two fixed-length dot products.
+const DISK_WEIGHTS: [[[i16; WINDOW]; 2]; 16] = {
+    let mut weights = [[[0i16; WINDOW]; 2]; 16];
+    let mut distance = 0;
+    while distance < 16 {
+        let half = DISK_HALF_WIDTHS[distance] as i32;
+        let mut i = 0;
+        while i < WINDOW {
+            let offset = i as i32 - WINDOW_LEFT as i32;
+            if offset.abs() <= half {
+                weights[distance][0][i] = 1;
+                weights[distance][1][i] = offset as i16;
+            }
+            i += 1;
+        }
+        distance += 1;
     }
-    columns
+    weights
 };
+// FAST's border keeps a keypoint's windows inside its level ([`orientation`]).
+const _: () = assert!(EDGE >= WINDOW_LEFT && EDGE >= WINDOW - WINDOW_LEFT);
+const _: () = assert!(EDGE > ORIENTATION_RADIUS as usize);
 
 /// ORB features of an image, index-aligned.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -59,16 +77,8 @@ pub struct OrbKeypoints {
     pub octaves: Vec<u8>,
 }
 
-/// At most about `wanted` ORB features of `image`, levels in order.
-///
-/// kornia's blur splits its rows over rayon's pool; called from a thread outside a pool, each
-/// call would be sent to the pool and waited for, so the whole detection runs as one job of
-/// the current pool (on this thread when it is one of the pool's).
+/// At most about `wanted` ORB features of `image`, levels in order, on this thread.
 pub fn detect_and_describe(image: &Image<u8, 1>, wanted: usize) -> OrbKeypoints {
-    rayon::scope(|_| detect_and_describe_here(image, wanted))
-}
-
-fn detect_and_describe_here(image: &Image<u8, 1>, wanted: usize) -> OrbKeypoints {
     let mut features = OrbKeypoints::default();
     let budgets = level_budgets(wanted);
     let base = image.size();
@@ -120,12 +130,7 @@ fn describe_level(image: &Image<u8, 1>, level: usize, budget: usize, features: &
     }
     let scale = SCALE_FACTOR.powi(level as i32);
     let inverse = 1.0 / scale;
-    let Ok(mut smoothed) = Image::from_size_val(image.size(), 0u8) else {
-        return;
-    };
-    if gaussian_blur_u8(image, &mut smoothed, (7, 7), (2.0, 2.0)).is_err() {
-        return;
-    }
+    let smoothed = smoothing::gaussian_7x7_u8(image);
     let width = image.width();
     for keypoint in keypoints {
         // Level-0 coordinates, and back: the descriptor is read at the rounded pixel.
@@ -181,24 +186,25 @@ fn level_keypoints(image: &Image<u8, 1>, budget: usize) -> Vec<Candidate> {
 }
 
 /// The keypoint's orientation: the angle of its intensity centroid over the disk of radius
-/// [`ORIENTATION_RADIUS`], `atan2(m₀₁, m₁₀)` with `m₀₁ = Σ dr · I` and `m₁₀ = Σ dc · I`.
-/// FAST's border keeps the disk inside the image.
+/// [`ORIENTATION_RADIUS`], `atan2(m₀₁, m₁₀)` with `m₀₁ = Σ dr · I` and `m₁₀ = Σ dc · I`,
+/// integer sums (so the same in any order). FAST's border ([`EDGE`]) keeps every row's window
+/// inside the image.
 fn orientation(image: &Image<u8, 1>, row: usize, col: usize) -> f32 {
     let width = image.width();
     let pixels = image.as_slice();
     let (mut m01, mut m10) = (0i32, 0i32);
     for dr in -ORIENTATION_RADIUS..=ORIENTATION_RADIUS {
-        let half = DISK_HALF_WIDTHS[dr.unsigned_abs() as usize];
-        let start = (row as isize + dr as isize) as usize * width + col - half;
-        let line = &pixels[start..=start + 2 * half];
-        let centre = ORIENTATION_RADIUS as usize;
-        let columns = &DISK_COLUMNS[centre - half..=centre + half];
-        let sum: i32 = line.iter().map(|p| i32::from(*p)).sum();
-        let moment: i32 = line
-            .iter()
-            .zip(columns)
-            .map(|(p, dc)| i32::from(*p) * dc)
-            .sum();
+        let [ones, offsets] = &DISK_WEIGHTS[dr.unsigned_abs() as usize];
+        let start = (row as isize + dr as isize) as usize * width + col - WINDOW_LEFT;
+        let window: &[u8; WINDOW] = pixels[start..start + WINDOW]
+            .try_into()
+            .expect("a window is WINDOW pixels");
+        let (mut sum, mut moment) = (0i32, 0i32);
+        for ((p, one), offset) in window.iter().zip(ones).zip(offsets) {
+            let p = i32::from(*p);
+            sum += p * i32::from(*one);
+            moment += p * i32::from(*offset);
+        }
         m01 += dr * sum;
         m10 += moment;
     }
@@ -230,7 +236,12 @@ mod tests {
         }
     }
 
+    /// Ours against kornia's; only where kornia blurs as we do (its AVX2 path,
+    /// [`smoothing::gaussian_7x7_u8`]).
     fn assert_same(ours: &OrbKeypoints, theirs: &OrbKeypoints) {
+        if !smoothing::kornia_blurs_with_avx2() {
+            return;
+        }
         assert_eq!(ours.keypoints_xy, theirs.keypoints_xy);
         let bits = |angles: &[f32]| angles.iter().map(|a| a.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&ours.orientations), bits(&theirs.orientations));

@@ -4,6 +4,8 @@
 //! candidate. Kept bit for bit, so that [`super::orb`] returns kornia's keypoints
 //! (checked in `orb::tests`).
 
+use std::ops::Range;
+
 /// A FAST candidate of one octave: pixel `(row, col)` and its FAST response.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Candidate {
@@ -15,14 +17,16 @@ pub struct Candidate {
     pub response: f32,
 }
 
-/// A node of the quadtree: its corners (x = column, y = row) and the candidates inside.
+/// A node of the quadtree: its corners (x = column, y = row) and the candidates inside, as
+/// a range of the tree's key list (a node's keys in the order the candidates were given, so
+/// the tree needs one list for all its nodes rather than one per node).
 #[derive(Clone, Debug)]
 struct Node {
     upper_left: (i32, i32),
     upper_right: (i32, i32),
     bottom_left: (i32, i32),
     bottom_right: (i32, i32),
-    keys: Vec<usize>,
+    keys: Range<usize>,
 }
 
 impl Node {
@@ -33,51 +37,77 @@ impl Node {
 
     /// The four quadrants (upper left, upper right, lower left, lower right), split at
     /// `ceil(width / 2)` and `ceil(height / 2)`; a candidate on the middle line goes right
-    /// (or down).
-    fn divide(&self, candidates: &[Candidate]) -> [Node; 4] {
+    /// (or down). Their keys are appended to `keys`, each quadrant's in this node's order.
+    fn divide(&self, candidates: &[Candidate], keys: &mut Vec<usize>) -> [Node; 4] {
         let half_x = ((self.upper_right.0 - self.upper_left.0) as f32 / 2.0).ceil() as i32;
         let half_y = ((self.bottom_left.1 - self.upper_left.1) as f32 / 2.0).ceil() as i32;
         let mid_x = self.upper_left.0 + half_x;
         let mid_y = self.upper_left.1 + half_y;
-        let node = |upper_left, upper_right, bottom_left, bottom_right| Node {
+        let quadrant = |key: usize| {
+            let (x, y) = (candidates[key].col as i32, candidates[key].row as i32);
+            usize::from(x >= mid_x) + 2 * usize::from(y >= mid_y)
+        };
+        // Count, then place each key after those of the quadrants before its own.
+        let mut counts = [0usize; 4];
+        for k in self.keys.clone() {
+            counts[quadrant(keys[k])] += 1;
+        }
+        let base = keys.len();
+        let mut starts = [base; 4];
+        for q in 1..4 {
+            starts[q] = starts[q - 1] + counts[q - 1];
+        }
+        let ranges: [Range<usize>; 4] = std::array::from_fn(|q| starts[q]..starts[q] + counts[q]);
+        keys.resize(base + self.keys.len(), 0);
+        for k in self.keys.clone() {
+            let key = keys[k];
+            let q = quadrant(key);
+            keys[starts[q]] = key;
+            starts[q] += 1;
+        }
+        let [
+            upper_left_keys,
+            upper_right_keys,
+            bottom_left_keys,
+            bottom_right_keys,
+        ] = ranges;
+        let node = |upper_left, upper_right, bottom_left, bottom_right, keys| Node {
             upper_left,
             upper_right,
             bottom_left,
             bottom_right,
-            keys: Vec::new(),
+            keys,
         };
-        let mut children = [
+        [
             node(
                 self.upper_left,
                 (mid_x, self.upper_left.1),
                 (self.upper_left.0, mid_y),
                 (mid_x, mid_y),
+                upper_left_keys,
             ),
             node(
                 (mid_x, self.upper_left.1),
                 self.upper_right,
                 (mid_x, mid_y),
                 (self.upper_right.0, mid_y),
+                upper_right_keys,
             ),
             node(
                 (self.upper_left.0, mid_y),
                 (mid_x, mid_y),
                 self.bottom_left,
                 (mid_x, self.bottom_left.1),
+                bottom_left_keys,
             ),
             node(
                 (mid_x, mid_y),
                 (self.upper_right.0, mid_y),
                 (mid_x, self.bottom_left.1),
                 self.bottom_right,
+                bottom_right_keys,
             ),
-        ];
-        for &key in &self.keys {
-            let (x, y) = (candidates[key].col as i32, candidates[key].row as i32);
-            let quadrant = usize::from(x >= mid_x) + 2 * usize::from(y >= mid_y);
-            children[quadrant].keys.push(key);
-        }
-        children
+        ]
     }
 }
 
@@ -87,6 +117,7 @@ impl Node {
 /// least `limit`. Returns the indices of the new children that can be split again.
 fn split(
     nodes: &mut Vec<Node>,
+    keys: &mut Vec<usize>,
     to_split: &[usize],
     candidates: &[Candidate],
     limit: Option<usize>,
@@ -95,7 +126,7 @@ fn split(
     let mut expandable = Vec::new();
     let mut split = Vec::new();
     for &index in to_split {
-        for child in nodes[index].divide(candidates) {
+        for child in nodes[index].divide(candidates, keys) {
             if child.keys.is_empty() {
                 continue;
             }
@@ -137,18 +168,32 @@ pub fn distribute(
     let height = (max_y - min_y).max(1) as f32;
     let initial = ((width / height).round() as usize).max(1);
     let step_x = width / initial as f32;
+    // The first nodes: `initial` columns of the rectangle, their keys in candidate order.
+    let bin = |candidate: &Candidate| {
+        (((candidate.col as f32 - min_x as f32) / step_x) as usize).min(initial - 1)
+    };
+    let mut counts = vec![0usize; initial];
+    for candidate in candidates {
+        counts[bin(candidate)] += 1;
+    }
+    let mut starts = vec![0usize; initial];
+    for i in 1..initial {
+        starts[i] = starts[i - 1] + counts[i - 1];
+    }
     let mut nodes: Vec<Node> = (0..initial)
         .map(|i| Node {
             upper_left: (min_x + (step_x * i as f32) as i32, min_y),
             upper_right: (min_x + (step_x * (i + 1) as f32) as i32, min_y),
             bottom_left: (min_x + (step_x * i as f32) as i32, max_y),
             bottom_right: (min_x + (step_x * (i + 1) as f32) as i32, max_y),
-            keys: Vec::new(),
+            keys: starts[i]..starts[i] + counts[i],
         })
         .collect();
+    let mut keys = vec![0usize; candidates.len()];
     for (key, candidate) in candidates.iter().enumerate() {
-        let bin = ((candidate.col as f32 - min_x as f32) / step_x) as usize;
-        nodes[bin.min(initial - 1)].keys.push(key);
+        let i = bin(candidate);
+        keys[starts[i]] = key;
+        starts[i] += 1;
     }
     nodes.retain(|node| !node.keys.is_empty());
 
@@ -160,7 +205,7 @@ pub fn distribute(
         if splittable.is_empty() {
             break;
         }
-        let mut last_made = split(&mut nodes, &splittable, candidates, None);
+        let mut last_made = split(&mut nodes, &mut keys, &splittable, candidates, None);
         if nodes.len() >= wanted || nodes.len() == before {
             break;
         }
@@ -175,7 +220,7 @@ pub fn distribute(
                 let mut by_size: Vec<usize> = last_made.clone();
                 by_size.sort_by_key(|i| nodes[*i].keys.len());
                 by_size.reverse();
-                last_made = split(&mut nodes, &by_size, candidates, Some(wanted));
+                last_made = split(&mut nodes, &mut keys, &by_size, candidates, Some(wanted));
                 if nodes.len() >= wanted || nodes.len() == round_before {
                     break;
                 }
@@ -188,7 +233,8 @@ pub fn distribute(
         .iter()
         .map(|node| {
             // The first of equally strong candidates.
-            let best = node.keys[1..].iter().fold(node.keys[0], |best, &key| {
+            let keys = &keys[node.keys.clone()];
+            let best = keys[1..].iter().fold(keys[0], |best, &key| {
                 if candidates[key].response > candidates[best].response {
                     key
                 } else {

@@ -1,14 +1,26 @@
 //! The 7 × 7 Gaussian smoothing (σ = 2) that BRIEF descriptors are read from, giving
-//! kornia-imgproc 0.2's `gaussian_blur` pixel for pixel (checked below), in row passes that
-//! the compiler vectorises.
+//! kornia-imgproc 0.2's blurs pixel for pixel (checked below), in row passes that the
+//! compiler vectorises, on the caller's thread.
 //!
 //! Separable: each pixel is first `Σₖ I(r, c + k − 3) · gₖ` along its row, then the same sum
-//! down its column, `k` ascending and from zero, with `g` kornia's normalised kernel. kornia
-//! leaves out the terms that fall outside the image; here they read zeros instead, which adds
-//! `+0` to a sum of non-negative terms and leaves it unchanged, so the image must hold no
-//! negative values (intensities do not).
+//! down its column.
+//!
+//! - [`gaussian_7x7`] (`f32`, corner descriptors): `k` ascending and from zero, with `g`
+//!   kornia's normalised kernel, as its `gaussian_blur`. kornia leaves out the terms that fall
+//!   outside the image; here they read zeros instead, which adds `+0` to a sum of
+//!   non-negative terms and leaves it unchanged, so the image must hold no negative values
+//!   (intensities do not).
+//! - [`gaussian_7x7_u8`] (ORB's levels): `g` quantised to integers summing to 256, each pass
+//!   `(Σₖ I · gₖ + 128) >> 8`, the image's border pixels repeated outside it, as kornia's
+//!   `gaussian_blur_u8` computes a 7 × 7 blur on a CPU with AVX2. kornia splits that blur's
+//!   rows over rayon's pool, which costs a wake-up of the pool's threads at each call and
+//!   competes with the mapper's threads; a wall image is small and mostly dark, so this one
+//!   runs serially and only near its lit pixels (a dark neighbourhood blurs to 0).
 
+use super::wall_image::lit_window;
+use kornia_image::Image;
 use kornia_imgproc::filter::kernels::gaussian_kernel_1d;
+use std::ops::Range;
 
 /// Kernel size.
 const SIZE: usize = 7;
@@ -49,15 +61,130 @@ pub fn gaussian_7x7(image: &[f32], width: usize) -> Vec<f32> {
     smoothed
 }
 
+/// The kernel in Q8: `⌊256 · gₖ + ½⌋`, the centre weight taking up the rounding so that the
+/// weights sum to 256 (kornia's quantisation).
+fn kernel_q8() -> [u16; SIZE] {
+    let kernel = gaussian_kernel_1d(SIZE, SIGMA);
+    let mut weights: [u16; SIZE] =
+        std::array::from_fn(|k| u16::from((kernel[k] * 256.0 + 0.5) as u8));
+    let sum: u16 = weights.iter().sum();
+    weights[RADIUS] = (weights[RADIUS] + 256).saturating_sub(sum).min(255);
+    weights
+}
+
+/// One Q8 pass over seven taps, rounded: `(Σₖ tₖ · gₖ + 128) >> 8`, at most 255 since the
+/// weights sum to 256, for each index of the seven equally long tap slices (the `k`-th holds
+/// tap `k` of every output) into `out`. The symmetric taps are paired as kornia pairs them
+/// (integers: the sum is the same in any order).
+#[inline(always)]
+fn tap_sums(taps: [&[u8]; SIZE], weights: &[u16; SIZE], out: &mut [u8]) {
+    let n = out.len();
+    let [t0, t1, t2, t3, t4, t5, t6] = taps.map(|t| &t[..n]);
+    for i in 0..n {
+        let pair = |a: &[u8], b: &[u8]| u16::from(a[i]) + u16::from(b[i]);
+        let sum = pair(t0, t6) * weights[0]
+            + pair(t1, t5) * weights[1]
+            + pair(t2, t4) * weights[2]
+            + u16::from(t3[i]) * weights[3];
+        out[i] = ((sum + 128) >> 8) as u8;
+    }
+}
+
+/// `image` smoothed by the Q8 kernel, border pixels repeated ([`gaussian_7x7_u8`]'s rule).
+pub fn gaussian_7x7_u8(image: &Image<u8, 1>) -> Image<u8, 1> {
+    let (width, height) = (image.width(), image.height());
+    let mut smoothed = vec![0u8; width * height];
+    if let Some((rows, cols)) = lit_window(image.as_slice(), width, height) {
+        let widen = |range: Range<usize>, limit: usize| {
+            range.start.saturating_sub(RADIUS)..(range.end + RADIUS).min(limit)
+        };
+        let (rows, cols) = (widen(rows, height), widen(cols, width));
+        let along_rows = row_pass(image.as_slice(), width, rows.clone(), cols.clone());
+        column_pass(&along_rows, width, height, rows, cols, &mut smoothed);
+    }
+    Image::new(image.size(), smoothed).expect("the size is the image's")
+}
+
+/// The row pass of `rows`, over `cols` (the rest of the image stays 0): the pixels of a row,
+/// its first and last repeated [`RADIUS`] times outside it.
+fn row_pass(pixels: &[u8], width: usize, rows: Range<usize>, cols: Range<usize>) -> Vec<u8> {
+    let weights = kernel_q8();
+    let mut along_rows = vec![0u8; pixels.len()];
+    let mut padded = vec![0u8; width + 2 * RADIUS];
+    for row in rows {
+        let line = &pixels[row * width..][..width];
+        padded[..RADIUS].fill(line[0]);
+        padded[RADIUS..RADIUS + width].copy_from_slice(line);
+        padded[RADIUS + width..].fill(line[width - 1]);
+        // Output column `c` reads padded pixels `c ..= c + 6`.
+        let taps = std::array::from_fn(|k| &padded[cols.start + k..cols.end + k]);
+        tap_sums(taps, &weights, &mut along_rows[row * width..][cols.clone()]);
+    }
+    along_rows
+}
+
+/// The column pass of `rows` over `cols` into `smoothed`, rows above and below the image
+/// repeating its first and last. Rows of `along_rows` outside the row pass's are 0, as the
+/// row pass of a dark row is.
+fn column_pass(
+    along_rows: &[u8],
+    width: usize,
+    height: usize,
+    rows: Range<usize>,
+    cols: Range<usize>,
+    smoothed: &mut [u8],
+) {
+    let weights = kernel_q8();
+    for row in rows {
+        let taps = std::array::from_fn(|k| {
+            let source = (row + k).saturating_sub(RADIUS).min(height - 1);
+            &along_rows[source * width..][cols.clone()]
+        });
+        tap_sums(taps, &weights, &mut smoothed[row * width..][cols.clone()]);
+    }
+}
+
+/// Whether kornia's `gaussian_blur_u8` takes the AVX2 path that [`gaussian_7x7_u8`] follows
+/// (its other paths may round differently), for the tests that compare with it.
+#[cfg(test)]
+pub(super) fn kornia_blurs_with_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::matching::test_pixels::random_words;
     use kornia_image::{Image, ImageSize};
-    use kornia_imgproc::filter::gaussian_blur;
+    use kornia_imgproc::filter::{gaussian_blur, gaussian_blur_u8};
     use proptest::prelude::*;
 
     proptest! {
+        /// Random sparse intensities (dark stretches, lit borders): kornia's `u8` blur, pixel
+        /// for pixel, where kornia takes its AVX2 path (the one this blur follows).
+        #[test]
+        fn the_u8_smoothing_is_kornias(
+            width in 1usize..90,
+            height in 1usize..70,
+            density in 1u64..6,
+            seed in any::<u64>(),
+        ) {
+            if !kornia_blurs_with_avx2() {
+                return Ok(());
+            }
+            let pixels: Vec<u8> = random_words(seed, width * height)
+                .map(|word| if word % density == 0 { (word >> 8) as u8 } else { 0 })
+                .collect();
+            let image = Image::<u8, 1>::new(ImageSize { width, height }, pixels).unwrap();
+            let mut theirs = Image::<u8, 1>::from_size_val(image.size(), 0).unwrap();
+            gaussian_blur_u8(&image, &mut theirs, (7, 7), (2.0, 2.0)).unwrap();
+            let ours = gaussian_7x7_u8(&image);
+            prop_assert_eq!(ours.as_slice(), theirs.as_slice());
+        }
+
         /// Random intensities, dark stretches and borders included: kornia's pixels, bit for bit.
         #[test]
         fn the_smoothing_is_kornias(
