@@ -13,9 +13,11 @@
 
 use super::brief;
 use super::orb_octree::{self, Candidate};
+use super::wall_image::{LitWindow, lit_window};
 use super::{orb_pyramid, smoothing};
 use kornia_image::Image;
 use kornia_imgproc::features::{fast_detect_rows_u8_serial, suppress_direct_standalone};
+use std::ops::Range;
 
 /// Scale between pyramid levels.
 const SCALE_FACTOR: f32 = 1.2;
@@ -28,6 +30,8 @@ const FAST_ARC: usize = 9;
 const FAST_THRESHOLD: f32 = 20.0 / 255.0;
 const FAST_FALLBACK_THRESHOLD: f32 = 7.0 / 255.0;
 const FEW_CANDIDATES: usize = 10;
+/// Radius of FAST's circle, pixels.
+const FAST_RADIUS: usize = 3;
 /// FAST looks this far inside the level's border.
 const EDGE: usize = 19;
 /// Half-size of the disk whose intensity centroid orients a keypoint.
@@ -83,6 +87,8 @@ pub fn detect_and_describe(image: &Image<u8, 1>, wanted: usize) -> OrbKeypoints 
     let budgets = level_budgets(wanted);
     let base = image.size();
     let mut level_image: Option<Image<u8, 1>> = None;
+    // The level's lit window: read by its blur, its FAST rows and the next level's shrinking.
+    let mut lit = lit_window(image.as_slice(), base.width, base.height);
     for (level, budget) in budgets.iter().enumerate() {
         if level > 0 {
             let previous = level_image.as_ref().unwrap_or(image);
@@ -90,13 +96,19 @@ pub fn detect_and_describe(image: &Image<u8, 1>, wanted: usize) -> OrbKeypoints 
             if target == previous.size() || target.width == 0 || target.height == 0 {
                 break;
             }
-            let Some(next) = orb_pyramid::reduce(previous, target) else {
+            let Some(next) = orb_pyramid::reduce(previous, lit.as_ref(), target) else {
                 break;
             };
+            lit = lit_window(next.as_slice(), target.width, target.height);
             level_image = Some(next);
         }
+        let Some(lit) = lit.as_ref() else {
+            // A dark level has no corners, nor have the smaller ones made from it.
+            break;
+        };
         describe_level(
             level_image.as_ref().unwrap_or(image),
+            lit,
             level,
             *budget,
             &mut features,
@@ -123,14 +135,20 @@ fn level_budgets(wanted: usize) -> [usize; LEVELS] {
 
 /// One level's keypoints (FAST, at most `budget` spread by the quadtree), oriented and
 /// described, appended to `features`.
-fn describe_level(image: &Image<u8, 1>, level: usize, budget: usize, features: &mut OrbKeypoints) {
-    let keypoints = level_keypoints(image, budget);
+fn describe_level(
+    image: &Image<u8, 1>,
+    lit: &LitWindow,
+    level: usize,
+    budget: usize,
+    features: &mut OrbKeypoints,
+) {
+    let keypoints = level_keypoints(image, &lit.0, budget);
     if keypoints.is_empty() {
         return;
     }
     let scale = SCALE_FACTOR.powi(level as i32);
     let inverse = 1.0 / scale;
-    let smoothed = smoothing::gaussian_7x7_u8(image);
+    let smoothed = smoothing::gaussian_7x7_u8(image, Some(lit));
     let width = image.width();
     for keypoint in keypoints {
         // Level-0 coordinates, and back: the descriptor is read at the rounded pixel.
@@ -153,9 +171,12 @@ fn describe_level(image: &Image<u8, 1>, level: usize, budget: usize, features: &
 
 /// FAST candidates of a level (the fallback threshold adds those not within 3 pixels of
 /// one found at the first), the strongest `max(20 · budget, 512)`, spread by the quadtree.
-fn level_keypoints(image: &Image<u8, 1>, budget: usize) -> Vec<Candidate> {
+/// FAST looks only at the rows within its circle's radius of the `lit_rows`: a pixel whose
+/// circle and itself are dark is no corner.
+fn level_keypoints(image: &Image<u8, 1>, lit_rows: &Range<usize>, budget: usize) -> Vec<Candidate> {
+    let rows = lit_rows.start.saturating_sub(FAST_RADIUS)..lit_rows.end + FAST_RADIUS;
     let fast =
-        |threshold| fast_detect_rows_u8_serial(image, threshold, FAST_ARC, EDGE, 0..image.height());
+        |threshold| fast_detect_rows_u8_serial(image, threshold, FAST_ARC, EDGE, rows.clone());
     let mut candidates = fast(FAST_THRESHOLD);
     if candidates.len() < FEW_CANDIDATES {
         for candidate in fast(FAST_FALLBACK_THRESHOLD) {

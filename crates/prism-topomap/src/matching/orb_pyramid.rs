@@ -3,7 +3,7 @@
 //! byte for byte (checked in the tests below), computed only over the source's lit window: a
 //! wall image is mostly dark, and a pixel whose four source pixels are dark is dark.
 
-use super::wall_image::lit_window;
+use super::wall_image::LitWindow;
 use kornia_image::{Image, ImageSize};
 
 /// One in Q14 fixed point.
@@ -35,8 +35,13 @@ fn tap(i: usize, scale: f64, source: usize) -> (usize, u32) {
     (first as usize, weight)
 }
 
-/// `source` resized to `target` (both sides of the source at least 2 pixels), or `None`.
-pub fn reduce(source: &Image<u8, 1>, target: ImageSize) -> Option<Image<u8, 1>> {
+/// `source` resized to `target` (both sides of the source at least 2 pixels), or `None`;
+/// `lit` is the source's [`LitWindow`] (`None` when it is dark).
+pub fn reduce(
+    source: &Image<u8, 1>,
+    lit: Option<&LitWindow>,
+    target: ImageSize,
+) -> Option<Image<u8, 1>> {
     let (width, height) = (source.width(), source.height());
     if width < 2 || height < 2 || target.width == 0 || target.height == 0 {
         return None;
@@ -44,7 +49,7 @@ pub fn reduce(source: &Image<u8, 1>, target: ImageSize) -> Option<Image<u8, 1>> 
     let pixels = source.as_slice();
     let mut out = vec![0u8; target.width * target.height];
     // A destination pixel whose four source pixels lie outside the lit window is dark.
-    let Some((lit_rows, lit_cols)) = lit_window(pixels, width, height) else {
+    let Some((lit_rows, lit_cols)) = lit else {
         return Image::new(target, out).ok();
     };
     let scale_x = width as f64 / target.width as f64;
@@ -98,7 +103,8 @@ mod tests {
             prop_assume!(target.width > 0 && target.height > 0);
             let mut theirs = Image::from_size_val(target, 0u8).unwrap();
             resize_fast_u8(&source, &mut theirs, InterpolationMode::Bilinear).unwrap();
-            let ours = reduce(&source, target).unwrap();
+            let lit = crate::matching::wall_image::lit_window(source.as_slice(), width, height);
+            let ours = reduce(&source, lit.as_ref(), target).unwrap();
             prop_assert_eq!(ours.as_slice(), theirs.as_slice());
         }
     }

@@ -17,7 +17,7 @@
 //!   competes with the mapper's threads; a wall image is small and mostly dark, so this one
 //!   runs serially and only near its lit pixels (a dark neighbourhood blurs to 0).
 
-use super::wall_image::lit_window;
+use super::wall_image::LitWindow;
 use kornia_image::Image;
 use kornia_imgproc::filter::kernels::gaussian_kernel_1d;
 use std::ops::Range;
@@ -90,11 +90,12 @@ fn tap_sums(taps: [&[u8]; SIZE], weights: &[u16; SIZE], out: &mut [u8]) {
     }
 }
 
-/// `image` smoothed by the Q8 kernel, border pixels repeated ([`gaussian_7x7_u8`]'s rule).
-pub fn gaussian_7x7_u8(image: &Image<u8, 1>) -> Image<u8, 1> {
+/// `image` smoothed by the Q8 kernel, border pixels repeated (the module doc's rule); `lit`
+/// is the image's [`LitWindow`] (`None` when it is dark).
+pub fn gaussian_7x7_u8(image: &Image<u8, 1>, lit: Option<&LitWindow>) -> Image<u8, 1> {
     let (width, height) = (image.width(), image.height());
     let mut smoothed = vec![0u8; width * height];
-    if let Some((rows, cols)) = lit_window(image.as_slice(), width, height) {
+    if let Some((rows, cols)) = lit.cloned() {
         let widen = |range: Range<usize>, limit: usize| {
             range.start.saturating_sub(RADIUS)..(range.end + RADIUS).min(limit)
         };
@@ -181,7 +182,8 @@ mod tests {
             let image = Image::<u8, 1>::new(ImageSize { width, height }, pixels).unwrap();
             let mut theirs = Image::<u8, 1>::from_size_val(image.size(), 0).unwrap();
             gaussian_blur_u8(&image, &mut theirs, (7, 7), (2.0, 2.0)).unwrap();
-            let ours = gaussian_7x7_u8(&image);
+            let lit = crate::matching::wall_image::lit_window(image.as_slice(), width, height);
+            let ours = gaussian_7x7_u8(&image, lit.as_ref());
             prop_assert_eq!(ours.as_slice(), theirs.as_slice());
         }
 

@@ -128,12 +128,12 @@ fn round_to_u8(x: f32) -> u8 {
     whole + u8::from(x - f32::from(whole) >= 0.5)
 }
 
-/// Rows and columns of the lit pixels' bounding box, one pixel wider within the image.
-pub(super) fn lit_window(
-    pixels: &[u8],
-    width: usize,
-    height: usize,
-) -> Option<(Range<usize>, Range<usize>)> {
+/// Rows and columns of an image's lit pixels' bounding box, one pixel wider within the
+/// image: outside it every pixel is dark.
+pub(super) type LitWindow = (Range<usize>, Range<usize>);
+
+/// The [`LitWindow`] of a row-major image `width` pixels wide, `None` when it is dark.
+pub(super) fn lit_window(pixels: &[u8], width: usize, height: usize) -> Option<LitWindow> {
     lit_box(pixels, width, height, 1)
 }
 
