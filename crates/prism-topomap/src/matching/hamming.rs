@@ -51,10 +51,15 @@ fn fill_row_portable(
     others: &[BinaryDescriptor],
     row: &mut Vec<u32>,
 ) {
-    let words = descriptor_words(descriptor);
-    row.extend(others.iter().enumerate().map(|(j, other)| {
-        let other = descriptor_words(other);
-        let distance: u32 = (0..4).map(|k| (words[k] ^ other[k]).count_ones()).sum();
+    // The query's words as four values (kept in registers across the loop, rather than
+    // read again for every candidate through a pointer that might alias the row).
+    let [q0, q1, q2, q3] = descriptor_words(descriptor);
+    row.extend(others.iter().enumerate().map(move |(j, other)| {
+        let [o0, o1, o2, o3] = descriptor_words(other);
+        let distance = (q0 ^ o0).count_ones()
+            + (q1 ^ o1).count_ones()
+            + (q2 ^ o2).count_ones()
+            + (q3 ^ o3).count_ones();
         (distance << INDEX_BITS) | j as u32
     }));
 }
