@@ -81,7 +81,7 @@ pub fn reduce(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::matching::test_pixels::random_words;
+    use crate::matching::test_pixels::sparse_pixels;
     use kornia_imgproc::interpolation::InterpolationMode;
     use kornia_imgproc::resize::resize_fast_u8;
     use proptest::prelude::*;
@@ -95,9 +95,7 @@ mod tests {
             level in 1usize..8,
             seed in any::<u64>(),
         ) {
-            let pixels: Vec<u8> = random_words(seed, width * height)
-                .map(|word| if word % 3 == 0 { (word >> 8) as u8 } else { 0 })
-                .collect();
+            let pixels = sparse_pixels(seed, width * height, 3);
             let source = Image::new(ImageSize { width, height }, pixels).unwrap();
             let target = level_size(source.size(), 1.2, level);
             prop_assume!(target.width > 0 && target.height > 0);

@@ -158,7 +158,7 @@ pub(super) fn kornia_blurs_with_avx2() -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::matching::test_pixels::random_words;
+    use crate::matching::test_pixels::{random_words, sparse_pixels};
     use kornia_image::{Image, ImageSize};
     use kornia_imgproc::filter::{gaussian_blur, gaussian_blur_u8};
     use proptest::prelude::*;
@@ -176,9 +176,7 @@ mod tests {
             if !kornia_blurs_with_avx2() {
                 return Ok(());
             }
-            let pixels: Vec<u8> = random_words(seed, width * height)
-                .map(|word| if word % density == 0 { (word >> 8) as u8 } else { 0 })
-                .collect();
+            let pixels = sparse_pixels(seed, width * height, density);
             let image = Image::<u8, 1>::new(ImageSize { width, height }, pixels).unwrap();
             let mut theirs = Image::<u8, 1>::from_size_val(image.size(), 0).unwrap();
             gaussian_blur_u8(&image, &mut theirs, (7, 7), (2.0, 2.0)).unwrap();
