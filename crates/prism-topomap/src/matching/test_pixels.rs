@@ -15,6 +15,12 @@ pub fn random_words(seed: u64, count: usize) -> impl Iterator<Item = u64> {
 /// (wall images are mostly dark).
 pub fn sparse_pixels(seed: u64, count: usize, one_in: u64) -> Vec<u8> {
     random_words(seed, count)
-        .map(|word| if word % one_in == 0 { (word >> 8) as u8 } else { 0 })
+        .map(|word| {
+            if word % one_in == 0 {
+                (word >> 8) as u8
+            } else {
+                0
+            }
+        })
         .collect()
 }
