@@ -47,24 +47,8 @@ impl Node {
             let (x, y) = (candidates[key].col as i32, candidates[key].row as i32);
             usize::from(x >= mid_x) + 2 * usize::from(y >= mid_y)
         };
-        // Count, then place each key after those of the quadrants before its own.
-        let mut counts = [0usize; 4];
-        for k in self.keys.clone() {
-            counts[quadrant(keys[k])] += 1;
-        }
-        let base = keys.len();
-        let mut starts = [base; 4];
-        for q in 1..4 {
-            starts[q] = starts[q - 1] + counts[q - 1];
-        }
-        let ranges: [Range<usize>; 4] = std::array::from_fn(|q| starts[q]..starts[q] + counts[q]);
-        keys.resize(base + self.keys.len(), 0);
-        for k in self.keys.clone() {
-            let key = keys[k];
-            let q = quadrant(key);
-            keys[starts[q]] = key;
-            starts[q] += 1;
-        }
+        let mut ranges: [Range<usize>; 4] = Default::default();
+        append_grouped(keys, self.keys.clone(), quadrant, &mut ranges);
         let [
             upper_left_keys,
             upper_right_keys,
@@ -108,6 +92,35 @@ impl Node {
                 bottom_right_keys,
             ),
         ]
+    }
+}
+
+/// Appends the keys at positions `source` of `keys` to `keys` again, grouped by
+/// `group_of(key)` (below `groups.len()`), each group in the keys' order, and sets `groups[g]`
+/// to the positions of group `g`: a stable partition into the tree's one key list.
+fn append_grouped(
+    keys: &mut Vec<usize>,
+    source: Range<usize>,
+    group_of: impl Fn(usize) -> usize,
+    groups: &mut [Range<usize>],
+) {
+    // Each group's size first (in `end`), then its place after the groups before it.
+    groups.fill(0..0);
+    for k in source.clone() {
+        groups[group_of(keys[k])].end += 1;
+    }
+    let mut start = keys.len();
+    for group in groups.iter_mut() {
+        let size = group.end;
+        *group = start..start;
+        start += size;
+    }
+    keys.resize(start, 0);
+    for k in source {
+        let key = keys[k];
+        let group = &mut groups[group_of(key)];
+        keys[group.end] = key;
+        group.end += 1;
     }
 }
 
@@ -172,29 +185,25 @@ pub fn distribute(
     let bin = |candidate: &Candidate| {
         (((candidate.col as f32 - min_x as f32) / step_x) as usize).min(initial - 1)
     };
-    let mut counts = vec![0usize; initial];
-    for candidate in candidates {
-        counts[bin(candidate)] += 1;
-    }
-    let mut starts = vec![0usize; initial];
-    for i in 1..initial {
-        starts[i] = starts[i - 1] + counts[i - 1];
-    }
-    let mut nodes: Vec<Node> = (0..initial)
-        .map(|i| Node {
+    let mut keys: Vec<usize> = (0..candidates.len()).collect();
+    let mut columns = vec![0..0; initial];
+    append_grouped(
+        &mut keys,
+        0..candidates.len(),
+        |key| bin(&candidates[key]),
+        &mut columns,
+    );
+    let mut nodes: Vec<Node> = columns
+        .into_iter()
+        .enumerate()
+        .map(|(i, keys)| Node {
             upper_left: (min_x + (step_x * i as f32) as i32, min_y),
             upper_right: (min_x + (step_x * (i + 1) as f32) as i32, min_y),
             bottom_left: (min_x + (step_x * i as f32) as i32, max_y),
             bottom_right: (min_x + (step_x * (i + 1) as f32) as i32, max_y),
-            keys: starts[i]..starts[i] + counts[i],
+            keys,
         })
         .collect();
-    let mut keys = vec![0usize; candidates.len()];
-    for (key, candidate) in candidates.iter().enumerate() {
-        let i = bin(candidate);
-        keys[starts[i]] = key;
-        starts[i] += 1;
-    }
     nodes.retain(|node| !node.keys.is_empty());
 
     while nodes.len() < wanted {

@@ -100,16 +100,36 @@ pub fn gaussian_7x7_u8(image: &Image<u8, 1>, lit: Option<&LitWindow>) -> Image<u
             range.start.saturating_sub(RADIUS)..(range.end + RADIUS).min(limit)
         };
         let (rows, cols) = (widen(rows, height), widen(cols, width));
-        let along_rows = row_pass(image.as_slice(), width, rows.clone(), cols.clone());
-        column_pass(&along_rows, width, height, rows, cols, &mut smoothed);
+        let weights = kernel_q8();
+        let along_rows = row_pass(
+            image.as_slice(),
+            width,
+            &weights,
+            rows.clone(),
+            cols.clone(),
+        );
+        column_pass(
+            &along_rows,
+            width,
+            height,
+            &weights,
+            rows,
+            cols,
+            &mut smoothed,
+        );
     }
     Image::new(image.size(), smoothed).expect("the size is the image's")
 }
 
 /// The row pass of `rows`, over `cols` (the rest of the image stays 0): the pixels of a row,
 /// its first and last repeated [`RADIUS`] times outside it.
-fn row_pass(pixels: &[u8], width: usize, rows: Range<usize>, cols: Range<usize>) -> Vec<u8> {
-    let weights = kernel_q8();
+fn row_pass(
+    pixels: &[u8],
+    width: usize,
+    weights: &[u16; SIZE],
+    rows: Range<usize>,
+    cols: Range<usize>,
+) -> Vec<u8> {
     let mut along_rows = vec![0u8; pixels.len()];
     let mut padded = vec![0u8; width + 2 * RADIUS];
     for row in rows {
@@ -119,7 +139,7 @@ fn row_pass(pixels: &[u8], width: usize, rows: Range<usize>, cols: Range<usize>)
         padded[RADIUS + width..].fill(line[width - 1]);
         // Output column `c` reads padded pixels `c ..= c + 6`.
         let taps = std::array::from_fn(|k| &padded[cols.start + k..cols.end + k]);
-        tap_sums(taps, &weights, &mut along_rows[row * width..][cols.clone()]);
+        tap_sums(taps, weights, &mut along_rows[row * width..][cols.clone()]);
     }
     along_rows
 }
@@ -131,17 +151,17 @@ fn column_pass(
     along_rows: &[u8],
     width: usize,
     height: usize,
+    weights: &[u16; SIZE],
     rows: Range<usize>,
     cols: Range<usize>,
     smoothed: &mut [u8],
 ) {
-    let weights = kernel_q8();
     for row in rows {
         let taps = std::array::from_fn(|k| {
             let source = (row + k).saturating_sub(RADIUS).min(height - 1);
             &along_rows[source * width..][cols.clone()]
         });
-        tap_sums(taps, &weights, &mut smoothed[row * width..][cols.clone()]);
+        tap_sums(taps, weights, &mut smoothed[row * width..][cols.clone()]);
     }
 }
 
