@@ -79,9 +79,24 @@ impl GridGeometry {
     /// negative): `⌊u⌋ ∈ [0, size) ⟺ u ∈ [0, size)` for an integer `size`. This runs at every
     /// step of every ray, so it saves the rounding there.
     pub fn cell_of(&self, point: [f64; 2]) -> Option<(usize, usize)> {
+        let [row, col] = self.cell_coordinates(point);
+        self.cell_at(row, col)
+    }
+
+    /// The continuous cell coordinates `(p + radius) / resolution` of a metric point, whose
+    /// floors are its cell's row and column ([`Self::cell_at`]).
+    #[inline(always)]
+    pub fn cell_coordinates(&self, point: [f64; 2]) -> [f64; 2] {
         let radius = self.radius();
-        let row = (point[0] + radius) / self.resolution;
-        let col = (point[1] + radius) / self.resolution;
+        [
+            (point[0] + radius) / self.resolution,
+            (point[1] + radius) / self.resolution,
+        ]
+    }
+
+    /// The cell at continuous cell coordinates `(row, col)`, if inside the grid.
+    #[inline(always)]
+    pub fn cell_at(&self, row: f64, col: f64) -> Option<(usize, usize)> {
         let limit = self.size as f64;
         if row >= 0.0 && col >= 0.0 && row < limit && col < limit {
             Some((row as usize, col as usize))

@@ -120,8 +120,16 @@ fn mark_segment(grid: &mut LocalGrid, a: [f64; 2], b: [f64; 2]) {
     }
 }
 
+/// Steps of a ray whose cells [`cast_free_ray`] computes at a time.
+const RAY_BLOCK: usize = 64;
+
 /// Marks free every cell from `origin` towards `target` (metric, grid frame), stopping at the
 /// first occupied cell or at the target's cell, whichever comes first.
+///
+/// Step `k` lies at `origin + (k·step / length)·(target − origin)`. The steps' cell
+/// coordinates are computed a block at a time, in a loop without branches whose divisions the
+/// compiler vectorises, then visited in order; each value is computed as it would be one step
+/// at a time.
 fn cast_free_ray(grid: &mut LocalGrid, origin: [f64; 2], target: [f64; 2]) {
     let geometry: GridGeometry = grid.geometry();
     let length = (target[0] - origin[0]).hypot(target[1] - origin[1]);
@@ -130,22 +138,29 @@ fn cast_free_ray(grid: &mut LocalGrid, origin: [f64; 2], target: [f64; 2]) {
     let Some(target_cell) = geometry.cell_of(target) else {
         return;
     };
-    for k in 0..steps {
-        let along = k as f64 * step / length.max(f64::EPSILON);
-        let point = [
-            origin[0] + along * (target[0] - origin[0]),
-            origin[1] + along * (target[1] - origin[1]),
-        ];
-        let Some((row, col)) = geometry.cell_of(point) else {
-            continue;
-        };
-        if (row, col) == target_cell {
-            return;
+    let length = length.max(f64::EPSILON);
+    let mut coordinates = [[0.0f64; 2]; RAY_BLOCK];
+    for first in (0..steps).step_by(RAY_BLOCK) {
+        let block = &mut coordinates[..RAY_BLOCK.min(steps - first)];
+        for (k, slot) in (first..).zip(block.iter_mut()) {
+            let along = k as f64 * step / length;
+            *slot = geometry.cell_coordinates([
+                origin[0] + along * (target[0] - origin[0]),
+                origin[1] + along * (target[1] - origin[1]),
+            ]);
         }
-        match grid.get(row, col) {
-            Cell::Occupied => return,
-            Cell::Unknown => grid.set(row, col, Cell::Free),
-            Cell::Free => {}
+        for [row, col] in block.iter() {
+            let Some((row, col)) = geometry.cell_at(*row, *col) else {
+                continue;
+            };
+            if (row, col) == target_cell {
+                return;
+            }
+            match grid.get(row, col) {
+                Cell::Occupied => return,
+                Cell::Unknown => grid.set(row, col, Cell::Free),
+                Cell::Free => {}
+            }
         }
     }
 }
@@ -154,6 +169,59 @@ fn cast_free_ray(grid: &mut LocalGrid, origin: [f64; 2], target: [f64; 2]) {
 mod tests {
     use super::*;
     use crate::pose::Pose2;
+    use proptest::prelude::*;
+
+    /// [`cast_free_ray`] one step at a time, as the module doc states it.
+    fn cast_free_ray_stepwise(grid: &mut LocalGrid, origin: [f64; 2], target: [f64; 2]) {
+        let geometry = grid.geometry();
+        let length = (target[0] - origin[0]).hypot(target[1] - origin[1]);
+        let step = RAY_STEP_CELLS * geometry.resolution;
+        let steps = (length / step).floor() as usize;
+        let Some(target_cell) = geometry.cell_of(target) else {
+            return;
+        };
+        for k in 0..steps {
+            let along = k as f64 * step / length.max(f64::EPSILON);
+            let point = [
+                origin[0] + along * (target[0] - origin[0]),
+                origin[1] + along * (target[1] - origin[1]),
+            ];
+            let Some((row, col)) = geometry.cell_of(point) else {
+                continue;
+            };
+            if (row, col) == target_cell {
+                return;
+            }
+            match grid.get(row, col) {
+                Cell::Occupied => return,
+                Cell::Unknown => grid.set(row, col, Cell::Free),
+                Cell::Free => {}
+            }
+        }
+    }
+
+    proptest! {
+        /// Rays of any length and direction, from inside or outside the grid, some crossing a
+        /// wall: the same cells as one step at a time.
+        #[test]
+        fn rays_mark_the_cells_of_one_step_at_a_time(
+            origin in proptest::array::uniform2(-4.0..4.0f64),
+            target in proptest::array::uniform2(-30.0..30.0f64),
+            wall in -20.0..20.0f64,
+        ) {
+            let mut grid = LocalGrid::unknown(GridConfig::default().geometry());
+            for k in 0..400 {
+                let y = -20.0 + 0.1 * f64::from(k);
+                if let Some((row, col)) = grid.geometry().cell_of([wall, y]) {
+                    grid.set(row, col, Cell::Occupied);
+                }
+            }
+            let mut stepwise = grid.clone();
+            cast_free_ray(&mut grid, origin, target);
+            cast_free_ray_stepwise(&mut stepwise, origin, target);
+            prop_assert!(grid == stepwise);
+        }
+    }
 
     fn wall_scan(distance: f32) -> LaserScan {
         // 181 beams over 180°, a straight wall `distance` metres ahead.

@@ -17,6 +17,8 @@ struct Products {
     xx: Vec<f32>,
     yy: Vec<f32>,
     xy: Vec<f32>,
+    /// Whether every product is `+0`.
+    zero: bool,
 }
 
 impl Products {
@@ -25,6 +27,18 @@ impl Products {
             xx: vec![0.0; width],
             yy: vec![0.0; width],
             xy: vec![0.0; width],
+            zero: true,
+        }
+    }
+
+    /// The products of inner row `row`, or zeros when its rows are dark (`lit` tells which
+    /// image rows hold a non-zero pixel): a dark neighbourhood's derivatives are `+0`, so
+    /// its products are the zeros that [`Self::clear`] writes.
+    fn compute_or_clear(&mut self, pixels: &[u8], width: usize, row: usize, lit: &[bool]) {
+        if lit[row - 1..=row + 1].contains(&true) {
+            self.compute(pixels, width, row);
+        } else {
+            self.clear();
         }
     }
 
@@ -44,6 +58,7 @@ impl Products {
             &mut self.yy[1..inner + 1],
             &mut self.xy[1..inner + 1],
         );
+        self.zero = false;
         for i in 0..inner {
             let v11 = f32::from(a1[i]);
             let v12 = f32::from(a2[i]);
@@ -62,9 +77,13 @@ impl Products {
     }
 
     fn clear(&mut self) {
+        if self.zero {
+            return;
+        }
         for values in [&mut self.xx, &mut self.yy, &mut self.xy] {
             values.fill(0.0);
         }
+        self.zero = true;
     }
 }
 
@@ -91,6 +110,12 @@ pub fn harris_response(pixels: &[u8], width: usize, height: usize, k: f32) -> Op
         return None;
     }
     let mut response = vec![0.0f32; width * height];
+    // Rows with a non-zero pixel. Where the three products rows are zero the window sums are
+    // `+0`, so is the response (`max(0, +0 − k · 0)`), which `response` holds already.
+    let lit: Vec<bool> = pixels
+        .chunks_exact(width)
+        .map(|row| row.iter().any(|p| *p != 0))
+        .collect();
     // The products of rows r − 1, r and r + 1 in slots (r − 1) % 3, r % 3 and (r + 1) % 3;
     // row 0 (border) stays zero.
     let mut products = [
@@ -99,16 +124,19 @@ pub fn harris_response(pixels: &[u8], width: usize, height: usize, k: f32) -> Op
         Products::zeros(width),
     ];
     if height > 2 {
-        products[1].compute(pixels, width, 1);
+        products[1].compute_or_clear(pixels, width, 1, &lit);
     }
     let inner = width - 2;
     let (mut m11, mut m22, mut m12) = (vec![0.0; inner], vec![0.0; inner], vec![0.0; inner]);
     for row in 1..height - 1 {
         let next = &mut products[(row + 1) % 3];
         if row + 1 < height - 1 {
-            next.compute(pixels, width, row + 1);
+            next.compute_or_clear(pixels, width, row + 1, &lit);
         } else {
             next.clear();
+        }
+        if products.iter().all(|p| p.zero) {
+            continue;
         }
         let rows =
             |pick: fn(&Products) -> &[f32]| [row - 1, row, row + 1].map(|r| pick(&products[r % 3]));
@@ -134,7 +162,7 @@ mod tests {
     use proptest::prelude::*;
 
     proptest! {
-        /// Random images, dark stretches, walls and thin strips included: kornia's response,
+        /// Random images, dark stretches and rows, walls and thin strips included: kornia's response,
         /// bit for bit.
         #[test]
         fn the_response_is_kornias(
@@ -143,8 +171,11 @@ mod tests {
             seed in any::<u64>(),
             walls_only in any::<bool>(),
         ) {
+            // With walls only, bands of dark rows, as a wall image's crops have.
             let pixels: Vec<u8> = random_words(seed, width * height)
-                .map(|word| match (walls_only, word % 4) {
+                .enumerate()
+                .map(|(i, word)| match (walls_only, word % 4) {
+                    (true, _) if (i / width) % 8 >= 3 => 0,
                     (true, 0) => 255,
                     (true, _) => 0,
                     (false, 0) => 0,

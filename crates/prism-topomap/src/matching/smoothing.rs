@@ -33,11 +33,19 @@ const SIGMA: f32 = 2.0;
 pub fn gaussian_7x7(image: &[f32], width: usize) -> Vec<f32> {
     let kernel = gaussian_kernel_1d(SIZE, SIGMA);
     let height = image.len() / width.max(1);
+    // A dark row (all zeros) smooths to zeros along itself, and adds `+0` to every sum down
+    // a column: both passes leave it out, which changes no bit (the sums are non-negative).
+    let lit: Vec<bool> = image
+        .chunks_exact(width.max(1))
+        .map(|row| row.iter().any(|value| *value != 0.0))
+        .collect();
     let mut along_rows = vec![0.0f32; image.len()];
     let mut padded = vec![0.0f32; width + 2 * RADIUS];
-    for (row, out) in image
+    for ((row, out), _) in image
         .chunks_exact(width)
         .zip(along_rows.chunks_exact_mut(width))
+        .zip(&lit)
+        .filter(|(_, lit)| **lit)
     {
         padded[RADIUS..RADIUS + width].copy_from_slice(row);
         for (k, weight) in kernel.iter().enumerate() {
@@ -49,7 +57,10 @@ pub fn gaussian_7x7(image: &[f32], width: usize) -> Vec<f32> {
     let mut smoothed = vec![0.0f32; image.len()];
     for (r, out) in smoothed.chunks_exact_mut(width).enumerate() {
         for (k, weight) in kernel.iter().enumerate() {
-            let Some(source) = (r + k).checked_sub(RADIUS).filter(|s| *s < height) else {
+            let Some(source) = (r + k)
+                .checked_sub(RADIUS)
+                .filter(|s| *s < height && lit[*s])
+            else {
                 continue;
             };
             let source = &along_rows[source * width..][..width];
@@ -205,15 +216,21 @@ mod tests {
             prop_assert_eq!(ours.as_slice(), theirs.as_slice());
         }
 
-        /// Random intensities, dark stretches and borders included: kornia's pixels, bit for bit.
+        /// Random intensities, dark stretches, dark rows and borders included: kornia's pixels,
+        /// bit for bit.
         #[test]
         fn the_smoothing_is_kornias(
             width in 1usize..60,
             height in 1usize..60,
             seed in any::<u64>(),
         ) {
+            // Every fourth row dark, as most rows of a wall image's crop are.
             let pixels: Vec<f32> = random_words(seed, width * height)
-                .map(|word| if word % 3 == 0 { f32::from((word >> 8) as u8) / 255.0 } else { 0.0 })
+                .enumerate()
+                .map(|(i, word)| match (i / width) % 4 != 1 && word % 3 == 0 {
+                    true => f32::from((word >> 8) as u8) / 255.0,
+                    false => 0.0,
+                })
                 .collect();
             let size = ImageSize { width, height };
             let image = Image::<f32, 1>::new(size, pixels.clone()).unwrap();
