@@ -245,19 +245,45 @@ impl Crop {
     }
 }
 
+/// The largest of `values` (at least 0), in eight interleaved running maxima that the
+/// compiler vectorises rather than one chain of comparisons; the maximum of a set does not
+/// depend on the order it is taken in.
+fn largest(values: &[f32]) -> f32 {
+    let mut lanes = [0.0f32; 8];
+    let chunks = values.chunks_exact(lanes.len());
+    let tail = chunks.remainder();
+    for chunk in chunks {
+        for (lane, value) in lanes.iter_mut().zip(chunk) {
+            *lane = lane.max(*value);
+        }
+    }
+    lanes
+        .into_iter()
+        .chain(tail.iter().copied())
+        .fold(0.0, f32::max)
+}
+
 /// Pixels `(row, col)` whose response is a strict local maximum in a `(2·NMS_RADIUS+1)²`
 /// window and above the relative threshold, strongest first, at most `limit`.
 fn strongest_local_maxima(response: &[f32], size: ImageSize, limit: usize) -> Vec<(usize, usize)> {
     let (width, height) = (size.width, size.height);
-    let strongest = response.iter().copied().fold(0.0f32, f32::max);
+    let strongest = largest(response);
     if strongest <= 0.0 {
         return Vec::new();
     }
     let threshold = HARRIS_RELATIVE_THRESHOLD * strongest;
     let mut maxima = Vec::new();
     for row in NMS_RADIUS..height.saturating_sub(NMS_RADIUS) {
+        let line = &response[row * width..][..width];
+        // Most rows of a wall image's response hold no value above the threshold.
+        if !line
+            .iter()
+            .fold(false, |any, value| any | (*value > threshold))
+        {
+            continue;
+        }
         for col in NMS_RADIUS..width.saturating_sub(NMS_RADIUS) {
-            let value = response[row * width + col];
+            let value = line[col];
             if value <= threshold {
                 continue;
             }

@@ -76,10 +76,20 @@ fn separable_blur(pixels: &[u8], width: usize, height: usize) -> Vec<u8> {
         return out;
     };
     let span = cols.len();
+    // Whether each image row has a lit pixel. A dark row's horizontal pass is zero (replicated
+    // borders included), and an output row whose three source rows are dark stays 0: both are
+    // skipped.
+    let lit: Vec<bool> = pixels
+        .chunks_exact(width)
+        .map(|line| line.iter().fold(0, |acc, p| acc | p) != 0)
+        .collect();
     // Row `rows.start + i` of the horizontal pass over the box's columns at `i · span`.
     let mut horizontal = vec![0f32; rows.len() * span];
     let mut padded = vec![0f32; span + 2];
     for (row, sums) in rows.clone().zip(horizontal.chunks_exact_mut(span)) {
+        if !lit[row] {
+            continue;
+        }
         let line = &pixels[row * width..][..width];
         // Columns cols.start − 1 ..= cols.end, clamped to the image (borders replicated).
         padded[0] = f32::from(line[cols.start.saturating_sub(1)]);
@@ -102,9 +112,12 @@ fn separable_blur(pixels: &[u8], width: usize, height: usize) -> Vec<u8> {
     };
     let mut sums = vec![0f32; span];
     for row in rows.clone() {
+        let sources = (0..BLUR_KERNEL.len()).map(|k| (row + k).saturating_sub(1).min(height - 1));
+        if !sources.clone().any(|source| lit[source]) {
+            continue;
+        }
         sums.fill(0.0);
-        for (k, weight) in BLUR_KERNEL.iter().enumerate() {
-            let source = (row + k).saturating_sub(1).min(height - 1);
+        for (weight, source) in BLUR_KERNEL.iter().zip(sources) {
             for (sum, value) in sums.iter_mut().zip(horizontal_row(source)) {
                 *sum += weight * value;
             }
