@@ -37,7 +37,7 @@ pub fn gaussian_7x7(image: &[f32], width: usize) -> Vec<f32> {
     // a column: both passes leave it out, which changes no bit (the sums are non-negative).
     let lit: Vec<bool> = image
         .chunks_exact(width.max(1))
-        .map(|row| row.iter().any(|value| *value != 0.0))
+        .map(|row| row.iter().fold(false, |any, value| any | (*value != 0.0)))
         .collect();
     let mut along_rows = vec![0.0f32; image.len()];
     let mut padded = vec![0.0f32; width + 2 * RADIUS];

@@ -79,15 +79,25 @@ fn separable_blur(pixels: &[u8], width: usize, height: usize) -> Vec<u8> {
     // Whether each image row has a lit pixel. A dark row's horizontal pass is zero (replicated
     // borders included), and an output row whose three source rows are dark stays 0: both are
     // skipped.
-    let lit: Vec<bool> = pixels
-        .chunks_exact(width)
-        .map(|line| line.iter().fold(0, |acc, p| acc | p) != 0)
+    // Rows outside the box are dark, as are columns outside it.
+    let lit_rows: Vec<bool> = rows
+        .clone()
+        .map(|row| {
+            pixels[row * width..][cols.clone()]
+                .iter()
+                .fold(0, |acc, p| acc | p)
+                != 0
+        })
         .collect();
+    let lit = |row: usize| {
+        row.checked_sub(rows.start)
+            .is_some_and(|i| lit_rows.get(i) == Some(&true))
+    };
     // Row `rows.start + i` of the horizontal pass over the box's columns at `i · span`.
     let mut horizontal = vec![0f32; rows.len() * span];
     let mut padded = vec![0f32; span + 2];
     for (row, sums) in rows.clone().zip(horizontal.chunks_exact_mut(span)) {
-        if !lit[row] {
+        if !lit(row) {
             continue;
         }
         let line = &pixels[row * width..][..width];
@@ -113,7 +123,7 @@ fn separable_blur(pixels: &[u8], width: usize, height: usize) -> Vec<u8> {
     let mut sums = vec![0f32; span];
     for row in rows.clone() {
         let sources = (0..BLUR_KERNEL.len()).map(|k| (row + k).saturating_sub(1).min(height - 1));
-        if !sources.clone().any(|source| lit[source]) {
+        if !sources.clone().any(lit) {
             continue;
         }
         sums.fill(0.0);
