@@ -282,8 +282,9 @@ fn strongest_local_maxima(response: &[f32], size: ImageSize, limit: usize) -> Ve
         {
             continue;
         }
-        for col in NMS_RADIUS..width.saturating_sub(NMS_RADIUS) {
-            let value = line[col];
+        let inner = NMS_RADIUS..width.saturating_sub(NMS_RADIUS);
+        let values = line.get(inner.clone()).unwrap_or_default();
+        for (col, &value) in inner.zip(values) {
             if value <= threshold {
                 continue;
             }
@@ -315,6 +316,15 @@ mod tests {
     use crate::matching::wall_image::wall_image;
     use kornia_imgproc::features::{HarrisResponse, OrbDetector};
     use proptest::prelude::*;
+
+    #[test]
+    fn responses_narrower_than_the_suppression_window_have_no_maxima() {
+        for (width, height) in [(1, 9), (3, 9), (9, 3), (2 * NMS_RADIUS, 9)] {
+            let response = vec![1.0f32; width * height];
+            let size = ImageSize { width, height };
+            assert!(strongest_local_maxima(&response, size, 10).is_empty());
+        }
+    }
 
     /// The plain computation: kornia's extractor over the whole wall image.
     fn descriptors_of_whole_image(
