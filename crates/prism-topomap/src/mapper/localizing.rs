@@ -10,10 +10,10 @@ pub(super) struct InFlight {
     requested: Instant,
 }
 
-/// The worker thread of the threaded localization: a pool of one thread of its own, so that
-/// the data-parallel steps inside the job (kornia's ORB pyramid) run on that thread instead
-/// of taking the shared pool's threads, which the update's own corner detection uses, from
-/// the update. A job that panics drops its result (the handler keeps the thread).
+/// The worker thread of the threaded localization: a pool of one thread of its own, apart
+/// from rayon's global pool. Nothing inside the job is data-parallel (the ORB pipeline and
+/// the blurs are the crate's own, serial code), so the pool is one long-lived thread that
+/// runs one job at a time. A job that panics drops its result (the handler keeps the thread).
 pub(super) fn localization_pool() -> Option<rayon::ThreadPool> {
     let built = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
