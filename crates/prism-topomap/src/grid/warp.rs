@@ -54,6 +54,17 @@ impl LocalGrid {
         while let Some(row) = rows.next() {
             let (mut u, mut v) = start(row);
             match rows.next() {
+                #[cfg(target_arch = "x86_64")]
+                Some(next) => {
+                    let mut pair = PulledBackPair::new([(u, v), start(next)], (du, dv), limit);
+                    for col in window.cols.clone() {
+                        let [here, there] = pair.cells(self);
+                        visit(row, col, here);
+                        visit(next, col, there);
+                        pair.step();
+                    }
+                }
+                #[cfg(not(target_arch = "x86_64"))]
                 Some(next) => {
                     let (mut u_next, mut v_next) = start(next);
                     for col in window.cols.clone() {
@@ -122,6 +133,82 @@ impl LocalGrid {
     }
 }
 
+/// Two rows' pulled-back points side by side in SSE2 registers (x86-64's baseline): the
+/// continuous source coordinates `u` of both rows in one register and `v` in another, so that
+/// one packed addition advances both rows and one packed comparison tests both points. Each
+/// lane holds the same IEEE values as the scalar loop, and a truncating conversion of a
+/// value in `[0, size)` is its floor, as `as usize` is: the labels are the scalar loop's.
+#[cfg(target_arch = "x86_64")]
+struct PulledBackPair {
+    u: std::arch::x86_64::__m128d,
+    v: std::arch::x86_64::__m128d,
+    du: std::arch::x86_64::__m128d,
+    dv: std::arch::x86_64::__m128d,
+    limit: std::arch::x86_64::__m128d,
+}
+
+#[cfg(target_arch = "x86_64")]
+impl PulledBackPair {
+    /// Both rows' first points `(u, v)`, the column step `(du, dv)`, the grid's size.
+    fn new(points: [(f64, f64); 2], (du, dv): (f64, f64), limit: f64) -> Self {
+        use std::arch::x86_64::*;
+        let [(u0, v0), (u1, v1)] = points;
+        // SAFETY: SSE2 is part of x86-64's baseline, so every x86-64 CPU has it.
+        unsafe {
+            Self {
+                u: _mm_setr_pd(u0, u1),
+                v: _mm_setr_pd(v0, v1),
+                du: _mm_set1_pd(du),
+                dv: _mm_set1_pd(dv),
+                limit: _mm_set1_pd(limit),
+            }
+        }
+    }
+
+    /// The labels of `grid` at both points (unknown outside it).
+    #[inline(always)]
+    fn cells(&self, grid: &LocalGrid) -> [Cell; 2] {
+        use std::arch::x86_64::*;
+        // SAFETY: SSE2 is part of x86-64's baseline, so every x86-64 CPU has it.
+        let (inside, rows, cols) = unsafe {
+            let zero = _mm_setzero_pd();
+            let inside = _mm_and_pd(
+                _mm_and_pd(_mm_cmpge_pd(self.u, zero), _mm_cmpge_pd(self.v, zero)),
+                _mm_and_pd(
+                    _mm_cmplt_pd(self.u, self.limit),
+                    _mm_cmplt_pd(self.v, self.limit),
+                ),
+            );
+            let lanes = |values: __m128i| {
+                [
+                    _mm_cvtsi128_si32(values),
+                    _mm_cvtsi128_si32(_mm_shuffle_epi32::<0b01>(values)),
+                ]
+            };
+            (
+                _mm_movemask_pd(inside),
+                lanes(_mm_cvttpd_epi32(self.u)),
+                lanes(_mm_cvttpd_epi32(self.v)),
+            )
+        };
+        std::array::from_fn(|k| match inside & (1 << k) != 0 {
+            true => grid.get(rows[k] as usize, cols[k] as usize),
+            false => Cell::Unknown,
+        })
+    }
+
+    /// Both points one column on.
+    #[inline(always)]
+    fn step(&mut self) {
+        use std::arch::x86_64::*;
+        // SAFETY: SSE2 is part of x86-64's baseline, so every x86-64 CPU has it.
+        unsafe {
+            self.u = _mm_add_pd(self.u, self.du);
+            self.v = _mm_add_pd(self.v, self.dv);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -159,6 +246,33 @@ mod tests {
     }
 
     proptest! {
+        /// Two rows' points stepped side by side find the labels that the scalar test and
+        /// cast find for each point, inside the grid, on its edges and outside it.
+        #[cfg(target_arch = "x86_64")]
+        #[test]
+        fn paired_rows_find_the_scalar_labels(
+            points in proptest::array::uniform2((-5.0..70.0f64, -5.0..70.0f64)),
+            step in (-1.0..1.0f64, -1.0..1.0f64),
+        ) {
+            let grid = sample_grid();
+            let limit = grid.size() as f64;
+            let scalar = |u: f64, v: f64| {
+                if u >= 0.0 && v >= 0.0 && u < limit && v < limit {
+                    grid.get(u as usize, v as usize)
+                } else {
+                    Cell::Unknown
+                }
+            };
+            let mut pair = PulledBackPair::new(points, step, limit);
+            let mut scalar_points = points;
+            for _ in 0..80 {
+                let expected = scalar_points.map(|(u, v)| scalar(u, v));
+                prop_assert_eq!(pair.cells(&grid), expected);
+                pair.step();
+                scalar_points = scalar_points.map(|(u, v)| (u + step.0, v + step.1));
+            }
+        }
+
         #[test]
         fn warping_the_reachable_window_is_warping_every_cell(x in -8.0..8.0f64, y in -8.0..8.0f64, theta in -3.2..3.2f64) {
             let grid = sample_grid();
