@@ -16,7 +16,8 @@ impl LocalGrid {
     /// is accumulated from column 0 whatever the window, so that a cell's label does not
     /// depend on the window it was visited in. Rows are visited two at a time, column by
     /// column (the order is otherwise unspecified): each row's accumulation is a chain of
-    /// dependent additions, and two chains side by side take the time of one.
+    /// dependent additions, and two chains side by side take the time of one. On x86-64 the
+    /// two rows' points share SSE2 registers ([`PulledBackPair`]).
     pub(crate) fn for_each_pulled_back_in(
         &self,
         src_from_dst: Pose2,
