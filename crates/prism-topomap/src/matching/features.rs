@@ -10,7 +10,7 @@
 //!
 //! Keypoints are returned as metric points of the grid frame.
 
-use super::wall_image::{WallImage, bounding_box, lit_box};
+use super::wall_image::{WallImage, bounding_box, lit_box_within};
 use super::{brief, harris, smoothing};
 use crate::grid::GridGeometry;
 use kornia_image::{Image, ImageSize};
@@ -98,7 +98,7 @@ pub fn corner_features(
     max_features: usize,
 ) -> Features {
     let image = &wall_image.image;
-    let corners = harris_corners(image, max_features);
+    let corners = harris_corners(wall_image, max_features);
     if corners.is_empty() {
         return Features::default();
     }
@@ -163,9 +163,13 @@ fn nearby_groups(corners: &[(usize, usize)], cell: usize) -> Vec<Vec<usize>> {
 /// pixels only ([`Crop::HARRIS_PAD`]): a wall image is mostly dark, and the response of a
 /// pixel whose 5×5 neighbourhood is dark is zero, which neither sets the threshold nor is a
 /// maximum above it. So the corners are those of the whole image.
-fn harris_corners(image: &Image<u8, 1>, limit: usize) -> Vec<(usize, usize)> {
+fn harris_corners(wall_image: &WallImage, limit: usize) -> Vec<(usize, usize)> {
+    let image = &wall_image.image;
     let size = image.size();
-    let lit = lit_box(image.as_slice(), size.width, size.height, Crop::HARRIS_PAD);
+    let lit = wall_image
+        .dark_outside
+        .as_ref()
+        .and_then(|window| lit_box_within(image.as_slice(), size, window, Crop::HARRIS_PAD));
     let Some((rows, cols)) = lit else {
         return Vec::new();
     };
@@ -374,7 +378,7 @@ mod tests {
                 .compute_u8(&image.image, &mut response)
                 .unwrap();
             let corners = strongest_local_maxima(response.as_slice(), image.image.size(), 500);
-            prop_assert_eq!(&harris_corners(&image.image, 500), &corners);
+            prop_assert_eq!(&harris_corners(&image, 500), &corners);
             prop_assert_eq!(features.descriptors, descriptors_of_whole_image(&image, &corners));
         }
 

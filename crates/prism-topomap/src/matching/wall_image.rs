@@ -19,6 +19,9 @@ pub struct WallImage {
     pub image: Image<u8, 1>,
     /// Grid cell `(row, col)` of the image's pixel `(0, 0)`.
     pub origin: (usize, usize),
+    /// A window outside which every pixel is dark (the blur's reach); `None` when the image
+    /// is dark.
+    pub(super) dark_outside: Option<LitWindow>,
 }
 
 /// 3×3 Gaussian kernel with σ = 0.5, one axis; normalised.
@@ -55,12 +58,13 @@ pub fn wall_image(grid: &LocalGrid) -> WallImage {
         }
         std::mem::swap(&mut previous, &mut current);
     }
-    let blurred = separable_blur(&walls, width, height);
+    let (blurred, dark_outside) = separable_blur(&walls, width, height);
     let image_size = ImageSize { width, height };
     WallImage {
         // The buffer has exactly width·height pixels, so construction cannot fail.
         image: Image::new(image_size, blurred).unwrap_or_else(|_| unreachable!("size matches")),
         origin: (window.rows.start, window.cols.start),
+        dark_outside,
     }
 }
 
@@ -69,11 +73,12 @@ pub fn wall_image(grid: &LocalGrid) -> WallImage {
 /// horizontal pass of every row outside the box, which is therefore kept for the box's rows
 /// only. Each pass adds the kernel's three terms in order from zero, a tap at a time over a
 /// whole row, so the compiler vectorises it and every pixel gets the sum of the plain
-/// per-pixel loop.
-fn separable_blur(pixels: &[u8], width: usize, height: usize) -> Vec<u8> {
+/// per-pixel loop. Returns the blurred pixels and the window outside which they are dark
+/// (that box), `None` when the image is dark.
+fn separable_blur(pixels: &[u8], width: usize, height: usize) -> (Vec<u8>, Option<LitWindow>) {
     let mut out = vec![0u8; width * height];
     let Some((rows, cols)) = lit_window(pixels, width, height) else {
-        return out;
+        return (out, None);
     };
     let span = cols.len();
     // Whether each image row has a lit pixel. A dark row's horizontal pass is zero (replicated
@@ -139,7 +144,7 @@ fn separable_blur(pixels: &[u8], width: usize, height: usize) -> Vec<u8> {
             *pixel = round_to_u8(*sum);
         }
     }
-    out
+    (out, Some((rows, cols)))
 }
 
 /// `f32::round` (halves away from zero) of `x ≥ 0`, clamped to `0..=255`: the integer part
@@ -180,6 +185,25 @@ pub(super) fn lit_box(
         [(row, first), (row, last)]
     });
     bounding_box(ends, pad, ImageSize { width, height })
+}
+
+/// [`lit_box`] of an image whose pixels outside `window` are dark, reading only the window.
+pub(super) fn lit_box_within(
+    pixels: &[u8],
+    size: ImageSize,
+    (rows, cols): &LitWindow,
+    pad: usize,
+) -> Option<(Range<usize>, Range<usize>)> {
+    let lit_rows = rows
+        .clone()
+        .map(|row| (row, &pixels[row * size.width..][cols.clone()]))
+        .filter(|(_, line)| line.iter().fold(0u8, |acc, p| acc | p) != 0);
+    let ends = lit_rows.flat_map(|(row, line)| {
+        let first = line.iter().position(|p| *p > 0).unwrap_or(0);
+        let last = line.iter().rposition(|p| *p > 0).unwrap_or(first);
+        [(row, cols.start + first), (row, cols.start + last)]
+    });
+    bounding_box(ends, pad, size)
 }
 
 /// `(row, col)` of the lit pixels of a row-major image `width` pixels wide.
@@ -279,6 +303,13 @@ mod tests {
                 image.image.as_slice(),
                 &blur_everywhere(&dilated, size.width, size.height)[..]
             );
+            let pixels = image.image.as_slice();
+            let whole = lit_box(pixels, size.width, size.height, 4);
+            let within = image
+                .dark_outside
+                .as_ref()
+                .and_then(|window| lit_box_within(pixels, size, window, 4));
+            prop_assert_eq!(within, whole);
         }
 
         #[test]
@@ -320,7 +351,7 @@ mod tests {
                 }
             }
             prop_assert_eq!(
-                separable_blur(&pixels, width, height),
+                separable_blur(&pixels, width, height).0,
                 blur_everywhere(&pixels, width, height)
             );
         }
