@@ -114,7 +114,7 @@ pub fn harris_response(pixels: &[u8], width: usize, height: usize, k: f32) -> Op
     // `+0`, so is the response (`max(0, +0 − k · 0)`), which `response` holds already.
     let lit: Vec<bool> = pixels
         .chunks_exact(width)
-        .map(|row| row.iter().fold(0, |acc, p| acc | p) != 0)
+        .map(super::wall_image::is_lit)
         .collect();
     // The products of rows r − 1, r and r + 1 in slots (r − 1) % 3, r % 3 and (r + 1) % 3;
     // row 0 (border) stays zero.

@@ -81,18 +81,12 @@ fn separable_blur(pixels: &[u8], width: usize, height: usize) -> (Vec<u8>, Optio
         return (out, None);
     };
     let span = cols.len();
-    // Whether each image row has a lit pixel. A dark row's horizontal pass is zero (replicated
-    // borders included), and an output row whose three source rows are dark stays 0: both are
-    // skipped.
-    // Rows outside the box are dark, as are columns outside it.
+    // Whether each row of the box has a lit pixel (rows and columns outside it are dark). A
+    // dark row's horizontal pass is zero (replicated borders included), and an output row
+    // whose three source rows are dark stays 0: both are skipped.
     let lit_rows: Vec<bool> = rows
         .clone()
-        .map(|row| {
-            pixels[row * width..][cols.clone()]
-                .iter()
-                .fold(0, |acc, p| acc | p)
-                != 0
-        })
+        .map(|row| is_lit(&pixels[row * width..][cols.clone()]))
         .collect();
     let lit = |row: usize| {
         row.checked_sub(rows.start)
@@ -173,18 +167,14 @@ pub(super) fn lit_box(
     height: usize,
     pad: usize,
 ) -> Option<(Range<usize>, Range<usize>)> {
-    // A row at a time: most rows are dark, which a branch-free OR over the row tells.
-    let lit_rows = pixels
-        .chunks_exact(width.max(1))
-        .take(height)
-        .enumerate()
-        .filter(|(_, line)| line.iter().fold(0u8, |acc, p| acc | p) != 0);
-    let ends = lit_rows.flat_map(|(row, line)| {
-        let first = line.iter().position(|p| *p > 0).unwrap_or(0);
-        let last = line.iter().rposition(|p| *p > 0).unwrap_or(first);
-        [(row, first), (row, last)]
-    });
-    bounding_box(ends, pad, ImageSize { width, height })
+    let size = ImageSize { width, height };
+    lit_box_within(pixels, size, &(0..height, 0..width), pad)
+}
+
+/// Whether a row of pixels holds a lit one: a branch-free OR over the row, which the compiler
+/// vectorises (most rows of a wall image are dark).
+pub(super) fn is_lit(line: &[u8]) -> bool {
+    line.iter().fold(0, |acc, p| acc | p) != 0
 }
 
 /// [`lit_box`] of an image whose pixels outside `window` are dark, reading only the window.
@@ -197,7 +187,7 @@ pub(super) fn lit_box_within(
     let lit_rows = rows
         .clone()
         .map(|row| (row, &pixels[row * size.width..][cols.clone()]))
-        .filter(|(_, line)| line.iter().fold(0u8, |acc, p| acc | p) != 0);
+        .filter(|(_, line)| is_lit(line));
     let ends = lit_rows.flat_map(|(row, line)| {
         let first = line.iter().position(|p| *p > 0).unwrap_or(0);
         let last = line.iter().rposition(|p| *p > 0).unwrap_or(first);
