@@ -298,21 +298,22 @@ pub const BORDER: usize = 20;
 
 /// The pattern's points turned by `angle` (radians, kornia's convention) as flat index
 /// offsets in an image `width` pixels wide: row `sin θ · p₀ + cos θ · p₁`, column
-/// `cos θ · p₀ − sin θ · p₁`, each rounded. First points, then second points.
-fn turned_offsets(angle: f32, width: usize) -> ([i32; 256], [i32; 256]) {
+/// `cos θ · p₀ − sin θ · p₁`, each rounded; the pairs' first points into `first`, their
+/// second points into `second` (the caller's arrays, rather than 2 KiB returned and moved
+/// per keypoint).
+fn turned_offsets(angle: f32, width: usize, first: &mut [i32; 256], second: &mut [i32; 256]) {
     let (sin, cos) = (angle.sin(), angle.cos());
     let width = width as i32;
-    let offsets = |p0: &[f32; 256], p1: &[f32; 256]| {
-        let mut offsets = [0i32; 256];
+    let turn = |offsets: &mut [i32; 256], p0: &[f32; 256], p1: &[f32; 256]| {
         for (offset, (x0, x1)) in offsets.iter_mut().zip(p0.iter().zip(p1)) {
             let row = round_ties_even(sin * x0 + cos * x1);
             let col = round_ties_even(cos * x0 - sin * x1);
             *offset = row * width + col;
         }
-        offsets
     };
     let [a0, a1, b0, b1] = &AXES;
-    (offsets(a0, a1), offsets(b0, b1))
+    turn(first, a0, a1);
+    turn(second, b0, b1);
 }
 
 /// The descriptor of the keypoint at pixel `(row, col)` of `smoothed` (row-major, `width`
@@ -329,7 +330,8 @@ pub fn describe<T: PartialOrd + Copy>(
         return None;
     }
     let centre = row * width + col;
-    let (first, second) = turned_offsets(angle, width);
+    let (mut first, mut second) = ([0i32; 256], [0i32; 256]);
+    turned_offsets(angle, width, &mut first, &mut second);
     let mut descriptor = [0u8; 32];
     for (byte, (first, second)) in descriptor
         .iter_mut()

@@ -43,24 +43,27 @@ const DISK_HALF_WIDTHS: [usize; 16] = [15, 15, 15, 15, 14, 14, 14, 13, 13, 12, 1
 const WINDOW: usize = 32;
 /// The window's first pixel, left of the keypoint's column.
 const WINDOW_LEFT: usize = 16;
-/// Per distance from the centre row, the window's weights for the intensity sum (1 inside
-/// the disk's row, 0 outside) and for the column moment (the column offset inside, 0
-/// outside), so that a row is two fixed-length dot products.
-const DISK_WEIGHTS: [[[i16; WINDOW]; 2]; 16] = {
-    let mut weights = [[[0i16; WINDOW]; 2]; 16];
-    let mut distance = 0;
-    while distance < 16 {
-        let half = DISK_HALF_WIDTHS[distance] as i32;
+/// Rows of that disk, `dr = −15 ..= 15`.
+const DISK_ROWS: usize = 2 * ORIENTATION_RADIUS as usize + 1;
+/// Per disk row (index `dr + 15`), the window's weights of the two moments: `dr` for
+/// `m₀₁` and the column offset for `m₁₀` inside the disk's row, 0 outside, so that a row
+/// adds two fixed-length dot products, which compile to packed multiply-adds.
+const MOMENT_WEIGHTS: [[[i16; WINDOW]; 2]; DISK_ROWS] = {
+    let mut weights = [[[0i16; WINDOW]; 2]; DISK_ROWS];
+    let mut k = 0;
+    while k < DISK_ROWS {
+        let dr = k as i32 - ORIENTATION_RADIUS;
+        let half = DISK_HALF_WIDTHS[dr.unsigned_abs() as usize] as i32;
         let mut i = 0;
         while i < WINDOW {
             let offset = i as i32 - WINDOW_LEFT as i32;
             if offset.abs() <= half {
-                weights[distance][0][i] = 1;
-                weights[distance][1][i] = offset as i16;
+                weights[k][0][i] = dr as i16;
+                weights[k][1][i] = offset as i16;
             }
             i += 1;
         }
-        distance += 1;
+        k += 1;
     }
     weights
 };
@@ -211,25 +214,80 @@ fn level_keypoints(image: &Image<u8, 1>, lit_rows: &Range<usize>, budget: usize)
 /// integer sums (so the same in any order). FAST's border ([`EDGE`]) keeps every row's window
 /// inside the image.
 fn orientation(image: &Image<u8, 1>, row: usize, col: usize) -> f32 {
-    let width = image.width();
-    let pixels = image.as_slice();
-    let (mut m01, mut m10) = (0i32, 0i32);
-    for dr in -ORIENTATION_RADIUS..=ORIENTATION_RADIUS {
-        let [ones, offsets] = &DISK_WEIGHTS[dr.unsigned_abs() as usize];
-        let start = (row as isize + dr as isize) as usize * width + col - WINDOW_LEFT;
+    let (m01, m10) = moments(image.as_slice(), image.width(), row, col);
+    (m01 as f32).atan2(m10 as f32)
+}
+
+/// The disk's window rows around `(row, col)`, top to bottom, with their weights.
+fn disk_rows(
+    pixels: &[u8],
+    width: usize,
+    row: usize,
+    col: usize,
+) -> impl Iterator<Item = (&[u8; WINDOW], &[[i16; WINDOW]; 2])> {
+    MOMENT_WEIGHTS.iter().enumerate().map(move |(k, weights)| {
+        let start = (row + k - ORIENTATION_RADIUS as usize) * width + col - WINDOW_LEFT;
         let window: &[u8; WINDOW] = pixels[start..start + WINDOW]
             .try_into()
             .expect("a window is WINDOW pixels");
-        let (mut sum, mut moment) = (0i32, 0i32);
-        for ((p, one), offset) in window.iter().zip(ones).zip(offsets) {
+        (window, weights)
+    })
+}
+
+/// `(m₀₁, m₁₀)` of the disk around `(row, col)`, one window row at a time.
+#[cfg(not(target_arch = "x86_64"))]
+fn moments(pixels: &[u8], width: usize, row: usize, col: usize) -> (i32, i32) {
+    moments_scalar(pixels, width, row, col)
+}
+
+#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+fn moments_scalar(pixels: &[u8], width: usize, row: usize, col: usize) -> (i32, i32) {
+    let (mut m01, mut m10) = (0i32, 0i32);
+    for (window, [row_weights, column_weights]) in disk_rows(pixels, width, row, col) {
+        for ((p, dr), offset) in window.iter().zip(row_weights).zip(column_weights) {
             let p = i32::from(*p);
-            sum += p * i32::from(*one);
-            moment += p * i32::from(*offset);
+            m01 += p * i32::from(*dr);
+            m10 += p * i32::from(*offset);
         }
-        m01 += dr * sum;
-        m10 += moment;
     }
-    (m01 as f32).atan2(m10 as f32)
+    (m01, m10)
+}
+
+/// [`moments_scalar`] in SSE2 registers: a window row's 32 pixels widened to four lanes of
+/// eight `i16`, each multiplied by its weights and added in pairs into `i32` lanes
+/// (`pmaddwd`), the lanes summed at the end. Integer sums, so the same in any order.
+#[cfg(target_arch = "x86_64")]
+fn moments(pixels: &[u8], width: usize, row: usize, col: usize) -> (i32, i32) {
+    use std::arch::x86_64::*;
+    // SAFETY: SSE2 is part of x86-64's baseline; every load reads inside a `[u8; 32]` or
+    // `[i16; 32]` (16 bytes at offsets 0 and 16, 8 lanes at offsets 0, 8, 16 and 24).
+    unsafe {
+        let zero = _mm_setzero_si128();
+        let (mut m01, mut m10) = (zero, zero);
+        for (window, [row_weights, column_weights]) in disk_rows(pixels, width, row, col) {
+            let bytes = window.as_ptr().cast::<__m128i>();
+            let (left, right) = (_mm_loadu_si128(bytes), _mm_loadu_si128(bytes.add(1)));
+            let lanes = [
+                _mm_unpacklo_epi8(left, zero),
+                _mm_unpackhi_epi8(left, zero),
+                _mm_unpacklo_epi8(right, zero),
+                _mm_unpackhi_epi8(right, zero),
+            ];
+            let (rows, columns) = (
+                row_weights.as_ptr().cast::<__m128i>(),
+                column_weights.as_ptr().cast::<__m128i>(),
+            );
+            for (k, p) in lanes.into_iter().enumerate() {
+                m01 = _mm_add_epi32(m01, _mm_madd_epi16(p, _mm_loadu_si128(rows.add(k))));
+                m10 = _mm_add_epi32(m10, _mm_madd_epi16(p, _mm_loadu_si128(columns.add(k))));
+            }
+        }
+        let sum = |v: __m128i| {
+            let v = _mm_add_epi32(v, _mm_shuffle_epi32::<0b01_00_11_10>(v));
+            _mm_cvtsi128_si32(_mm_add_epi32(v, _mm_shuffle_epi32::<0b10_11_00_01>(v)))
+        };
+        (sum(m01), sum(m10))
+    }
 }
 
 #[cfg(test)]
@@ -296,6 +354,27 @@ mod tests {
     fn the_level_budgets_sum_to_the_wanted_count() {
         for wanted in [100, 500, 2000] {
             assert_eq!(level_budgets(wanted).iter().sum::<usize>(), wanted);
+        }
+    }
+
+    proptest! {
+        /// The moments in packed registers are the scalar sums, on images with dark
+        /// stretches and bright pixels (the largest products).
+        #[test]
+        fn packed_moments_are_the_scalar_sums(
+            width in 32usize..80,
+            height in 31usize..80,
+            seed in any::<u64>(),
+            at in any::<(u16, u16)>(),
+        ) {
+            let pixels = crate::matching::test_pixels::sparse_pixels(seed, width * height, 2);
+            let reach = ORIENTATION_RADIUS as usize;
+            let row = reach + usize::from(at.0) % (height - 2 * reach);
+            let col = WINDOW_LEFT + usize::from(at.1) % (width - WINDOW + 1);
+            prop_assert_eq!(
+                moments(&pixels, width, row, col),
+                moments_scalar(&pixels, width, row, col)
+            );
         }
     }
 
