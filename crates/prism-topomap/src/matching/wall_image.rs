@@ -178,22 +178,32 @@ pub(super) fn is_lit(line: &[u8]) -> bool {
 }
 
 /// [`lit_box`] of an image whose pixels outside `window` are dark, reading only the window.
+///
+/// The box's first and last rows are the first lit rows from the top and from the bottom.
+/// Between them, a row can only widen the box: it is read left of the box's first column so
+/// far and right of its last, so that once the box spans the walls the rows cost little.
 pub(super) fn lit_box_within(
     pixels: &[u8],
     size: ImageSize,
     (rows, cols): &LitWindow,
     pad: usize,
 ) -> Option<(Range<usize>, Range<usize>)> {
-    let lit_rows = rows
-        .clone()
-        .map(|row| (row, &pixels[row * size.width..][cols.clone()]))
-        .filter(|(_, line)| is_lit(line));
-    let ends = lit_rows.flat_map(|(row, line)| {
-        let first = line.iter().position(|p| *p > 0).unwrap_or(0);
-        let last = line.iter().rposition(|p| *p > 0).unwrap_or(first);
-        [(row, cols.start + first), (row, cols.start + last)]
-    });
-    bounding_box(ends, pad, size)
+    let line = |row: usize| &pixels[row * size.width..][cols.clone()];
+    let top = rows.clone().find(|&row| is_lit(line(row)))?;
+    let bottom = (top..rows.end).rev().find(|&row| is_lit(line(row)))?;
+    // The box's first and last lit columns so far, counted from `cols.start`.
+    let (mut first, mut last) = (cols.len(), 0);
+    for row in top..=bottom {
+        let line = line(row);
+        if let Some(left) = line[..first].iter().position(|p| *p > 0) {
+            first = left;
+        }
+        if let Some(right) = line[last..].iter().rposition(|p| *p > 0) {
+            last += right;
+        }
+    }
+    let ends = [(top, cols.start + first), (bottom, cols.start + last)];
+    bounding_box(ends.into_iter(), pad, size)
 }
 
 /// `(row, col)` of the lit pixels of a row-major image `width` pixels wide.
