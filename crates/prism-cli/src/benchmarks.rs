@@ -234,7 +234,7 @@ pub fn matching_table(
     );
     for r in &results {
         text += &format!(
-            "| {} | {:.3} | {:.3} | {:.3} | {} | {:.1} |\n",
+            "| {} | {:.3} | {:.3} | {:.3} | {} | {:.2} |\n",
             r.method, r.precision, r.recall_iou_05, r.recall_iou_025, r.returned, r.ms_median
         );
     }
