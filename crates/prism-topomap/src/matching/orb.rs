@@ -43,11 +43,11 @@ const DISK_HALF_WIDTHS: [usize; 16] = [15, 15, 15, 15, 14, 14, 14, 13, 13, 12, 1
 const WINDOW: usize = 32;
 /// The window's first pixel, left of the keypoint's column.
 const WINDOW_LEFT: usize = 16;
-/// Rows of that disk, `dr = −15 ..= 15`.
+/// Rows of the orientation disk, `dr = −15 ..= 15`.
 const DISK_ROWS: usize = 2 * ORIENTATION_RADIUS as usize + 1;
 /// Per disk row (index `dr + 15`), the window's weights of the two moments: `dr` for
 /// `m₀₁` and the column offset for `m₁₀` inside the disk's row, 0 outside, so that a row
-/// adds two fixed-length dot products, which compile to packed multiply-adds.
+/// adds two fixed-length dot products (packed multiply-adds on x86-64, [`moments`]).
 const MOMENT_WEIGHTS: [[[i16; WINDOW]; 2]; DISK_ROWS] = {
     let mut weights = [[[0i16; WINDOW]; 2]; DISK_ROWS];
     let mut k = 0;
@@ -240,6 +240,7 @@ fn moments(pixels: &[u8], width: usize, row: usize, col: usize) -> (i32, i32) {
     moments_scalar(pixels, width, row, col)
 }
 
+/// `(m₀₁, m₁₀)` as plain integer sums: the other CPUs' moments, and the tests' reference.
 #[cfg_attr(target_arch = "x86_64", allow(dead_code))]
 fn moments_scalar(pixels: &[u8], width: usize, row: usize, col: usize) -> (i32, i32) {
     let (mut m01, mut m10) = (0i32, 0i32);
