@@ -346,9 +346,92 @@ pub fn describe<T: PartialOrd + Copy>(
     Some(descriptor)
 }
 
+/// Farthest a turned pattern point lies from its keypoint along either axis, pixels:
+/// `|p| ≤ 13` on both axes, so `13·√2 < 18.5` once turned, and rounded to at most 18.
+const TURNED_REACH: usize = 18;
+
+/// [`describe`] for an 8-bit image: the same descriptor, with the pairs' pixels read eight at
+/// a time by AVX2 gathers where the CPU has them (checked at run time).
+pub fn describe_u8(
+    smoothed: &[u8],
+    width: usize,
+    (row, col): (usize, usize),
+    angle: f32,
+) -> Option<[u8; 32]> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        let height = smoothed.len() / width.max(1);
+        if row < BORDER || col < BORDER || row + BORDER > height || col + BORDER > width {
+            return None;
+        }
+        let centre = row * width + col;
+        // A gather reads four bytes from each pixel on: the farthest read stays inside the
+        // image since a keypoint lies `BORDER` > `TURNED_REACH` + 1 from its border.
+        let reach = TURNED_REACH * width + TURNED_REACH;
+        if centre >= reach && centre + reach + 4 <= smoothed.len() {
+            // SAFETY: the CPU has AVX2, checked above, and every gathered byte lies within
+            // `reach + 3` of `centre`, inside `smoothed` as checked just above.
+            return Some(unsafe { describe_gathered(smoothed, width, centre, angle) });
+        }
+    }
+    describe(smoothed, width, (row, col), angle)
+}
+
+/// [`describe`]'s bits eight pairs at a time: the offsets of [`turned_offsets`] in AVX2
+/// lanes (the same operations in the same order, so the same integers), the pixels gathered
+/// as 32-bit words and masked to their first byte, and bit `i` of a byte set where the
+/// first point is darker (`movemask` of the lanes' comparison).
+///
+/// # Safety
+/// The CPU must have AVX2, and `smoothed` must hold every byte within
+/// `TURNED_REACH · (width + 1) + 3` of `centre`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn describe_gathered(smoothed: &[u8], width: usize, centre: usize, angle: f32) -> [u8; 32] {
+    use std::arch::x86_64::*;
+    let (sin, cos) = (angle.sin(), angle.cos());
+    let (sin, cos) = (_mm256_set1_ps(sin), _mm256_set1_ps(cos));
+    let shift = _mm256_set1_ps(SHIFT);
+    let shift_bits = _mm256_set1_epi32(SHIFT.to_bits() as i32);
+    let width = _mm256_set1_epi32(width as i32);
+    let first_byte = _mm256_set1_epi32(0xFF);
+    let [a0, a1, b0, b1] = &AXES;
+    // SAFETY (of the pointer arithmetic and the gathers): see the function's contract.
+    let base = unsafe { smoothed.as_ptr().add(centre) }.cast::<i32>();
+    let pixels = |p0: &[f32; 256], p1: &[f32; 256], k: usize| {
+        let (x0, x1) = unsafe {
+            (
+                _mm256_loadu_ps(p0.as_ptr().add(8 * k)),
+                _mm256_loadu_ps(p1.as_ptr().add(8 * k)),
+            )
+        };
+        let round =
+            |x: __m256| _mm256_sub_epi32(_mm256_castps_si256(_mm256_add_ps(x, shift)), shift_bits);
+        let row = round(_mm256_add_ps(
+            _mm256_mul_ps(sin, x0),
+            _mm256_mul_ps(cos, x1),
+        ));
+        let col = round(_mm256_sub_ps(
+            _mm256_mul_ps(cos, x0),
+            _mm256_mul_ps(sin, x1),
+        ));
+        let offsets = _mm256_add_epi32(_mm256_mullo_epi32(row, width), col);
+        let words = unsafe { _mm256_i32gather_epi32::<1>(base, offsets) };
+        _mm256_and_si256(words, first_byte)
+    };
+    let mut descriptor = [0u8; 32];
+    for (k, byte) in descriptor.iter_mut().enumerate() {
+        let (first, second) = (pixels(a0, a1, k), pixels(b0, b1, k));
+        let darker = _mm256_cmpgt_epi32(second, first);
+        *byte = _mm256_movemask_ps(_mm256_castsi256_ps(darker)) as u8;
+    }
+    descriptor
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::matching::test_pixels::random_words;
     use proptest::prelude::*;
 
     proptest! {
@@ -358,6 +441,25 @@ mod tests {
             prop_assert_eq!(round_ties_even(x), x.round_ties_even() as i32);
             let half = (x * 2.0).round() / 2.0;
             prop_assert_eq!(round_ties_even(half), half.round_ties_even() as i32);
+        }
+
+        /// Random images, keypoints (up to the border) and angles: the 8-bit path's
+        /// descriptors are the generic ones, whichever instructions the CPU has.
+        #[test]
+        fn the_8_bit_descriptors_are_the_generic_ones(
+            width in 40usize..90,
+            height in 40usize..90,
+            seed in any::<u64>(),
+            keypoints in proptest::collection::vec((0usize..90, 0usize..90, -3.2f32..3.2), 1..20),
+        ) {
+            let pixels: Vec<u8> = random_words(seed, width * height).map(|w| (w >> 32) as u8).collect();
+            for (row, col, angle) in keypoints {
+                let (row, col) = (row % height, col % width);
+                prop_assert_eq!(
+                    describe_u8(&pixels, width, (row, col), angle),
+                    describe(&pixels, width, (row, col), angle)
+                );
+            }
         }
     }
 }

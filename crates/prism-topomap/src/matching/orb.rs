@@ -162,7 +162,7 @@ fn describe_level(
         );
         let angle = orientation(image, keypoint.row, keypoint.col);
         // `None` near the border ([`brief::BORDER`]).
-        let Some(descriptor) = brief::describe(smoothed.as_slice(), width, pixel, angle) else {
+        let Some(descriptor) = brief::describe_u8(smoothed.as_slice(), width, pixel, angle) else {
             continue;
         };
         features.keypoints_xy.push([col, row]);
