@@ -17,6 +17,43 @@ pub struct Candidate {
     pub response: f32,
 }
 
+/// A candidate as the tree moves it: its column, its row and its index among the
+/// candidates, packed in one word (column above row above index), so that partitioning a
+/// node reads only its own keys.
+#[derive(Clone, Copy, Debug, Default)]
+struct Key(u64);
+
+/// Bits of a [`Key`] that hold the candidate's index, and each of its two coordinates.
+const INDEX_BITS: u32 = 24;
+const COORDINATE_BITS: u32 = 20;
+
+impl Key {
+    /// The key of candidate `index`, `None` if a coordinate or the index does not fit.
+    fn of(index: usize, candidate: &Candidate) -> Option<Key> {
+        let fits = |value: usize, bits: u32| value < (1 << bits);
+        (fits(index, INDEX_BITS)
+            && fits(candidate.row, COORDINATE_BITS)
+            && fits(candidate.col, COORDINATE_BITS))
+        .then(|| {
+            let (col, row) = (candidate.col as u64, candidate.row as u64);
+            Key(col << (INDEX_BITS + COORDINATE_BITS) | row << INDEX_BITS | index as u64)
+        })
+    }
+
+    /// The candidate's `(x, y)`: column and row.
+    fn xy(self) -> (i32, i32) {
+        let mask = (1 << COORDINATE_BITS) - 1;
+        let col = self.0 >> (INDEX_BITS + COORDINATE_BITS);
+        let row = (self.0 >> INDEX_BITS) & mask;
+        (col as i32, row as i32)
+    }
+
+    /// The candidate's index.
+    fn index(self) -> usize {
+        (self.0 & ((1 << INDEX_BITS) - 1)) as usize
+    }
+}
+
 /// A node of the quadtree: its corners (x = column, y = row) and the candidates inside, as
 /// a range of the tree's key list (a node's keys in the order the candidates were given, so
 /// the tree needs one list for all its nodes rather than one per node).
@@ -38,13 +75,13 @@ impl Node {
     /// The four quadrants (upper left, upper right, lower left, lower right), split at
     /// `ceil(width / 2)` and `ceil(height / 2)`; a candidate on the middle line goes right
     /// (or down). Their keys are appended to `keys`, each quadrant's in this node's order.
-    fn divide(&self, candidates: &[Candidate], keys: &mut Vec<usize>) -> [Node; 4] {
+    fn divide(&self, keys: &mut Vec<Key>) -> [Node; 4] {
         let half_x = ((self.upper_right.0 - self.upper_left.0) as f32 / 2.0).ceil() as i32;
         let half_y = ((self.bottom_left.1 - self.upper_left.1) as f32 / 2.0).ceil() as i32;
         let mid_x = self.upper_left.0 + half_x;
         let mid_y = self.upper_left.1 + half_y;
-        let quadrant = |key: usize| {
-            let (x, y) = (candidates[key].col as i32, candidates[key].row as i32);
+        let quadrant = |key: Key| {
+            let (x, y) = key.xy();
             usize::from(x >= mid_x) + 2 * usize::from(y >= mid_y)
         };
         let mut ranges: [Range<usize>; 4] = Default::default();
@@ -99,9 +136,9 @@ impl Node {
 /// `group_of(key)` (below `groups.len()`), each group in the keys' order, and sets `groups[g]`
 /// to the positions of group `g`: a stable partition into the tree's one key list.
 fn append_grouped(
-    keys: &mut Vec<usize>,
+    keys: &mut Vec<Key>,
     source: Range<usize>,
-    group_of: impl Fn(usize) -> usize,
+    group_of: impl Fn(Key) -> usize,
     groups: &mut [Range<usize>],
 ) {
     // Each group's size first (in `end`), then its place after the groups before it.
@@ -115,7 +152,7 @@ fn append_grouped(
         *group = start..start;
         start += size;
     }
-    keys.resize(start, 0);
+    keys.resize(start, Key::default());
     for k in source {
         let key = keys[k];
         let group = &mut groups[group_of(key)];
@@ -130,16 +167,15 @@ fn append_grouped(
 /// least `limit`. Returns the indices of the new children that can be split again.
 fn split(
     nodes: &mut Vec<Node>,
-    keys: &mut Vec<usize>,
+    keys: &mut Vec<Key>,
     to_split: &[usize],
-    candidates: &[Candidate],
     limit: Option<usize>,
 ) -> Vec<usize> {
     let mut children = Vec::new();
     let mut expandable = Vec::new();
     let mut split = Vec::new();
     for &index in to_split {
-        for child in nodes[index].divide(candidates, keys) {
+        for child in nodes[index].divide(keys) {
             if child.keys.is_empty() {
                 continue;
             }
@@ -182,17 +218,21 @@ pub fn distribute(
     let initial = ((width / height).round() as usize).max(1);
     let step_x = width / initial as f32;
     // The first nodes: `initial` columns of the rectangle, their keys in candidate order.
-    let bin = |candidate: &Candidate| {
-        (((candidate.col as f32 - min_x as f32) / step_x) as usize).min(initial - 1)
+    let bin = |key: Key| (((key.xy().0 as f32 - min_x as f32) / step_x) as usize).min(initial - 1);
+    let Some(mut keys) = candidates
+        .iter()
+        .enumerate()
+        .map(|(index, candidate)| Key::of(index, candidate))
+        .collect::<Option<Vec<Key>>>()
+    else {
+        // Too many candidates, or an image too large for a key: the strongest ones.
+        let mut strongest = candidates.to_vec();
+        strongest.sort_by(|a, b| b.response.total_cmp(&a.response));
+        strongest.truncate(wanted);
+        return strongest;
     };
-    let mut keys: Vec<usize> = (0..candidates.len()).collect();
     let mut columns = vec![0..0; initial];
-    append_grouped(
-        &mut keys,
-        0..candidates.len(),
-        |key| bin(&candidates[key]),
-        &mut columns,
-    );
+    append_grouped(&mut keys, 0..candidates.len(), bin, &mut columns);
     let mut nodes: Vec<Node> = columns
         .into_iter()
         .enumerate()
@@ -214,7 +254,7 @@ pub fn distribute(
         if splittable.is_empty() {
             break;
         }
-        let mut last_made = split(&mut nodes, &mut keys, &splittable, candidates, None);
+        let mut last_made = split(&mut nodes, &mut keys, &splittable, None);
         if nodes.len() >= wanted || nodes.len() == before {
             break;
         }
@@ -229,7 +269,7 @@ pub fn distribute(
                 let mut by_size: Vec<usize> = last_made.clone();
                 by_size.sort_by_key(|i| nodes[*i].keys.len());
                 by_size.reverse();
-                last_made = split(&mut nodes, &mut keys, &by_size, candidates, Some(wanted));
+                last_made = split(&mut nodes, &mut keys, &by_size, Some(wanted));
                 if nodes.len() >= wanted || nodes.len() == round_before {
                     break;
                 }
@@ -243,9 +283,9 @@ pub fn distribute(
         .map(|node| {
             // The first of equally strong candidates.
             let keys = &keys[node.keys.clone()];
-            let best = keys[1..].iter().fold(keys[0], |best, &key| {
-                if candidates[key].response > candidates[best].response {
-                    key
+            let best = keys[1..].iter().fold(keys[0].index(), |best, key| {
+                if candidates[key.index()].response > candidates[best].response {
+                    key.index()
                 } else {
                     best
                 }
