@@ -58,21 +58,32 @@ pub fn reduce(
         .map(|x| (x, tap(x, scale_x, width)))
         .filter(|(_, (col, _))| col + 1 >= lit_cols.start && *col < lit_cols.end)
         .collect();
+    // The source columns the taps read.
+    let (Some(&(_, (first, _))), Some(&(_, (last, _)))) = (columns.first(), columns.last()) else {
+        return Image::new(target, out).ok();
+    };
+    let read = first..last + 2;
+    let mut blended = vec![0u32; read.len()];
     for (y, out_row) in out.chunks_exact_mut(target.width).enumerate() {
         let (row, fy) = tap(y, scale_y, height);
         if row + 1 < lit_rows.start || row >= lit_rows.end {
             continue;
         }
         let (top, bottom) = (
-            &pixels[row * width..][..width],
-            &pixels[(row + 1) * width..][..width],
+            &pixels[row * width..][read.clone()],
+            &pixels[(row + 1) * width..][read.clone()],
         );
-        let (fy, fy1) = (u64::from(fy), u64::from(Q14 - fy));
+        // Rows first: `top·(1 − fy) + bottom·fy` in Q14, below 2²² so it fits a `u32`, and
+        // the columns' blend of these is the same integer as the bilinear sum of the four
+        // products (no rounding in between), shifted once at the end.
+        let fy1 = Q14 - fy;
+        for ((v, t), b) in blended.iter_mut().zip(top).zip(bottom) {
+            *v = u32::from(*t) * fy1 + u32::from(*b) * fy;
+        }
         for &(x, (col, fx)) in &columns {
             let (fx, fx1) = (u64::from(fx), u64::from(Q14 - fx));
-            let upper = u64::from(top[col]) * fx1 + u64::from(top[col + 1]) * fx;
-            let lower = u64::from(bottom[col]) * fx1 + u64::from(bottom[col + 1]) * fx;
-            out_row[x] = ((upper * fy1 + lower * fy + (1 << 27)) >> 28) as u8;
+            let (left, right) = (blended[col - first], blended[col + 1 - first]);
+            out_row[x] = ((u64::from(left) * fx1 + u64::from(right) * fx + (1 << 27)) >> 28) as u8;
         }
     }
     Image::new(target, out).ok()
