@@ -87,12 +87,51 @@ fn kernel_q8() -> [u16; SIZE] {
 /// weights sum to 256, for each index of the seven equally long tap slices (the `k`-th holds
 /// tap `k` of every output) into `out`. The symmetric taps are paired as kornia pairs them
 /// (integers: the sum is the same in any order).
+///
+/// The outputs go in fixed blocks of [`BLOCK`], which compile to whole vector registers
+/// without a scalar loop over the remainder: the last block ends at the last output and
+/// overlaps the one before it (an output depends only on its own taps, so the overlap writes
+/// the same values again), and a row shorter than a block is computed in a zero-padded one.
 #[inline(always)]
 fn tap_sums(taps: [&[u8]; SIZE], weights: &[u16; SIZE], out: &mut [u8]) {
     let n = out.len();
-    let [t0, t1, t2, t3, t4, t5, t6] = taps.map(|t| &t[..n]);
-    for i in 0..n {
-        let pair = |a: &[u8], b: &[u8]| u16::from(a[i]) + u16::from(b[i]);
+    if n < BLOCK {
+        let mut padded = [[0u8; BLOCK]; SIZE];
+        for (block, tap) in padded.iter_mut().zip(taps) {
+            block[..n].copy_from_slice(&tap[..n]);
+        }
+        let mut sums = [0u8; BLOCK];
+        block_sums(padded.each_ref(), weights, &mut sums);
+        out.copy_from_slice(&sums[..n]);
+        return;
+    }
+    let block_at = |start: usize, out: &mut [u8]| {
+        let taps = taps
+            .map(|tap| -> &[u8; BLOCK] { tap[start..start + BLOCK].try_into().expect("a block") });
+        let out = (&mut out[start..start + BLOCK])
+            .try_into()
+            .expect("a block");
+        block_sums(taps, weights, out);
+    };
+    let mut start = 0;
+    while start + BLOCK <= n {
+        block_at(start, out);
+        start += BLOCK;
+    }
+    if start < n {
+        block_at(n - BLOCK, out);
+    }
+}
+
+/// Outputs [`tap_sums`] computes at once.
+const BLOCK: usize = 16;
+
+/// [`tap_sums`] of one block.
+#[inline(always)]
+fn block_sums(taps: [&[u8; BLOCK]; SIZE], weights: &[u16; SIZE], out: &mut [u8; BLOCK]) {
+    let [t0, t1, t2, t3, t4, t5, t6] = taps;
+    for i in 0..BLOCK {
+        let pair = |a: &[u8; BLOCK], b: &[u8; BLOCK]| u16::from(a[i]) + u16::from(b[i]);
         let sum = pair(t0, t6) * weights[0]
             + pair(t1, t5) * weights[1]
             + pair(t2, t4) * weights[2]
