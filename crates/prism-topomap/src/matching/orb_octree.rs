@@ -84,8 +84,7 @@ impl Node {
             let (x, y) = key.xy();
             usize::from(x >= mid_x) + 2 * usize::from(y >= mid_y)
         };
-        let mut ranges: [Range<usize>; 4] = Default::default();
-        append_grouped(keys, self.keys.clone(), quadrant, &mut ranges);
+        let ranges = append_quadrants(keys, self.keys.clone(), quadrant);
         let [
             upper_left_keys,
             upper_right_keys,
@@ -161,6 +160,45 @@ fn append_grouped(
     }
 }
 
+/// [`append_grouped`] into four groups (`quadrant(key) < 4`). With fewer than 2¹⁶ keys the
+/// four counts and then the four next positions are packed in one `u64` (16 bits each): a
+/// key's count or position is then a shift of a register, not an entry in memory that the
+/// key before it has just written.
+fn append_quadrants(
+    keys: &mut Vec<Key>,
+    source: Range<usize>,
+    quadrant: impl Fn(Key) -> usize,
+) -> [Range<usize>; 4] {
+    let mut ranges: [Range<usize>; 4] = Default::default();
+    if source.len() >= 1 << 16 {
+        append_grouped(keys, source, quadrant, &mut ranges);
+        return ranges;
+    }
+    let lane = |q: usize| 16 * q as u32;
+    let field = |packed: u64, q: usize| ((packed >> lane(q)) & 0xFFFF) as usize;
+    let counts = keys[source.clone()]
+        .iter()
+        .fold(0u64, |counts, key| counts + (1u64 << lane(quadrant(*key))));
+    let first = keys.len();
+    let mut start = first;
+    for (q, range) in ranges.iter_mut().enumerate() {
+        *range = start..start + field(counts, q);
+        start = range.end;
+    }
+    keys.resize(start, Key::default());
+    // Each quadrant's next position, relative to `first` (so that it fits its 16 bits).
+    let mut next = ranges.iter().enumerate().fold(0u64, |next, (q, range)| {
+        next | ((range.start - first) as u64) << lane(q)
+    });
+    for k in source {
+        let key = keys[k];
+        let q = quadrant(key);
+        keys[first + field(next, q)] = key;
+        next += 1u64 << lane(q);
+    }
+    ranges
+}
+
 /// Splits every node of `to_split` (indices into `nodes`, in that order) and replaces it by
 /// its non-empty children, appended at the end after the split nodes are swap-removed
 /// (highest index first). With `limit`, stops splitting once the nodes would number at
@@ -231,6 +269,10 @@ pub fn distribute(
         strongest.truncate(wanted);
         return strongest;
     };
+    // Every round of splits appends about all the keys again, and the rounds number about
+    // `log₄ wanted`: room for them at once rather than reallocations as the list grows.
+    let rounds = (wanted.max(1).ilog2() / 2 + 2) as usize;
+    keys.reserve(rounds * candidates.len());
     let mut columns = vec![0..0; initial];
     append_grouped(&mut keys, 0..candidates.len(), bin, &mut columns);
     let mut nodes: Vec<Node> = columns
