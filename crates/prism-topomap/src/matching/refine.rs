@@ -22,7 +22,7 @@ use super::nearest_wall::WallCells;
 use crate::grid::{Cell, LocalGrid};
 use crate::pose::Pose2;
 use crate::uncertainty::{Covariance, invert};
-use std::sync::OnceLock;
+use std::sync::atomic::{AtomicU8, AtomicU64, Ordering};
 
 /// Correspondence gates of the ICP iterations, metres.
 const GATES: [f64; 12] = [
@@ -243,14 +243,54 @@ impl NormalEquations {
 /// ([`LocalGrid::derived`]), one slot per wall cell in [`WallCells`] order: a location's grid
 /// is refined against by every frame that tracks in it.
 struct WallNormals {
-    slots: Vec<OnceLock<Option<[f64; 2]>>>,
+    slots: Vec<NormalSlot>,
+}
+
+/// One wall cell's normal once computed: its state (not yet computed, no line, a normal)
+/// and the normal's two coordinates as bits. A normal is a function of the grid alone, so
+/// two threads that compute one at once store the same bits; the state is published after
+/// them (release) and read before them (acquire), so a reader that sees a normal's state
+/// sees its bits. Plain atomics rather than a `OnceLock`, whose first call per slot costs
+/// more than the normal's own arithmetic.
+#[derive(Default)]
+struct NormalSlot {
+    state: AtomicU8,
+    normal: [AtomicU64; 2],
+}
+
+/// [`NormalSlot::state`]s.
+const NOT_COMPUTED: u8 = 0;
+const NO_LINE: u8 = 1;
+const LINE: u8 = 2;
+
+impl NormalSlot {
+    fn get_or_compute(&self, compute: impl FnOnce() -> Option<[f64; 2]>) -> Option<[f64; 2]> {
+        let read = |k: usize| f64::from_bits(self.normal[k].load(Ordering::Relaxed));
+        match self.state.load(Ordering::Acquire) {
+            LINE => return Some([read(0), read(1)]),
+            NO_LINE => return None,
+            state => debug_assert_eq!(state, NOT_COMPUTED),
+        }
+        let normal = compute();
+        let state = match normal {
+            Some(n) => {
+                for (slot, value) in self.normal.iter().zip(n) {
+                    slot.store(value.to_bits(), Ordering::Relaxed);
+                }
+                LINE
+            }
+            None => NO_LINE,
+        };
+        self.state.store(state, Ordering::Release);
+        normal
+    }
 }
 
 impl WallNormals {
     fn of(grid: &LocalGrid) -> Self {
         let walls = grid.derived(WallCells::of).len();
         Self {
-            slots: (0..walls).map(|_| OnceLock::new()).collect(),
+            slots: (0..walls).map(|_| NormalSlot::default()).collect(),
         }
     }
 
@@ -264,7 +304,7 @@ impl WallNormals {
         col: usize,
     ) -> Option<[f64; 2]> {
         match walls.index(row, col).and_then(|i| self.slots.get(i)) {
-            Some(slot) => *slot.get_or_init(|| wall_normal(grid, row, col)),
+            Some(slot) => slot.get_or_compute(|| wall_normal(grid, row, col)),
             None => wall_normal(grid, row, col),
         }
     }
