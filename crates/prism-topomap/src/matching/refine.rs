@@ -368,7 +368,7 @@ fn seen_from_origin(grid: &LocalGrid, point: [f64; 2]) -> bool {
     if grid.at_point(point).is_known() {
         return true;
     }
-    let range = point[0].hypot(point[1]);
+    let range = (point[0] * point[0] + point[1] * point[1]).sqrt();
     if range <= SEEN_STEP {
         return false;
     }
