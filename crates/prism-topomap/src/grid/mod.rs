@@ -236,10 +236,23 @@ impl LocalGrid {
             if !holds_any(line, wanted) {
                 continue;
             }
-            let Some(first) = line.iter().position(|cell| keep(*cell)) else {
+            // The first and last kept cells, looked for a block at a time.
+            let blocks = || line.chunks(SEARCH_BLOCK).enumerate();
+            let held = |(_, block): &(usize, &[Cell])| holds_any(block, wanted);
+            let Some(first) = blocks().find(held).and_then(|(k, block)| {
+                let at = block.iter().position(|cell| keep(*cell))?;
+                Some(k * SEARCH_BLOCK + at)
+            }) else {
                 continue;
             };
-            let last = line.iter().rposition(|cell| keep(*cell)).unwrap_or(first);
+            let last = blocks()
+                .rev()
+                .find(held)
+                .and_then(|(k, block)| {
+                    let at = block.iter().rposition(|cell| keep(*cell))?;
+                    Some(k * SEARCH_BLOCK + at)
+                })
+                .unwrap_or(first);
             rows = (rows.0.min(row), rows.1.max(row));
             cols = (cols.0.min(first), cols.1.max(last));
         }
@@ -249,6 +262,10 @@ impl LocalGrid {
         })
     }
 }
+
+/// Cells of a row that [`LocalGrid::bounding_window`] tests at once for a kept one before
+/// it looks cell by cell.
+const SEARCH_BLOCK: usize = 32;
 
 /// Whether `line` holds a cell of a label marked in `wanted` (indexed by label code): the
 /// OR of the codes (Free sets bit 0, Occupied bit 1) and their minimum (0 for Unknown) are
