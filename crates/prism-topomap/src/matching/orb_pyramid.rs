@@ -54,15 +54,23 @@ pub fn reduce(
     };
     let scale_x = width as f64 / target.width as f64;
     let scale_y = height as f64 / target.height as f64;
+    // The destination columns that read the lit window: one run, as the taps' first source
+    // column never decreases along the row. Each with its taps' first column and weights.
     let columns: Vec<(usize, (usize, u32))> = (0..target.width)
         .map(|x| (x, tap(x, scale_x, width)))
         .filter(|(_, (col, _))| col + 1 >= lit_cols.start && *col < lit_cols.end)
         .collect();
-    // The source columns the taps read.
-    let (Some(&(_, (first, _))), Some(&(_, (last, _)))) = (columns.first(), columns.last()) else {
+    let (Some(&(x_first, (first, _))), Some(&(x_last, (last, _)))) =
+        (columns.first(), columns.last())
+    else {
         return Image::new(target, out).ok();
     };
+    // The source columns the taps read, and each tap's first one among them.
     let read = first..last + 2;
+    let taps: Vec<(usize, u64, u64)> = columns
+        .iter()
+        .map(|&(_, (col, fx))| (col - first, u64::from(Q14 - fx), u64::from(fx)))
+        .collect();
     let mut blended = vec![0u32; read.len()];
     for (y, out_row) in out.chunks_exact_mut(target.width).enumerate() {
         let (row, fy) = tap(y, scale_y, height);
@@ -80,10 +88,10 @@ pub fn reduce(
         for ((v, t), b) in blended.iter_mut().zip(top).zip(bottom) {
             *v = u32::from(*t) * fy1 + u32::from(*b) * fy;
         }
-        for &(x, (col, fx)) in &columns {
-            let (fx, fx1) = (u64::from(fx), u64::from(Q14 - fx));
-            let (left, right) = (blended[col - first], blended[col + 1 - first]);
-            out_row[x] = ((u64::from(left) * fx1 + u64::from(right) * fx + (1 << 27)) >> 28) as u8;
+        for (pixel, &(i, fx1, fx)) in out_row[x_first..=x_last].iter_mut().zip(&taps) {
+            let pair = &blended[i..i + 2];
+            let sum = u64::from(pair[0]) * fx1 + u64::from(pair[1]) * fx;
+            *pixel = ((sum + (1 << 27)) >> 28) as u8;
         }
     }
     Image::new(target, out).ok()
