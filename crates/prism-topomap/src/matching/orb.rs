@@ -71,6 +71,10 @@ const MOMENT_WEIGHTS: [[[i16; WINDOW]; 2]; DISK_ROWS] = {
 const _: () = assert!(EDGE >= WINDOW_LEFT && EDGE >= WINDOW - WINDOW_LEFT);
 const _: () = assert!(EDGE > ORIENTATION_RADIUS as usize);
 
+/// Most keypoints [`detect_and_describe`] reserves room for before it finds them (a
+/// configured count far above what a grid gives does not allocate that much).
+const MAX_RESERVED: usize = 4096;
+
 /// ORB features of an image, index-aligned.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct OrbKeypoints {
@@ -86,7 +90,14 @@ pub struct OrbKeypoints {
 
 /// At most about `wanted` ORB features of `image`, levels in order, on this thread.
 pub fn detect_and_describe(image: &Image<u8, 1>, wanted: usize) -> OrbKeypoints {
-    let mut features = OrbKeypoints::default();
+    // The levels keep about `wanted` keypoints in all: room for them at once.
+    let room = wanted.min(MAX_RESERVED);
+    let mut features = OrbKeypoints {
+        keypoints_xy: Vec::with_capacity(room),
+        orientations: Vec::with_capacity(room),
+        descriptors: Vec::with_capacity(room),
+        octaves: Vec::with_capacity(room),
+    };
     let budgets = level_budgets(wanted);
     let base = image.size();
     let mut level_image: Option<Image<u8, 1>> = None;
