@@ -347,8 +347,29 @@ pub fn describe<T: PartialOrd + Copy>(
 }
 
 /// Farthest a turned pattern point lies from its keypoint along either axis, pixels:
-/// `|p| ≤ 13` on both axes, so `13·√2 < 18.5` once turned, and rounded to at most 18.
+/// `|p| ≤ 13` on both axes (checked below), so `13·√2 < 18.5` once turned, and rounded to at
+/// most 18. The gathers of [`describe_gathered`] rely on it to stay inside the image.
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 const TURNED_REACH: usize = 18;
+
+/// The largest `|p|` of the pattern's coordinates.
+const fn pattern_reach() -> i8 {
+    let mut reach = 0;
+    let mut i = 0;
+    while i < PATTERN.len() {
+        let mut k = 0;
+        while k < 4 {
+            let p = PATTERN[i][k].abs();
+            if p > reach {
+                reach = p;
+            }
+            k += 1;
+        }
+        i += 1;
+    }
+    reach
+}
+const _: () = assert!(pattern_reach() <= 13);
 
 /// [`describe`] for an 8-bit image: the same descriptor, with the pairs' pixels read eight at
 /// a time by AVX2 gathers where the CPU has them (checked at run time).
