@@ -322,14 +322,28 @@ fn turned_offsets(angle: f32, width: usize, first: &mut [i32; 256], second: &mut
 pub fn describe<T: PartialOrd + Copy>(
     smoothed: &[T],
     width: usize,
-    (row, col): (usize, usize),
+    pixel: (usize, usize),
     angle: f32,
 ) -> Option<[u8; 32]> {
-    let height = smoothed.len() / width.max(1);
-    if row < BORDER || col < BORDER || row + BORDER > height || col + BORDER > width {
-        return None;
-    }
-    let centre = row * width + col;
+    let centre = centre_index(smoothed.len(), width, pixel)?;
+    Some(describe_at(smoothed, width, centre, angle))
+}
+
+/// The flat index of pixel `(row, col)` of a row-major image of `len` pixels, `width` a row,
+/// or `None` when it lies within [`BORDER`] of the border.
+fn centre_index(len: usize, width: usize, (row, col): (usize, usize)) -> Option<usize> {
+    let height = len / width.max(1);
+    let inside = row >= BORDER && col >= BORDER && row + BORDER <= height && col + BORDER <= width;
+    inside.then_some(row * width + col)
+}
+
+/// [`describe`] of the keypoint at flat index `centre`, [`BORDER`] or more from the border.
+fn describe_at<T: PartialOrd + Copy>(
+    smoothed: &[T],
+    width: usize,
+    centre: usize,
+    angle: f32,
+) -> [u8; 32] {
     let (mut first, mut second) = ([0i32; 256], [0i32; 256]);
     turned_offsets(angle, width, &mut first, &mut second);
     let mut descriptor = [0u8; 32];
@@ -343,7 +357,7 @@ pub fn describe<T: PartialOrd + Copy>(
             *byte |= u8::from(darker) << bit;
         }
     }
-    Some(descriptor)
+    descriptor
 }
 
 /// Farthest a turned pattern point lies from its keypoint along either axis, pixels:
@@ -376,16 +390,12 @@ const _: () = assert!(pattern_reach() <= 13);
 pub fn describe_u8(
     smoothed: &[u8],
     width: usize,
-    (row, col): (usize, usize),
+    pixel: (usize, usize),
     angle: f32,
 ) -> Option<[u8; 32]> {
+    let centre = centre_index(smoothed.len(), width, pixel)?;
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
-        let height = smoothed.len() / width.max(1);
-        if row < BORDER || col < BORDER || row + BORDER > height || col + BORDER > width {
-            return None;
-        }
-        let centre = row * width + col;
         // A gather reads four bytes from each pixel on: the farthest read stays inside the
         // image since a keypoint lies `BORDER` > `TURNED_REACH` + 1 from its border.
         let reach = TURNED_REACH * width + TURNED_REACH;
@@ -395,7 +405,7 @@ pub fn describe_u8(
             return Some(unsafe { describe_gathered(smoothed, width, centre, angle) });
         }
     }
-    describe(smoothed, width, (row, col), angle)
+    Some(describe_at(smoothed, width, centre, angle))
 }
 
 /// [`describe`]'s bits eight pairs at a time: the offsets of [`turned_offsets`] in AVX2
