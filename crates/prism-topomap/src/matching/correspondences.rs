@@ -41,6 +41,25 @@ pub fn orb_matches(
     max_octave_gap: Option<u8>,
 ) -> OrbMatches {
     let mut matches = OrbMatches::default();
+    let Some(gap) = max_octave_gap else {
+        // The ratio test alone needs each row's two nearest only.
+        let mut row = Vec::new();
+        for (k, (point, descriptor)) in reference
+            .points
+            .iter()
+            .zip(&reference.descriptors)
+            .enumerate()
+        {
+            let nearest = hamming::two_nearest_of(descriptor, &candidate.descriptors, &mut row);
+            if let Some((best, second)) = nearest
+                && passes_ratio_test(hamming::distance(best), second, ratio)
+            {
+                let pair = correspondence(reference, candidate, k, best, *point);
+                matches.ratio_tested.push(pair);
+            }
+        }
+        return matches;
+    };
     let octave = |features: &Features, k: usize| features.octaves.get(k).copied().unwrap_or(0);
     // Per reference pyramid level, the candidates too many levels away (`u32::MAX`).
     let mut excluded_at_level: Vec<Option<Vec<u32>>> = vec![None; 256];
@@ -53,9 +72,6 @@ pub fn orb_matches(
                 .ratio_tested
                 .push(correspondence(reference, candidate, k, best, point));
         }
-        let Some(gap) = max_octave_gap else {
-            return;
-        };
         let level = octave(reference, k);
         let excluded = excluded_at_level[usize::from(level)].get_or_insert_with(|| {
             (0..row.len())
