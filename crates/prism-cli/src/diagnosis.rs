@@ -163,6 +163,10 @@ pub fn diagnose(
         let heading_to =
             |id: LocationId| creation(id).map(|c| reference[c].angle_to(&reference[index]));
         let category = categorize(&right, &trace, correct, heading_to);
+        tracing::debug!(
+            "revisit frame {index} not reused: {category} (right old locations {right:?}, candidates {:?})",
+            trace.retrieved.as_deref().unwrap_or_default()
+        );
         *diagnosis.categories.entry(category).or_default() += 1;
     }
     diagnosis.retrieved_share = retrieved_right as f64 / with_candidates.max(1) as f64;
