@@ -339,6 +339,12 @@ impl LocalizationJob {
             let align = |grid: &LocalGrid| {
                 self.edge_matcher
                     .align_with_guess_within(grid, candidate.grid.get(), &features, predicted, jump)
+                    .inspect_err(|failure| {
+                        tracing::trace!(
+                            "candidate {} not placed along its prediction: {failure:?}",
+                            candidate.location
+                        )
+                    })
                     .ok()
             };
             let alignment = align(grid).map(|alignment| (alignment, false)).or_else(|| {
