@@ -266,6 +266,14 @@ pub struct TopoMapConfig {
     /// Locations that the graph's own path estimate places near the robot, verified at each
     /// localization besides the `top_k` retrieved ones (0: place recognition only).
     pub nearby_candidates: usize,
+    /// A nearby candidate that matching along its predicted pose does not place is matched
+    /// globally (ORB) with up to this many consensus seeds besides the ratio-tested one,
+    /// within the region that the graph's path error allows around the prediction
+    /// (`path_agreement + path_agreement_per_metre · path length`). At a corner a 180° scan
+    /// and an old location share a few walls, too few for the ratio test, and a prediction
+    /// along an unclosed loop is metres off, beyond the along-edge matcher's reach. 0: no
+    /// such match.
+    pub nearby_consensus_seeds: usize,
     /// Refine each odometry increment by matching the frame against the previous one.
     pub scan_odometry: bool,
     /// Heading noise of the wheel odometry, a random walk, radians per √second: the
@@ -310,6 +318,7 @@ impl Default for TopoMapConfig {
             loop_max_ambiguity: 0.85,
             loop_confirmations: 1,
             nearby_candidates: 5,
+            nearby_consensus_seeds: 8,
             scan_odometry: true,
             odometry_heading_std: 0.025,
             odometry_speed_std: 0.0075,

@@ -53,8 +53,9 @@ pub struct LocalizedCandidate {
     pub constraint: f64,
     /// Covariance of `location_from_snapshot` (`Alignment::uncertain_pose`).
     pub covariance: Covariance,
-    /// Found by matching along a pose predicted by the graph (the along-edge matcher) rather
-    /// than by place recognition and global (ORB) matching.
+    /// Found from a pose predicted by the graph (by the along-edge matcher, or by global
+    /// matching within the region the graph's error allows around it) rather than by place
+    /// recognition.
     pub along_prediction: bool,
     /// Matched on what the robot saw over the last metres ([`SeenLately`]) rather than on the
     /// snapshot's scan alone. Such a match shares most of its scans with the next frames'
@@ -110,6 +111,9 @@ struct Candidate {
     location: LocationId,
     grid: Arc<CandidateGrid>,
     features: Option<Arc<Features>>,
+    /// A nearby candidate's ORB features when the cache holds them (its `features` are
+    /// corners), for global matching within its region.
+    orb_features: Option<Arc<Features>>,
     search: Search,
 }
 
@@ -132,7 +136,9 @@ impl CandidateGrid {
 
 enum Search {
     Global(Option<PoseRegion>),
-    Along(Pose2),
+    /// Along the graph's prediction (the region's centre); globally within the region where
+    /// that finds no pose.
+    Along(PoseRegion),
 }
 
 /// One localization, with everything it reads taken at the snapshot's frame, so that it can
@@ -141,15 +147,20 @@ enum Search {
 /// last placed), each verified by global (ORB) matching within `region_of(location)` where
 /// that gives a region (the drift region of a location of this run:
 /// [`super::gates::drift_region`]), then the locations that the graph predicts near the
-/// robot (`nearby`, with their predicted poses), verified by the along-edge matcher on the
-/// snapshot's grid or, where that finds no pose, on what the robot saw over the last metres
-/// (a location passed the other way: [`SeenLately`]).
+/// robot (`nearby`, with their predicted poses and the region the graph's error allows
+/// around them), verified by the along-edge matcher on the snapshot's grid or, where that
+/// finds no pose, on what the robot saw over the last metres (a location passed the other
+/// way: [`SeenLately`]), and, where neither does, by global matching with consensus seeds
+/// within the region ([`TopoMapConfig::nearby_consensus_seeds`]).
 pub struct LocalizationJob {
     snapshot: Snapshot,
     retrieved: Vec<LocationId>,
     candidates: Vec<Candidate>,
     global_matcher: ScanMatcher,
     edge_matcher: ScanMatcher,
+    /// The global matcher with consensus seeds, for the nearby locations that matching along
+    /// their predictions does not place; `None`: not tried.
+    seeded_matcher: Option<ScanMatcher>,
     /// The snapshot's ORB features, when computed before the job (for retrieval by votes).
     snapshot_features: Option<Arc<Features>>,
     /// What the robot saw over the last metres ([`SeenLately`]), matched along the predicted
@@ -180,7 +191,7 @@ impl LocalizationJob {
         top_k: usize,
         also: &[LocationId],
         region_of: &dyn Fn(LocationId) -> Option<PoseRegion>,
-        nearby: &[(LocationId, Pose2)],
+        nearby: &[(LocationId, PoseRegion)],
     ) -> Self {
         let mut retrieved: Vec<LocationId> = index
             .search(&snapshot.descriptor, top_k)
@@ -217,17 +228,19 @@ impl LocalizationJob {
                     location,
                     grid,
                     features: cache.cached(location, true),
+                    orb_features: None,
                     search: Search::Global(region_of(location)),
                 });
             }
         }
-        for &(location, predicted) in nearby {
+        for &(location, region) in nearby {
             if let Some(grid) = grid_of(cache, location) {
                 candidates.push(Candidate {
                     location,
                     grid,
                     features: cache.cached(location, false),
-                    search: Search::Along(predicted),
+                    orb_features: cache.cached(location, true),
+                    search: Search::Along(region),
                 });
             }
         }
@@ -237,6 +250,7 @@ impl LocalizationJob {
             candidates,
             global_matcher: matchers.0.clone(),
             edge_matcher: matchers.1.clone(),
+            seeded_matcher: None,
             snapshot_features: None,
             seen_lately: None,
         }
@@ -245,6 +259,17 @@ impl LocalizationJob {
     /// The job with the snapshot's ORB features already computed.
     pub fn with_snapshot_features(mut self, features: Option<Arc<Features>>) -> Self {
         self.snapshot_features = features;
+        self
+    }
+
+    /// The job with the nearby locations that matching along their predictions does not
+    /// place matched globally with `seeds` consensus seeds within their regions (0: not).
+    pub fn with_nearby_seeds(mut self, seeds: usize) -> Self {
+        self.seeded_matcher = (seeds > 0).then(|| {
+            let mut config = self.global_matcher.config().clone();
+            config.consensus_seeds = seeds;
+            ScanMatcher::new(config)
+        });
         self
     }
 
@@ -328,9 +353,10 @@ impl LocalizationJob {
         let grid = &self.snapshot.grid;
         let jump = Jump::of(self.edge_matcher.config());
         for candidate in &self.candidates {
-            let Search::Along(predicted) = candidate.search else {
+            let Search::Along(region) = candidate.search else {
                 continue;
             };
+            let predicted = region.center;
             if matched.iter().any(|c| c.location == candidate.location) {
                 continue;
             }
@@ -347,10 +373,16 @@ impl LocalizationJob {
                     })
                     .ok()
             };
-            let alignment = align(grid).map(|alignment| (alignment, false)).or_else(|| {
-                let seen = self.seen_lately.as_ref()?;
-                align(seen.grid()).map(|alignment| (alignment, true))
-            });
+            let alignment = align(grid)
+                .map(|alignment| (alignment, false))
+                .or_else(|| {
+                    let seen = self.seen_lately.as_ref()?;
+                    align(seen.grid()).map(|alignment| (alignment, true))
+                })
+                .or_else(|| {
+                    let alignment = self.match_within_region(candidate, region, computed)?;
+                    Some((alignment, false))
+                });
             if let Some((alignment, on_seen_lately)) = alignment {
                 matched.push(LocalizedCandidate {
                     on_seen_lately,
@@ -358,6 +390,68 @@ impl LocalizationJob {
                 });
             }
         }
+    }
+}
+
+impl LocalizationJob {
+    /// Global matching of the snapshot against a nearby candidate with consensus seeds,
+    /// within `region` around the graph's prediction ([`Self::with_nearby_seeds`]): the
+    /// ratio test keeps too few of the few walls that a turning 180° scan shares with an old
+    /// location, and a prediction along an unclosed loop may be farther off than the
+    /// along-edge matcher reaches. A pose refined out of the region is refused.
+    fn match_within_region(
+        &self,
+        candidate: &Candidate,
+        region: PoseRegion,
+        computed: &mut Vec<(LocationId, bool, Arc<Features>)>,
+    ) -> Option<Alignment> {
+        let matcher = self.seeded_matcher.as_ref()?;
+        let grid = &self.snapshot.grid;
+        let snapshot_features = self
+            .snapshot_features
+            .clone()
+            .unwrap_or_else(|| self.global_matcher.shared_features(grid));
+        let features = self.orb_features(candidate, computed);
+        let alignment = matcher
+            .align_features_in(
+                grid,
+                &snapshot_features,
+                candidate.grid.get(),
+                &features,
+                Some(region),
+            )
+            .inspect_err(|failure| {
+                tracing::trace!(
+                    "candidate {} not placed within {:.1} m of its prediction: {failure:?}",
+                    candidate.location,
+                    region.radius
+                )
+            })
+            .ok()?;
+        region
+            .contains(&alignment.candidate_from_reference)
+            .then_some(alignment)
+    }
+
+    /// The candidate's ORB features: from the cache, or computed (and recorded in `computed`,
+    /// once) where the candidate holds corner features.
+    fn orb_features(
+        &self,
+        candidate: &Candidate,
+        computed: &mut Vec<(LocationId, bool, Arc<Features>)>,
+    ) -> Arc<Features> {
+        let known = candidate.orb_features.as_ref().or_else(|| {
+            computed
+                .iter()
+                .find(|(location, orb, _)| *location == candidate.location && *orb)
+                .map(|(_, _, features)| features)
+        });
+        if let Some(features) = known {
+            return features.clone();
+        }
+        let features = Arc::new(self.global_matcher.features(candidate.grid.get()));
+        computed.push((candidate.location, true, features.clone()));
+        features
     }
 }
 

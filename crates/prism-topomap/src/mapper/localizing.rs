@@ -2,6 +2,7 @@
 
 use super::recent_scans::SeenLately;
 use super::*;
+use crate::matching::PoseRegion;
 use crate::matching::features::Features;
 
 /// A localization running in the worker thread.
@@ -157,6 +158,7 @@ impl Mapper {
         )
         .with_snapshot_features(snapshot_features)
         .with_seen_lately(self.seen_lately(snapshot))
+        .with_nearby_seeds(self.config.topomap.nearby_consensus_seeds)
     }
 
     /// The `feature_votes` locations that the snapshot's ORB features vote for
@@ -203,15 +205,16 @@ impl Mapper {
 
     /// Locations that the graph's own estimate places near the robot but that are not the
     /// current location or its neighbours (stage 2 handles those): candidates that place
-    /// recognition may miss. The search radius grows with the path length, as path estimates
-    /// accumulate edge errors.
-    pub(super) fn nearby_by_graph(&self) -> Vec<(LocationId, Pose2)> {
+    /// recognition may miss, each with its predicted pose and the region that the path's
+    /// error allows around it. The search radius grows with the path length, as path
+    /// estimates accumulate edge errors.
+    pub(super) fn nearby_by_graph(&self) -> Vec<(LocationId, PoseRegion)> {
         let topomap = &self.config.topomap;
         let Some(tracking) = self.tracking.filter(|_| topomap.nearby_candidates > 0) else {
             return Vec::new();
         };
         let neighbours = self.map.neighbours(tracking.current);
-        let mut nearby: Vec<(f64, LocationId, Pose2)> = self
+        let mut nearby: Vec<(f64, LocationId, PoseRegion)> = self
             .map
             .reachable(tracking.current, NEARBY_SEARCH_PATH)
             .into_iter()
@@ -224,14 +227,21 @@ impl Mapper {
                 let distance = location_from_base.translation_norm();
                 let radius = topomap.max_edge_length * 0.6
                     + topomap.path_agreement_per_metre * r.path_length;
-                (distance <= radius).then_some((distance, r.location, location_from_base))
+                // The graph's path error, as the gates allow it ([`gates::judge`]).
+                let path_error =
+                    topomap.path_agreement + topomap.path_agreement_per_metre * r.path_length;
+                let region = PoseRegion {
+                    center: location_from_base,
+                    radius: path_error,
+                };
+                (distance <= radius).then_some((distance, r.location, region))
             })
             .collect();
         nearby.sort_by(|a, b| a.0.total_cmp(&b.0));
         nearby
             .into_iter()
             .take(topomap.nearby_candidates)
-            .map(|(_, location, location_from_base)| (location, location_from_base))
+            .map(|(_, location, region)| (location, region))
             .collect()
     }
 
