@@ -391,9 +391,7 @@ impl LocalizationJob {
             }
         }
     }
-}
 
-impl LocalizationJob {
     /// Global matching of the snapshot against a nearby candidate with consensus seeds,
     /// within `region` around the graph's prediction ([`Self::with_nearby_seeds`]): the
     /// ratio test keeps too few of the few walls that a turning 180° scan shares with an old
