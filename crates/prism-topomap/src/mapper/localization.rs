@@ -470,3 +470,147 @@ impl Candidate {
         features
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use crate::frame::{LaserScan, RangeData};
+    use crate::graph::Location;
+    use std::f64::consts::{FRAC_PI_2, PI};
+
+    /// An irregular room (walls as segments, metres): corners and recesses that features fix.
+    const WALLS: [[f64; 4]; 10] = [
+        [-4.0, -3.0, 5.0, -3.0],
+        [5.0, -3.0, 5.0, 1.0],
+        [5.0, 1.0, 3.5, 1.0],
+        [3.5, 1.0, 3.5, 3.0],
+        [3.5, 3.0, -1.0, 3.0],
+        [-1.0, 3.0, -1.0, 2.0],
+        [-1.0, 2.0, -4.0, 2.0],
+        [-4.0, 2.0, -4.0, -3.0],
+        [1.0, -1.0, 1.8, -1.0],
+        [1.8, -1.0, 1.8, -0.3],
+    ];
+
+    /// The grid of a 180° scan at `pose` (world frame) in the room.
+    fn scan_grid(pose: Pose2) -> LocalGrid {
+        let ranges = (0..361)
+            .map(|k| {
+                let angle = pose.theta + (k as f64 * 0.5 - 90.0).to_radians();
+                let (dy, dx) = angle.sin_cos();
+                WALLS
+                    .iter()
+                    .filter_map(|[x1, y1, x2, y2]| {
+                        // Ray p + t·d against segment a + s·(b − a).
+                        let (ex, ey) = (x2 - x1, y2 - y1);
+                        let det = dx * (-ey) - dy * (-ex);
+                        if det.abs() < 1e-12 {
+                            return None;
+                        }
+                        let (wx, wy) = (x1 - pose.x, y1 - pose.y);
+                        let t = (wx * (-ey) - wy * (-ex)) / det;
+                        let s = (dx * wy - dy * wx) / det;
+                        (t > 0.0 && (0.0..=1.0).contains(&s)).then_some(t)
+                    })
+                    .fold(30.0, f64::min) as f32
+            })
+            .collect();
+        let scan = RangeData::Scan(LaserScan {
+            angle_min: -FRAC_PI_2,
+            angle_increment: PI / 360.0,
+            ranges,
+            range_max: 40.0,
+            base_from_laser: Pose2::IDENTITY,
+        });
+        LocalGrid::from_range(&scan, &Config::default().grid)
+    }
+
+    /// The nearby candidates' matches of a snapshot at `robot` against a location made at
+    /// `origin`, predicted at `predicted` (the location's frame) within `radius`, with `seeds`
+    /// consensus seeds for the region match.
+    fn nearby_matches(
+        origin: Pose2,
+        robot: Pose2,
+        predicted: Pose2,
+        radius: f64,
+        seeds: usize,
+    ) -> Vec<LocalizedCandidate> {
+        let config = Config::default();
+        let location_grid = scan_grid(origin);
+        let mut map = TopoMap::new();
+        map.add_location(Location {
+            grid: PackedGrid::pack(&location_grid),
+            descriptor: Vec::new(),
+            odom_from_location: origin,
+            odometer_at_creation: 0.0,
+            created_at_frame: 0,
+            created_at_stamp: 0.0,
+            truth: None,
+        });
+        let snapshot = Snapshot {
+            stamp: 1.0,
+            odom_from_base: robot,
+            odometer: 0.0,
+            grid: Arc::new(scan_grid(robot)),
+            descriptor: Vec::new(),
+        };
+        let matchers = (
+            ScanMatcher::new(config.scan_matching.clone()),
+            ScanMatcher::new(config.scan_matching_along_edge.clone()),
+        );
+        let region = PoseRegion {
+            center: predicted,
+            radius,
+        };
+        LocalizationJob::prepare(
+            &snapshot,
+            &map,
+            &FlatIndex::new(1),
+            (&matchers.0, &matchers.1),
+            &mut FeatureCache::default(),
+            0,
+            &[],
+            &|_| None,
+            &[(0, region)],
+        )
+        .with_nearby_seeds(seeds)
+        .run()
+        .localization
+        .matched
+    }
+
+    #[test]
+    fn a_nearby_location_predicted_metres_off_is_placed_within_its_region() {
+        let origin = Pose2::new(-2.0, -1.0, 0.2);
+        let robot = Pose2::new(2.5, 0.5, 1.9);
+        let truth = origin.inverse() * robot;
+        // The graph's prediction is 1.4 m and 0.1 rad off: beyond the along-edge matcher's
+        // reach, inside the region that the path's error allows.
+        let predicted = truth * Pose2::new(1.0, -1.0, 0.1);
+        let placed = nearby_matches(origin, robot, predicted, 2.5, 8);
+        let found = placed
+            .first()
+            .expect("the region match places the location");
+        assert!(found.along_prediction);
+        assert!(
+            found.location_from_snapshot.distance_to(&truth) < 0.3
+                && found.location_from_snapshot.angle_to(&truth) < 0.05,
+            "placed at {:?}, truth {truth:?}",
+            found.location_from_snapshot
+        );
+        // Without the region match, nothing places it.
+        assert!(nearby_matches(origin, robot, predicted, 2.5, 0).is_empty());
+        // A region that holds no pose the walls fit places nothing either.
+        let elsewhere = truth * Pose2::new(4.0, 3.0, 0.1);
+        let outside = nearby_matches(origin, robot, elsewhere, 1.0, 8);
+        assert!(
+            outside.is_empty(),
+            "placed at {:?}",
+            outside
+                .iter()
+                .map(|c| c.location_from_snapshot)
+                .collect::<Vec<_>>()
+        );
+    }
+}
