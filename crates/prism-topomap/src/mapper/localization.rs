@@ -110,10 +110,10 @@ impl Localization {
 struct Candidate {
     location: LocationId,
     grid: Arc<CandidateGrid>,
-    features: Option<Arc<Features>>,
-    /// A nearby candidate's ORB features when the cache holds them (its `features` are
-    /// corners), for global matching within its region.
-    orb_features: Option<Arc<Features>>,
+    /// ORB features from the cache (global matching, and a nearby candidate's region match).
+    orb: Option<Arc<Features>>,
+    /// Corner features from the cache (a nearby candidate's match along its prediction).
+    corners: Option<Arc<Features>>,
     search: Search,
 }
 
@@ -161,8 +161,9 @@ pub struct LocalizationJob {
     /// The global matcher with consensus seeds, for the nearby locations that matching along
     /// their predictions does not place; `None`: not tried.
     seeded_matcher: Option<ScanMatcher>,
-    /// The snapshot's ORB features, when computed before the job (for retrieval by votes).
-    snapshot_features: Option<Arc<Features>>,
+    /// The snapshot's ORB features: given when computed before the job (for retrieval by
+    /// votes), else computed at the first global match.
+    snapshot_features: OnceLock<Arc<Features>>,
     /// What the robot saw over the last metres ([`SeenLately`]), matched along the predicted
     /// pose of a nearby location where the snapshot's grid alone finds no pose.
     seen_lately: Option<Arc<SeenLately>>,
@@ -227,8 +228,8 @@ impl LocalizationJob {
                 candidates.push(Candidate {
                     location,
                     grid,
-                    features: cache.cached(location, true),
-                    orb_features: None,
+                    orb: cache.cached(location, true),
+                    corners: None,
                     search: Search::Global(region_of(location)),
                 });
             }
@@ -238,8 +239,8 @@ impl LocalizationJob {
                 candidates.push(Candidate {
                     location,
                     grid,
-                    features: cache.cached(location, false),
-                    orb_features: cache.cached(location, true),
+                    orb: cache.cached(location, true),
+                    corners: cache.cached(location, false),
                     search: Search::Along(region),
                 });
             }
@@ -251,15 +252,21 @@ impl LocalizationJob {
             global_matcher: matchers.0.clone(),
             edge_matcher: matchers.1.clone(),
             seeded_matcher: None,
-            snapshot_features: None,
+            snapshot_features: OnceLock::new(),
             seen_lately: None,
         }
     }
 
     /// The job with the snapshot's ORB features already computed.
     pub fn with_snapshot_features(mut self, features: Option<Arc<Features>>) -> Self {
-        self.snapshot_features = features;
+        self.snapshot_features = features.map(OnceLock::from).unwrap_or_default();
         self
+    }
+
+    /// The snapshot's ORB features, computed once a job.
+    fn snapshot_features(&self) -> &Features {
+        self.snapshot_features
+            .get_or_init(|| self.global_matcher.shared_features(&self.snapshot.grid))
     }
 
     /// The job with the nearby locations that matching along their predictions does not
@@ -310,18 +317,14 @@ impl LocalizationJob {
     ) -> Vec<LocalizedCandidate> {
         let grid = &self.snapshot.grid;
         let mut matched = Vec::new();
-        // The snapshot's own features, computed at the first global candidate.
-        let mut snapshot_features = self.snapshot_features.clone();
         for candidate in &self.candidates {
             let Search::Global(region) = candidate.search else {
                 continue;
             };
             let features = candidate.features_or_compute(&self.global_matcher, true, computed);
-            let snapshot_features =
-                snapshot_features.get_or_insert_with(|| self.global_matcher.shared_features(grid));
             match self.global_matcher.align_features_in(
                 grid,
-                snapshot_features,
+                self.snapshot_features(),
                 candidate.grid.get(),
                 &features,
                 region,
@@ -404,16 +407,11 @@ impl LocalizationJob {
         computed: &mut Vec<(LocationId, bool, Arc<Features>)>,
     ) -> Option<Alignment> {
         let matcher = self.seeded_matcher.as_ref()?;
-        let grid = &self.snapshot.grid;
-        let snapshot_features = self
-            .snapshot_features
-            .clone()
-            .unwrap_or_else(|| self.global_matcher.shared_features(grid));
-        let features = self.orb_features(candidate, computed);
+        let features = candidate.features_or_compute(&self.global_matcher, true, computed);
         let alignment = matcher
             .align_features_in(
-                grid,
-                &snapshot_features,
+                &self.snapshot.grid,
+                self.snapshot_features(),
                 candidate.grid.get(),
                 &features,
                 Some(region),
@@ -430,39 +428,25 @@ impl LocalizationJob {
             .contains(&alignment.candidate_from_reference)
             .then_some(alignment)
     }
-
-    /// The candidate's ORB features: from the cache, or computed (and recorded in `computed`,
-    /// once) where the candidate holds corner features.
-    fn orb_features(
-        &self,
-        candidate: &Candidate,
-        computed: &mut Vec<(LocationId, bool, Arc<Features>)>,
-    ) -> Arc<Features> {
-        let known = candidate.orb_features.as_ref().or_else(|| {
-            computed
-                .iter()
-                .find(|(location, orb, _)| *location == candidate.location && *orb)
-                .map(|(_, _, features)| features)
-        });
-        if let Some(features) = known {
-            return features.clone();
-        }
-        let features = Arc::new(self.global_matcher.features(candidate.grid.get()));
-        computed.push((candidate.location, true, features.clone()));
-        features
-    }
 }
 
 impl Candidate {
-    /// The candidate's features by `matcher`, computed (and recorded in `computed`) when the
-    /// cache did not hold them.
+    /// The candidate's ORB (`orb`) or corner features by `matcher`: from the cache, from this
+    /// job, or computed (and recorded in `computed`).
     fn features_or_compute(
         &self,
         matcher: &ScanMatcher,
         orb: bool,
         computed: &mut Vec<(LocationId, bool, Arc<Features>)>,
     ) -> Arc<Features> {
-        if let Some(features) = &self.features {
+        let cached = if orb { &self.orb } else { &self.corners };
+        let known = cached.as_ref().or_else(|| {
+            computed
+                .iter()
+                .find(|(location, kind, _)| *location == self.location && *kind == orb)
+                .map(|(_, _, features)| features)
+        });
+        if let Some(features) = known {
             return features.clone();
         }
         let features = Arc::new(matcher.features(self.grid.get()));
