@@ -50,8 +50,12 @@ pub fn default_logs() -> Result<Vec<PathBuf>> {
     Ok(vec![excerpt])
 }
 
+/// The best voted frames that `bench place-logs` re-ranks by geometric support.
+const VERIFIED_VOTES: usize = 25;
+
 /// Frame-to-frame place recognition on real logs ([`place_recognition_logs`]), for the
-/// configured descriptor and for ORB feature votes (`place_recognition.vote_distance`): one
+/// configured descriptor and for ORB feature votes (`place_recognition.vote_distance`), alone
+/// and with their best [`VERIFIED_VOTES`] frames re-ranked by geometric support: one
 /// row per log and retrieval, and the pooled figures of each (every query of every log);
 /// `fusion_path` > 0 describes each frame fused with the scans of that many metres before it
 /// (large odometry noise, seed 0).
@@ -64,6 +68,13 @@ pub fn place_logs_table(config: &Config, logs: &[PathBuf], fusion_path: f64) -> 
             grid: &config.grid,
             matcher: &matcher,
             max_distance: config.place_recognition.vote_distance,
+            verified: 0,
+        },
+        Retrieval::Votes {
+            grid: &config.grid,
+            matcher: &matcher,
+            max_distance: config.place_recognition.vote_distance,
+            verified: VERIFIED_VOTES,
         },
     ];
     let source = OdometrySource {

@@ -9,11 +9,14 @@
 //!
 //! Two retrievals are measured ([`Retrieval`]): a descriptor ranked by L2 distance (what the
 //! mapper's flat index does) and the votes of ORB features over every database frame
-//! ([`VoteIndex`], what the mapper's `feature_votes` does over its locations).
+//! ([`VoteIndex`], what the mapper's `feature_votes` does over its locations), optionally
+//! with the best voted frames re-ranked by how many of their feature matches one rigid
+//! motion explains ([`ScanMatcher::consensus_support`], the geometric check of MapClosures'
+//! candidates).
 
 use prism_topomap::config::GridConfig;
 use prism_topomap::matching::ScanMatcher;
-use prism_topomap::matching::features::BinaryDescriptor;
+use prism_topomap::matching::features::Features;
 use prism_topomap::place::{PlaceRecognizer, VoteIndex};
 use prism_topomap::{Frame, LocalGrid, PointCloud, Pose2, RangeData};
 use serde::Serialize;
@@ -66,6 +69,9 @@ pub enum Retrieval<'a> {
         matcher: &'a ScanMatcher,
         /// Hamming distance of a vote, bits.
         max_distance: u32,
+        /// The best voted frames re-ranked by their geometric support
+        /// ([`ScanMatcher::consensus_support`]), 0: by the votes alone.
+        verified: usize,
     },
 }
 
@@ -74,7 +80,8 @@ impl Retrieval<'_> {
     pub fn name(&self) -> &'static str {
         match self {
             Retrieval::Descriptor(recognizer) => recognizer.name(),
-            Retrieval::Votes { .. } => "orb_votes",
+            Retrieval::Votes { verified: 0, .. } => "orb_votes",
+            Retrieval::Votes { .. } => "orb_votes_verified",
         }
     }
 }
@@ -180,18 +187,24 @@ pub fn fused_returns(recent: &[&Frame]) -> RangeData {
 }
 
 /// Ranks a query's database (the frames before `database`) by a [`Retrieval`].
-enum Ranker {
+enum Ranker<'a> {
     Descriptor(Vec<Vec<f32>>),
     Votes {
-        features: Vec<Vec<BinaryDescriptor>>,
+        features: Vec<Features>,
         index: VoteIndex,
         indexed: usize,
         max_distance: u32,
+        matcher: &'a ScanMatcher,
+        verified: usize,
     },
 }
 
-impl Ranker {
-    fn new(retrieval: &Retrieval, inputs: &[Cow<RangeData>], frames: &[(&Frame, Pose2)]) -> Self {
+impl<'a> Ranker<'a> {
+    fn new(
+        retrieval: &Retrieval<'a>,
+        inputs: &[Cow<RangeData>],
+        frames: &[(&Frame, Pose2)],
+    ) -> Self {
         match retrieval {
             Retrieval::Descriptor(recognizer) => Ranker::Descriptor(
                 inputs
@@ -204,18 +217,17 @@ impl Ranker {
                 grid,
                 matcher,
                 max_distance,
+                verified,
             } => Ranker::Votes {
                 features: inputs
                     .iter()
-                    .map(|input| {
-                        matcher
-                            .features(&LocalGrid::from_range(input, grid))
-                            .descriptors
-                    })
+                    .map(|input| matcher.features(&LocalGrid::from_range(input, grid)))
                     .collect(),
                 index: VoteIndex::new(),
                 indexed: 0,
                 max_distance: *max_distance,
+                matcher,
+                verified: *verified,
             },
         }
     }
@@ -236,17 +248,29 @@ impl Ranker {
                 index,
                 indexed,
                 max_distance,
+                matcher,
+                verified,
             } => {
                 while *indexed < database {
-                    index.add(*indexed as u32, &features[*indexed]);
+                    index.add(*indexed as u32, &features[*indexed].descriptors);
                     *indexed += 1;
                 }
-                index
-                    .vote(&features[query], *max_distance, |k| (k as usize) < database)
+                let query_features = &features[query];
+                let mut ranked: Vec<usize> = index
+                    .vote(&query_features.descriptors, *max_distance, |k| {
+                        (k as usize) < database
+                    })
                     .into_iter()
-                    .take(count)
+                    .take(count.max(*verified))
                     .map(|(k, _)| k as usize)
-                    .collect()
+                    .collect();
+                // A stable sort: equal support keeps the order of the votes.
+                let checked = ranked.len().min(*verified);
+                ranked[..checked].sort_by_cached_key(|k| {
+                    std::cmp::Reverse(matcher.consensus_support(query_features, &features[*k]))
+                });
+                ranked.truncate(count);
+                ranked
             }
         }
     }

@@ -245,6 +245,24 @@ impl ScanMatcher {
         slot.get_or_init(|| Arc::new(self.features(grid))).clone()
     }
 
+    /// How many ORB matches between two grids' features one rigid motion explains: the
+    /// largest [`consensus`] set of plain nearest neighbours (pairwise consistent in
+    /// distance and turn). A geometric check of a place-recognition candidate that needs no
+    /// grid and is far cheaper than a match: the matches of a place that only looks alike
+    /// rarely agree on one motion, which a retrieval by appearance alone cannot tell.
+    pub fn consensus_support(&self, reference: &Features, candidate: &Features) -> usize {
+        let nearest = correspondences::orb_matches(
+            reference,
+            candidate,
+            self.config.ratio_test,
+            Some(MAX_OCTAVE_GAP),
+        )
+        .nearest;
+        consensus::consistent_sets(&nearest, 1)
+            .first()
+            .map_or(0, Vec::len)
+    }
+
     /// Aligns `reference` to `candidate` without a guess (global localization).
     pub fn align(
         &self,
