@@ -704,6 +704,15 @@ fn localize(
         median(&record.update_seconds) * 1e3,
         median(&record.localization_seconds) * 1e3
     );
+    let accuracy = record.reference().and_then(|reference| {
+        metrics::localization_accuracy(mapper.map(), &record.frames, &reference)
+    });
+    if let Some(accuracy) = accuracy {
+        println!(
+            "within 1 m of the reference: {:.3} of the frames (median error {:.2} m over the {} placed)",
+            accuracy.within_1m, accuracy.median_error_m, accuracy.placed
+        );
+    }
     if let Some(out) = out {
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
         export::write_frames_csv(&record.frames, &out.join("frames.csv"))?;

@@ -157,6 +157,49 @@ pub fn log_metrics(map: &TopoMap, frames: &[FrameRecord], reference: &[Pose2]) -
     }
 }
 
+/// How well a run placed the robot in a map made by another run (`localize`): each frame's
+/// estimate is the reference pose that the current location recorded at its creation
+/// (`Location::truth`, kept in the map file) composed with `location_from_base`, against
+/// the frame's own reference pose. A frame placed nowhere counts as a miss.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct LocalizationAccuracy {
+    /// Frames of the run.
+    pub frames: usize,
+    /// Frames placed in a location that has a reference pose.
+    pub placed: usize,
+    /// Share of all frames placed within 1 m of their reference position.
+    pub within_1m: f64,
+    /// Median position error of the placed frames, metres (0 when none).
+    pub median_error_m: f64,
+}
+
+/// [`LocalizationAccuracy`] of a run in `map`; `None` when no location of the map has a
+/// reference pose (a map made from a log without one).
+pub fn localization_accuracy(
+    map: &TopoMap,
+    frames: &[FrameRecord],
+    reference: &[Pose2],
+) -> Option<LocalizationAccuracy> {
+    if map.locations().iter().all(|l| l.truth.is_none()) {
+        return None;
+    }
+    let mut errors: Vec<f64> = frames
+        .iter()
+        .zip(reference)
+        .filter_map(|(record, truth)| {
+            let origin = map.location(record.location?)?.truth?;
+            Some((origin * record.location_from_base).distance_to(truth))
+        })
+        .collect();
+    let within = errors.iter().filter(|e| **e <= LOCALIZED_DISTANCE).count();
+    Some(LocalizationAccuracy {
+        frames: frames.len(),
+        placed: errors.len(),
+        within_1m: within as f64 / frames.len().max(1) as f64,
+        median_error_m: median(&mut errors),
+    })
+}
+
 /// The median of `values` (0 when empty); infinite values sort last.
 fn median(values: &mut [f64]) -> f64 {
     if values.is_empty() {
@@ -212,5 +255,33 @@ mod tests {
         assert!((figures.worst_edge_heading_deg - 12.0).abs() < 1e-9);
         assert!((figures.worst_edge_error_m - 1.5).abs() < 1e-9);
         assert_eq!(figures.localized_fraction, 1.0);
+    }
+
+    #[test]
+    fn localization_is_judged_by_the_locations_reference_poses() {
+        let mut map = TopoMap::new();
+        assert!(localization_accuracy(&map, &[], &[]).is_none());
+        let id = map.add_location(Location {
+            truth: Some(Pose2::new(10.0, 0.0, std::f64::consts::FRAC_PI_2)),
+            ..location_at(0)
+        });
+        let frame = |location, y: f64| FrameRecord {
+            stamp: 0.0,
+            location,
+            location_from_base: Pose2::new(0.0, y, 0.0),
+        };
+        // In the location turned by 90°, 2 m along its y axis lies 2 m behind it in x.
+        // Errors 0, 0.5 and 1.5 m, and a frame placed nowhere.
+        let frames = [
+            frame(Some(id), 2.0),
+            frame(Some(id), 2.5),
+            frame(Some(id), 3.5),
+            frame(None, 0.0),
+        ];
+        let reference = [Pose2::new(8.0, 0.0, 0.0); 4];
+        let accuracy = localization_accuracy(&map, &frames, &reference).unwrap();
+        assert_eq!((accuracy.frames, accuracy.placed), (4, 3));
+        assert_eq!(accuracy.within_1m, 0.5);
+        assert!((accuracy.median_error_m - 0.5).abs() < 1e-9);
     }
 }
