@@ -3,7 +3,7 @@
 
 mod common;
 
-use prism_cli::metrics::log_metrics;
+use prism_cli::metrics::{localization_accuracy, log_metrics};
 use prism_cli::run_log::{self, OdometrySource};
 use prism_io::LogKind;
 use prism_topomap::config::PlaceRecognitionModel;
@@ -158,19 +158,14 @@ fn maps_saves_and_relocalizes(log: &Path, expected: &Expected) {
         .iter()
         .position(|f| f.location.is_some())
         .expect("relocalized");
-    let mut close = 0;
     // A frame at which the robot is lost (and relocalizing) has no location: a miss.
-    for (k, frame) in record.frames.iter().enumerate().skip(first) {
-        let Some(id) = frame.location else {
-            continue;
-        };
-        let location = localizer.map().location(id).unwrap();
-        let estimate = location.truth.unwrap() * frame.location_from_base;
-        if estimate.distance_to(&reference[half + k]) <= 1.0 {
-            close += 1;
-        }
-    }
-    let share = close as f64 / (record.frames.len() - first) as f64;
+    let share = localization_accuracy(
+        localizer.map(),
+        &record.frames[first..],
+        &reference[half + first..],
+    )
+    .expect("the map's locations keep their reference poses")
+    .within_1m;
     eprintln!("relocalized at frame {first}; {share:.3} of the following frames within 1 m");
     assert!(first < 20, "relocalization took {first} frames");
     assert!(share >= 0.9, "{share}");
