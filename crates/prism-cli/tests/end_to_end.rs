@@ -170,3 +170,29 @@ fn maps_saves_and_relocalizes(log: &Path, expected: &Expected) {
     assert!(first < 20, "relocalization took {first} frames");
     assert!(share >= 0.9, "{share}");
 }
+
+/// A robot that no location places yet is relocalized globally inside the update: the frame
+/// reports that time as its localization's, not as the update's.
+#[test]
+fn a_relocalization_in_the_update_is_reported_as_localization_time() {
+    let config = Config::default();
+    let source = OdometrySource {
+        kind: LogKind::Corrected,
+        noise: NoiseLevel::Large,
+        seed: 0,
+    };
+    let loaded = run_log::load(&common::intel_excerpt(), source, &config.clock).unwrap();
+    let frames = loaded.in_memory();
+    let mut mapper = Mapper::new(config.clone());
+    for frame in &frames[..100] {
+        mapper.update(frame).unwrap();
+    }
+    let mut localizer =
+        Mapper::from_contents(config, mapper.map_contents(), Mode::Localization).unwrap();
+    // The first frame of a localizer is not tracked: it is placed by global relocalization.
+    let report = localizer.update(&frames[50]).unwrap();
+    let seconds = report
+        .localization_seconds
+        .expect("the relocalization is reported");
+    assert!(seconds > 0.0 && report.update_seconds >= 0.0, "{report:?}");
+}

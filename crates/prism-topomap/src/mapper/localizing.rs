@@ -56,9 +56,11 @@ impl Mapper {
         SeenLately::new(snapshot.grid.clone(), scans).map(Arc::new)
     }
 
-    /// Localizes `snapshot` now, in this thread (placing a robot that is not tracked).
+    /// Localizes `snapshot` now, in this thread (placing a robot that is not tracked); the
+    /// frame's report counts its time as localization time.
     pub(super) fn run_localization(&mut self, snapshot: &Snapshot) {
         let outcome = self.localization_job(snapshot).run();
+        self.relocalized_here = Some(outcome.seconds);
         self.apply_localization(outcome);
     }
 

@@ -273,6 +273,9 @@ pub struct Mapper {
     decisions: Vec<CandidateDecision>,
     /// The localization that a move at the latest frame used up (for diagnostics).
     consumed_localization: Option<Localization>,
+    /// Seconds that this frame's relocalization of an untracked robot ran in the update
+    /// ([`Self::run_localization`]), reported as localization time rather than update time.
+    relocalized_here: Option<f64>,
     /// What the robot saw over the last metres, placed at the tracked pose once stage 1 has
     /// fixed it ([`Self::seen_lately`]): the overlap tests of stages 1–3 read it where the
     /// frame's scan alone falls short ([`Self::coverage`]).
@@ -402,6 +405,7 @@ impl Mapper {
             recent_scans: RecentScans::default(),
             decisions: Vec::new(),
             consumed_localization: None,
+            relocalized_here: None,
             seen_lately: None,
             lost_at: None,
             last_match: LastMatch::default(),
@@ -552,6 +556,7 @@ impl Mapper {
         self.deferred_scan_odometry = None;
         self.decisions.clear();
         self.consumed_localization = None;
+        self.relocalized_here = None;
         self.seen_lately = None;
         let snapshot = (grid.known_cells() > 0).then(|| Snapshot {
             stamp,
@@ -578,6 +583,7 @@ impl Mapper {
                 self.remember_frame(snapshot, frame, frame_index);
             }
         }
+        let localized_here = localized_here.or(self.relocalized_here);
         Ok(self.report(frame_index, started, localized_here, events))
     }
 
