@@ -148,6 +148,13 @@ pub fn refuted_by_path(
         .is_some_and(|verdict| matches!(verdict, Verdict::Rejected(_)))
 }
 
+/// How far a pose predicted along a graph path of `path_length` metres may lie from a match
+/// that agrees with it, metres: `path_agreement + path_agreement_per_metre · path_length`
+/// (the edges' errors add up along the path).
+pub(super) fn path_tolerance(config: &TopoMapConfig, path_length: f64) -> f64 {
+    config.path_agreement + config.path_agreement_per_metre * path_length
+}
+
 /// The graph's verdict on a match from the shortest path between the current location and
 /// the candidate: `Consistent` when a short path agrees within the configured tolerances,
 /// `Rejected` when the match fails the cycle test, `Loop` otherwise (the drift gate decides).
@@ -168,7 +175,7 @@ fn judge_path(
     let off = predicted.pose.distance_to(&candidate_from_base.pose);
     let turn = predicted.pose.angle_to(&candidate_from_base.pose);
     if path.length <= config.max_path_estimate_length {
-        let tolerance = config.path_agreement + config.path_agreement_per_metre * path.length;
+        let tolerance = path_tolerance(config, path.length);
         let angle =
             config.path_agreement_angle + config.path_agreement_angle_per_metre * path.length;
         tracing::trace!(

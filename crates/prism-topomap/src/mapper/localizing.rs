@@ -229,12 +229,10 @@ impl Mapper {
                 let distance = location_from_base.translation_norm();
                 let radius = topomap.max_edge_length * 0.6
                     + topomap.path_agreement_per_metre * r.path_length;
-                // The graph's path error, as the gates allow it ([`gates::judge`]).
-                let path_error =
-                    topomap.path_agreement + topomap.path_agreement_per_metre * r.path_length;
+                // The graph's path error, as the gates allow it.
                 let region = PoseRegion {
                     center: location_from_base,
-                    radius: path_error,
+                    radius: gates::path_tolerance(topomap, r.path_length),
                 };
                 (distance <= radius).then_some((distance, r.location, region))
             })
