@@ -19,4 +19,5 @@ pub mod report;
 pub mod run_log;
 pub mod sim_run;
 pub mod soak;
+pub mod stage_report;
 pub mod train_place;

@@ -947,6 +947,18 @@ fn demo(config: Config, out: &Path, seed: u64) -> Result<()> {
     Ok(())
 }
 
+/// Each step of the update ([`prism_topomap::mapper::StageSeconds`]) over the run, in ms:
+/// its median, its p99 and its mean over the slowest 1 % of the updates.
+fn stage_ms(record: &run_log::RunRecord) -> serde_json::Value {
+    let figures =
+        prism_cli::stage_report::stage_figures(&record.update_seconds, &record.stage_seconds);
+    let steps: serde_json::Map<String, serde_json::Value> = figures
+        .into_iter()
+        .map(|(name, f)| (name.to_string(), serde_json::json!(f)))
+        .collect();
+    serde_json::Value::Object(steps)
+}
+
 fn eval_log(config: Config, args: &LogArgs, json: bool, diagnose: bool) -> Result<()> {
     let loaded = args.load(&config.clock)?;
     if !loaded.has_reference() {
@@ -1035,6 +1047,7 @@ fn eval_log(config: Config, args: &LogArgs, json: bool, diagnose: bool) -> Resul
         "frames_per_second": figures.frames as f64 / wall.max(1e-9),
         "peak_rss_mb": peak_rss_mb(),
         "feature_cache_mb": mapper.cache_bytes() as f64 / 1e6,
+        "stage_ms": stage_ms(&record),
     });
     let mut output = output;
     if diagnose {

@@ -6,6 +6,7 @@ use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use prism_io::{BagOptions, BagRun, CarmenLog, LogKind};
 use prism_topomap::clock::ClockConfig;
+use prism_topomap::mapper::StageSeconds;
 use prism_topomap::odometry_noise::{NoiseLevel, OdometryNoiser};
 use prism_topomap::{Frame, Mapper, Pose2};
 use std::borrow::{Borrow, Cow};
@@ -133,6 +134,8 @@ pub struct RunRecord {
     pub localization_seconds: Vec<f64>,
     /// Localization latencies, request to result, seconds.
     pub localization_latency_seconds: Vec<f64>,
+    /// Where each update's time went, one entry per entry of `update_seconds`.
+    pub stage_seconds: Vec<StageSeconds>,
     /// The reference pose of every frame, when the input has one.
     pub truth: Vec<Option<Pose2>>,
 }
@@ -164,6 +167,7 @@ pub fn run<F: Borrow<Frame>>(
         match update {
             Ok(report) => {
                 record.update_seconds.push(report.update_seconds);
+                record.stage_seconds.push(report.stage_seconds);
                 if let Some(seconds) = report.localization_seconds {
                     record.localization_seconds.push(seconds);
                 }

@@ -196,3 +196,36 @@ fn a_relocalization_in_the_update_is_reported_as_localization_time() {
         .expect("the relocalization is reported");
     assert!(seconds > 0.0 && report.update_seconds >= 0.0, "{report:?}");
 }
+
+/// The steps of every update add up to no more than its reported time (the waits for the
+/// localization are taken out of both), in both localization modes, and the stages that ran
+/// show time.
+#[test]
+fn the_update_steps_add_up_to_the_update_time() {
+    let source = OdometrySource {
+        kind: LogKind::Corrected,
+        noise: NoiseLevel::Large,
+        seed: 0,
+    };
+    for localization_thread in [true, false] {
+        let mut config = Config::default();
+        config.topomap.localization_thread = localization_thread;
+        let loaded = run_log::load(&common::intel_excerpt(), source, &config.clock).unwrap();
+        let mut mapper = Mapper::new(config);
+        let (mut stay, mut new_location) = (0.0, 0.0);
+        for frame in &loaded.in_memory()[..100] {
+            let report = mapper.update(frame).unwrap();
+            let steps = report.stage_seconds;
+            assert!(steps.steps().iter().all(|(_, s)| *s >= 0.0), "{steps:?}");
+            assert!(
+                steps.total() <= report.update_seconds + 1e-9,
+                "steps {} s > update {} s (thread {localization_thread})",
+                steps.total(),
+                report.update_seconds
+            );
+            stay += steps.stay;
+            new_location += steps.new_location;
+        }
+        assert!(stay > 0.0 && new_location > 0.0, "{stay} {new_location}");
+    }
+}

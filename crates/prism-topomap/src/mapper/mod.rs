@@ -30,6 +30,7 @@ mod location_features;
 mod new_location;
 mod odometry;
 mod recent_scans;
+mod stage_times;
 mod stay;
 mod switch;
 mod tracked;
@@ -50,6 +51,8 @@ use localization::{
 };
 use location_features::FeatureCache;
 use recent_scans::RecentScans;
+pub use stage_times::StageSeconds;
+use stage_times::Step;
 use std::sync::Arc;
 use std::time::Instant;
 use thiserror::Error;
@@ -126,6 +129,8 @@ pub struct UpdateReport {
     /// Time from the request of that localization to its result being applied, seconds:
     /// with the worker thread, from the previous frame's update to this one's.
     pub localization_latency_seconds: Option<f64>,
+    /// Where `update_seconds` went, step by step ([`StageSeconds`]).
+    pub stage_seconds: StageSeconds,
 }
 
 /// What stage 3 made of one localized candidate (for diagnostics: which gate refused a
@@ -276,6 +281,10 @@ pub struct Mapper {
     /// Seconds that this frame's relocalization of an untracked robot ran in the update
     /// ([`Self::run_localization`]), reported as localization time rather than update time.
     relocalized_here: Option<f64>,
+    /// Seconds that this frame's localization job ran in the update (without the thread).
+    localized_in_update: Option<f64>,
+    /// This frame's steps' times so far ([`stage_times`]).
+    stage_seconds: StageSeconds,
     /// What the robot saw over the last metres, placed at the tracked pose once stage 1 has
     /// fixed it ([`Self::seen_lately`]): the overlap tests of stages 1–3 read it where the
     /// frame's scan alone falls short ([`Self::coverage`]).
@@ -406,6 +415,8 @@ impl Mapper {
             decisions: Vec::new(),
             consumed_localization: None,
             relocalized_here: None,
+            localized_in_update: None,
+            stage_seconds: StageSeconds::default(),
             seen_lately: None,
             lost_at: None,
             last_match: LastMatch::default(),
@@ -552,12 +563,43 @@ impl Mapper {
         let before = self.tracking.map(|t| t.location_from_base);
         let increment = self.dead_reckon(frame.odom_from_base, frame_index);
 
-        let grid = Arc::new(LocalGrid::from_range(&frame.range, &self.config.grid));
         self.deferred_scan_odometry = None;
         self.decisions.clear();
         self.consumed_localization = None;
         self.relocalized_here = None;
+        self.localized_in_update = None;
+        self.stage_seconds = StageSeconds::default();
         self.seen_lately = None;
+        let (grid, snapshot) = self.timed(Step::Grid, |mapper| mapper.frame_snapshot(frame, stamp));
+        if let (Some(before), Some(increment)) = (before, increment) {
+            self.timed(Step::ScanOdometry, |mapper| {
+                mapper.refine_increment(&grid, before, increment, stamp, elapsed)
+            });
+        }
+        if self.config.topomap.scan_odometry && grid.known_cells() > 0 {
+            self.previous_scan = Some(grid.clone());
+        }
+        let mut events = Vec::new();
+        match snapshot {
+            None => tracing::debug!("frame {frame_index}: empty scan, odometry only"),
+            Some(snapshot) => {
+                if self.localization_due(stamp) {
+                    self.timed(Step::LocalizationRequest, |mapper| {
+                        mapper.localized_in_update = mapper.start_localization(&snapshot);
+                    });
+                }
+                self.maintain_graph(&snapshot, frame, frame_index, &mut events);
+                self.remember_frame(snapshot, frame, frame_index);
+            }
+        }
+        let localized_here = self.localized_in_update.or(self.relocalized_here);
+        Ok(self.report(frame_index, started, localized_here, events))
+    }
+
+    /// The frame's grid and, when it observed anything, its snapshot (with the place
+    /// descriptor).
+    fn frame_snapshot(&self, frame: &Frame, stamp: f64) -> (Arc<LocalGrid>, Option<Snapshot>) {
+        let grid = Arc::new(LocalGrid::from_range(&frame.range, &self.config.grid));
         let snapshot = (grid.known_cells() > 0).then(|| Snapshot {
             stamp,
             odom_from_base: frame.odom_from_base,
@@ -565,26 +607,7 @@ impl Mapper {
             descriptor: self.recognizer.describe(&frame.range, &frame.images),
             grid: grid.clone(),
         });
-        if let (Some(before), Some(increment)) = (before, increment) {
-            self.refine_increment(&grid, before, increment, stamp, elapsed);
-        }
-        if self.config.topomap.scan_odometry && grid.known_cells() > 0 {
-            self.previous_scan = Some(grid.clone());
-        }
-        let mut events = Vec::new();
-        let mut localized_here = None;
-        match snapshot {
-            None => tracing::debug!("frame {frame_index}: empty scan, odometry only"),
-            Some(snapshot) => {
-                if self.localization_due(stamp) {
-                    localized_here = self.start_localization(&snapshot);
-                }
-                self.maintain_graph(&snapshot, frame, frame_index, &mut events);
-                self.remember_frame(snapshot, frame, frame_index);
-            }
-        }
-        let localized_here = localized_here.or(self.relocalized_here);
-        Ok(self.report(frame_index, started, localized_here, events))
+        (grid, snapshot)
     }
 
     /// The frame's report: where the robot is, what happened, and the update's time without
@@ -618,6 +641,7 @@ impl Mapper {
                 - collected.map_or(0.0, |c| c.waited),
             localization_seconds,
             localization_latency_seconds,
+            stage_seconds: self.stage_seconds,
         }
     }
 
@@ -656,24 +680,32 @@ impl Mapper {
         events: &mut Vec<Event>,
     ) {
         let Some(tracking) = self.tracking else {
-            self.initialize(snapshot, frame, frame_index, events);
+            self.timed(Step::NewLocation, |mapper| {
+                mapper.initialize(snapshot, frame, frame_index, events)
+            });
             return;
         };
-        let need_change = !self.stay_in_current(snapshot, tracking);
+        let need_change = !self.timed(Step::Stay, |mapper| {
+            mapper.stay_in_current(snapshot, tracking)
+        });
         // Stage 2 does not read the localization: a threaded one runs on beside its matching.
-        if self.move_along_edge(snapshot, need_change, events) {
+        let moved = self.timed(Step::AlongEdge, |mapper| {
+            mapper.move_along_edge(snapshot, need_change, events)
+        });
+        if moved {
             return;
         }
-        self.collect_localization();
-        if self.switch_to_localized(snapshot, need_change, events) {
+        let switched = self.timed(Step::Switch, |mapper| {
+            mapper.collect_localization();
+            mapper.switch_to_localized(snapshot, need_change, events)
+        });
+        if switched || !need_change {
             return;
         }
-        if need_change {
-            match self.mode {
-                Mode::Mapping => self.add_location(snapshot, frame, frame_index, events),
-                Mode::Localization => self.dead_reckon_or_get_lost(snapshot, frame_index),
-            }
-        }
+        self.timed(Step::NewLocation, |mapper| match mapper.mode {
+            Mode::Mapping => mapper.add_location(snapshot, frame, frame_index, events),
+            Mode::Localization => mapper.dead_reckon_or_get_lost(snapshot, frame_index),
+        });
     }
 
     /// Places the robot: the first location of an empty map, or global localization in a

@@ -1,0 +1,100 @@
+//! Where an update's time goes: the wall time of each step of [`Mapper::update`], the four
+//! stages of Sec. IV-A and what comes before them, without the localization (a job run in
+//! the update, or the wait for the worker thread's result).
+//!
+//! A step's time is `t_step − Δl`, with `t_step` its wall time and `Δl` the localization
+//! time that the update's report subtracts and that accrued during the step (the worker's
+//! result collected there, or a relocalization run there). So the steps add up to the
+//! update's time less what lies between them (keeping the frame, building the report).
+
+use super::*;
+
+/// Seconds each step of one update took, localization excluded (module doc). A step that did
+/// not run took 0.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StageSeconds {
+    /// The frame's grid (ray casting, Sec. IV-C) and its place descriptor.
+    pub grid: f64,
+    /// Scan odometry at the start of the update (a put-off one runs in the stay test).
+    pub scan_odometry: f64,
+    /// Preparing the localization job (retrieval, the candidates' inputs).
+    pub localization_request: f64,
+    /// Stage 1, the stay test: the match against the current location, a put-off scan
+    /// odometry, the relocalization in the current location.
+    pub stay: f64,
+    /// Stage 2, moving along an edge: the matches against the current location's neighbours.
+    pub along_edge: f64,
+    /// Stage 3, switching to a localized location: gates, second opinions, loop closures.
+    pub switch: f64,
+    /// Stage 4, a new location (fusion, the odometry link's matches, the localized links),
+    /// dead reckoning outside every location in localization mode, or placing the robot.
+    pub new_location: f64,
+}
+
+impl StageSeconds {
+    /// Each step's name (the field's) and time, in the update's order.
+    pub fn steps(&self) -> [(&'static str, f64); 7] {
+        [
+            ("grid", self.grid),
+            ("scan_odometry", self.scan_odometry),
+            ("localization_request", self.localization_request),
+            ("stay", self.stay),
+            ("along_edge", self.along_edge),
+            ("switch", self.switch),
+            ("new_location", self.new_location),
+        ]
+    }
+
+    /// The steps' times added up.
+    pub fn total(&self) -> f64 {
+        self.steps().iter().map(|(_, seconds)| seconds).sum()
+    }
+}
+
+/// One of the update's steps ([`StageSeconds`]'s fields).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Step {
+    Grid,
+    ScanOdometry,
+    LocalizationRequest,
+    Stay,
+    AlongEdge,
+    Switch,
+    NewLocation,
+}
+
+impl StageSeconds {
+    fn slot(&mut self, step: Step) -> &mut f64 {
+        match step {
+            Step::Grid => &mut self.grid,
+            Step::ScanOdometry => &mut self.scan_odometry,
+            Step::LocalizationRequest => &mut self.localization_request,
+            Step::Stay => &mut self.stay,
+            Step::AlongEdge => &mut self.along_edge,
+            Step::Switch => &mut self.switch,
+            Step::NewLocation => &mut self.new_location,
+        }
+    }
+}
+
+impl Mapper {
+    /// Runs `step` and adds its time, less the localization time that accrued meanwhile, to
+    /// this update's [`StageSeconds`].
+    pub(super) fn timed<R>(&mut self, step: Step, run: impl FnOnce(&mut Self) -> R) -> R {
+        let started = Instant::now();
+        let localization_before = self.localization_time_in_update();
+        let result = run(self);
+        let localization = self.localization_time_in_update() - localization_before;
+        let seconds = (started.elapsed().as_secs_f64() - localization).max(0.0);
+        *self.stage_seconds.slot(step) += seconds;
+        result
+    }
+
+    /// Localization time that this update's report subtracts, so far: the worker's result
+    /// waited for, a job run in the update, a relocalization run in it.
+    fn localization_time_in_update(&self) -> f64 {
+        self.collected.as_ref().map_or(0.0, |c| c.waited)
+            + self.localized_in_update.unwrap_or(0.0)
+            + self.relocalized_here.unwrap_or(0.0)
+    }
+}
