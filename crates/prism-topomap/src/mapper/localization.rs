@@ -125,6 +125,27 @@ enum CandidateGrid {
 }
 
 impl CandidateGrid {
+    /// One grid a location, shared by its candidates (`grids` holds those taken so far): a
+    /// grid the cache holds unpacked is taken from it, any other is unpacked by the job, off
+    /// the update's thread. `None` for a location the map does not hold.
+    fn shared(
+        grids: &mut Vec<(LocationId, Arc<CandidateGrid>)>,
+        cache: &mut FeatureCache,
+        map: &TopoMap,
+        location: LocationId,
+    ) -> Option<Arc<CandidateGrid>> {
+        if let Some((_, grid)) = grids.iter().find(|(id, _)| *id == location) {
+            return Some(grid.clone());
+        }
+        let grid = match cache.unpacked(location) {
+            Some(unpacked) => CandidateGrid::Unpacked(unpacked),
+            None => CandidateGrid::Packed(map.location(location)?.grid.clone(), OnceLock::new()),
+        };
+        let grid = Arc::new(grid);
+        grids.push((location, grid.clone()));
+        Some(grid)
+    }
+
     /// The unpacked grid.
     fn get(&self) -> &LocalGrid {
         match self {
@@ -180,6 +201,29 @@ pub struct LocalizationOutcome {
     pub seconds: f64,
 }
 
+/// The locations that place recognition retrieves for `snapshot` (its `top_k` nearest
+/// descriptors), then those of `also` that it did not, each at most once and held by `map`.
+fn retrieve(
+    snapshot: &Snapshot,
+    map: &TopoMap,
+    index: &FlatIndex,
+    top_k: usize,
+    also: &[LocationId],
+) -> Vec<LocationId> {
+    let mut retrieved: Vec<LocationId> = index
+        .search(&snapshot.descriptor, top_k)
+        .into_iter()
+        .map(|n| n.row)
+        .filter(|row| *row < map.len())
+        .collect();
+    for location in also {
+        if !retrieved.contains(location) && *location < map.len() {
+            retrieved.push(*location);
+        }
+    }
+    retrieved
+}
+
 impl LocalizationJob {
     /// Prepares the localization of `snapshot` (see [`LocalizationJob`]).
     #[allow(clippy::too_many_arguments)]
@@ -194,33 +238,10 @@ impl LocalizationJob {
         region_of: &dyn Fn(LocationId) -> Option<PoseRegion>,
         nearby: &[(LocationId, PoseRegion)],
     ) -> Self {
-        let mut retrieved: Vec<LocationId> = index
-            .search(&snapshot.descriptor, top_k)
-            .into_iter()
-            .map(|n| n.row)
-            .filter(|row| *row < map.len())
-            .collect();
-        for location in also {
-            if !retrieved.contains(location) && *location < map.len() {
-                retrieved.push(*location);
-            }
-        }
-        // One grid a location, shared by its candidates; a grid the cache holds unpacked is
-        // taken from it, any other is unpacked by the job, off the update's thread.
+        let retrieved = retrieve(snapshot, map, index, top_k, also);
         let mut grids: Vec<(LocationId, Arc<CandidateGrid>)> = Vec::new();
-        let mut grid_of = |cache: &mut FeatureCache, location| -> Option<Arc<CandidateGrid>> {
-            if let Some((_, grid)) = grids.iter().find(|(id, _)| *id == location) {
-                return Some(grid.clone());
-            }
-            let grid = match cache.unpacked(location) {
-                Some(unpacked) => CandidateGrid::Unpacked(unpacked),
-                None => {
-                    CandidateGrid::Packed(map.location(location)?.grid.clone(), OnceLock::new())
-                }
-            };
-            let grid = Arc::new(grid);
-            grids.push((location, grid.clone()));
-            Some(grid)
+        let mut grid_of = |cache: &mut FeatureCache, location| {
+            CandidateGrid::shared(&mut grids, cache, map, location)
         };
         let mut candidates = Vec::new();
         for &location in &retrieved {
