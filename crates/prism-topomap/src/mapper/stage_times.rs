@@ -90,11 +90,11 @@ impl Mapper {
         result
     }
 
-    /// Localization time that this update's report subtracts, so far: the worker's result
-    /// waited for, a job run in the update, a relocalization run in it.
+    /// Localization time that this update's report subtracts, so far ([`Self::report`]):
+    /// the worker's result waited for, and a job run in the update or else a relocalization
+    /// run in it.
     fn localization_time_in_update(&self) -> f64 {
-        self.collected.as_ref().map_or(0.0, |c| c.waited)
-            + self.localized_in_update.unwrap_or(0.0)
-            + self.relocalized_here.unwrap_or(0.0)
+        let in_update = self.localized_in_update.or(self.relocalized_here);
+        self.collected.as_ref().map_or(0.0, |c| c.waited) + in_update.unwrap_or(0.0)
     }
 }
