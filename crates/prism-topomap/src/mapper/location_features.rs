@@ -3,16 +3,24 @@
 //! that memory does not grow with the map: ORB features take about 28 kB a location), and
 //! unpacked grids of the few locations in use (a small most-recently-used set; unpacking is
 //! cheap, keeping every grid unpacked is not: 130 kB each). Features are a function of the
-//! grid alone, so one recomputed after its eviction is the one that was evicted.
+//! grid alone, so one recomputed after its eviction is the one that was evicted, and one
+//! computed in another thread is the one this thread would compute: a new location's corner
+//! features are computed beside the update, in the localization's worker thread while it
+//! waits for the next frame ([`FeatureCache::compute_beside`]), for the next frame's stay
+//! test, which matches against the new location first.
 
 use crate::graph::{LocationId, TopoMap};
-use crate::grid::LocalGrid;
+use crate::grid::{LocalGrid, PackedGrid};
 use crate::matching::ScanMatcher;
 use crate::matching::features::Features;
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 /// Unpacked grids kept at once.
 const UNPACKED_GRIDS: usize = 8;
+/// Corner features computed beside the update that are kept until asked for: those of the
+/// newest locations (the robot matches against a new location at the next frame, or has left
+/// it).
+const COMPUTED_BESIDE: usize = 4;
 /// Locations whose features of one kind are kept at once: the current location's
 /// neighbourhood and every candidate of many localizations.
 const CACHED_FEATURES: usize = 256;
@@ -23,6 +31,9 @@ pub struct FeatureCache {
     orb: RecentFeatures,
     corners: RecentFeatures,
     unpacked: Vec<(LocationId, Arc<LocalGrid>)>,
+    /// Corner features being computed in another thread, by location: whichever thread asks
+    /// first computes them, the other waits for that result.
+    corners_beside: Vec<(LocationId, Arc<OnceLock<Arc<Features>>>)>,
 }
 
 /// One kind of features of the [`CACHED_FEATURES`] most recently used locations.
@@ -124,12 +135,49 @@ impl FeatureCache {
         if let Some(features) = self.cached(location, orb) {
             return features;
         }
-        let features = match self.grid(map, location) {
+        let beside = match orb {
+            false => self.take_beside(location),
+            true => None,
+        };
+        let mut compute = || match self.grid(map, location) {
             Some(grid) => Arc::new(matcher.features(&grid)),
             None => Arc::new(Features::default()),
         };
+        let features = match beside {
+            Some(slot) => slot.get_or_init(compute).clone(),
+            None => compute(),
+        };
         self.insert(location, orb, features.clone());
         features
+    }
+
+    /// Starts computing the corner features of `location`'s grid (`grid`, its packed grid
+    /// as the map holds it) with `pool`'s thread; [`Self::corners`] takes them from there.
+    pub fn compute_beside(
+        &mut self,
+        location: LocationId,
+        grid: PackedGrid,
+        matcher: &ScanMatcher,
+        pool: &rayon::ThreadPool,
+    ) {
+        let slot = Arc::new(OnceLock::new());
+        if self.corners_beside.len() >= COMPUTED_BESIDE {
+            self.corners_beside.remove(0);
+        }
+        self.corners_beside.push((location, slot.clone()));
+        let matcher = matcher.clone();
+        pool.spawn(move || {
+            slot.get_or_init(|| Arc::new(matcher.features(&grid.unpack())));
+        });
+    }
+
+    /// The slot of `location`'s corner features computed beside the update, if any.
+    fn take_beside(&mut self, location: LocationId) -> Option<Arc<OnceLock<Arc<Features>>>> {
+        let position = self
+            .corners_beside
+            .iter()
+            .position(|(id, _)| *id == location)?;
+        Some(self.corners_beside.remove(position).1)
     }
 
     fn kind(&mut self, orb: bool) -> &mut RecentFeatures {

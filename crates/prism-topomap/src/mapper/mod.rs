@@ -434,11 +434,19 @@ impl Mapper {
     }
 
     /// Adds a new location's descriptor to the place index and, when retrieval by votes is
-    /// on, its features to the vote index ([`Self::index_features`]).
+    /// on, its features to the vote index ([`Self::index_features`]); with the localization
+    /// thread, that thread computes its corner features for the next frame's match
+    /// ([`FeatureCache::compute_beside`]).
     fn index_location(&mut self, id: LocationId, descriptor: &[f32], grid: &LocalGrid) {
         self.index.add(descriptor);
         if self.config.place_recognition.feature_votes > 0 {
             self.index_features(id, grid);
+        }
+        let pool = self.localization_pool.as_ref();
+        if let (Some(pool), Some(location)) = (pool, self.map.location(id)) {
+            let packed = location.grid.clone();
+            self.cache
+                .compute_beside(id, packed, &self.edge_matcher, pool);
         }
     }
 
