@@ -249,7 +249,7 @@ impl LocalizationJob {
                 candidates.push(Candidate {
                     location,
                     grid,
-                    orb: cache.cached(location, true),
+                    orb: cache.available(location, true),
                     corners: None,
                     search: Search::Global(region_of(location)),
                 });
@@ -260,8 +260,8 @@ impl LocalizationJob {
                 candidates.push(Candidate {
                     location,
                     grid,
-                    orb: cache.cached(location, true),
-                    corners: cache.cached(location, false),
+                    orb: cache.available(location, true),
+                    corners: cache.available(location, false),
                     search: Search::Along(region),
                 });
             }

@@ -5,9 +5,10 @@
 //! cheap, keeping every grid unpacked is not: 130 kB each). Features are a function of the
 //! grid alone, so one recomputed after its eviction is the one that was evicted, and one
 //! computed in another thread is the one this thread would compute: a new location's corner
-//! features are computed beside the update, in the localization's worker thread while it
-//! waits for the next frame ([`FeatureCache::compute_beside`]), for the next frame's stay
-//! test, which matches against the new location first.
+//! and ORB features are computed beside the update, in the localization's worker thread while
+//! it waits for the next frame ([`FeatureCache::compute_beside`]), for the next frames' stay
+//! tests, which match against the new location first (by corners, and by ORB where that
+//! fails), and for the localizations that retrieve it.
 
 use crate::graph::{LocationId, TopoMap};
 use crate::grid::{LocalGrid, PackedGrid};
@@ -17,7 +18,7 @@ use std::sync::{Arc, OnceLock};
 
 /// Unpacked grids kept at once.
 const UNPACKED_GRIDS: usize = 8;
-/// Corner features computed beside the update that are kept until asked for: those of the
+/// Features computed beside the update that are kept until asked for, per kind: those of the
 /// newest locations (the robot matches against a new location at the next frame, or has left
 /// it).
 const COMPUTED_BESIDE: usize = 4;
@@ -31,9 +32,9 @@ pub struct FeatureCache {
     orb: RecentFeatures,
     corners: RecentFeatures,
     unpacked: Vec<(LocationId, Arc<LocalGrid>)>,
-    /// Corner features being computed in another thread, by location: whichever thread asks
-    /// first computes them, the other waits for that result.
-    corners_beside: Vec<(LocationId, Arc<OnceLock<Arc<Features>>>)>,
+    /// Features being computed in another thread, by location and kind (ORB or not):
+    /// whichever thread asks first computes them, the other waits for that result.
+    beside: Vec<(LocationId, bool, Arc<OnceLock<Arc<Features>>>)>,
 }
 
 /// One kind of features of the [`CACHED_FEATURES`] most recently used locations.
@@ -135,10 +136,7 @@ impl FeatureCache {
         if let Some(features) = self.cached(location, orb) {
             return features;
         }
-        let beside = match orb {
-            false => self.take_beside(location),
-            true => None,
-        };
+        let beside = self.take_beside(location, orb);
         let mut compute = || match self.grid(map, location) {
             Some(grid) => Arc::new(matcher.features(&grid)),
             None => Arc::new(Features::default()),
@@ -151,33 +149,67 @@ impl FeatureCache {
         features
     }
 
-    /// Starts computing the corner features of `location`'s grid (`grid`, its packed grid
-    /// as the map holds it) with `pool`'s thread; [`Self::corners`] takes them from there.
+    /// Starts computing the features of `location`'s grid (`grid`, its packed grid as the
+    /// map holds it) with `pool`'s thread, by each of `matchers` (ORB when `true`), in turn;
+    /// [`Self::orb`], [`Self::corners`] and [`Self::available`] take them from there.
     pub fn compute_beside(
         &mut self,
         location: LocationId,
         grid: PackedGrid,
-        matcher: &ScanMatcher,
+        matchers: &[(&ScanMatcher, bool)],
         pool: &rayon::ThreadPool,
     ) {
-        let slot = Arc::new(OnceLock::new());
-        if self.corners_beside.len() >= COMPUTED_BESIDE {
-            self.corners_beside.remove(0);
+        let mut jobs = Vec::new();
+        for (matcher, orb) in matchers {
+            if self
+                .beside
+                .iter()
+                .filter(|(_, kind, _)| kind == orb)
+                .count()
+                >= COMPUTED_BESIDE
+            {
+                let oldest = self.beside.iter().position(|(_, kind, _)| kind == orb);
+                oldest.map(|k| self.beside.remove(k));
+            }
+            let slot = Arc::new(OnceLock::new());
+            self.beside.push((location, *orb, slot.clone()));
+            jobs.push(((*matcher).clone(), slot));
         }
-        self.corners_beside.push((location, slot.clone()));
-        let matcher = matcher.clone();
         pool.spawn(move || {
-            slot.get_or_init(|| Arc::new(matcher.features(&grid.unpack())));
+            let grid = grid.unpack();
+            for (matcher, slot) in jobs {
+                slot.get_or_init(|| Arc::new(matcher.features(&grid)));
+            }
         });
     }
 
-    /// The slot of `location`'s corner features computed beside the update, if any.
-    fn take_beside(&mut self, location: LocationId) -> Option<Arc<OnceLock<Arc<Features>>>> {
+    /// The slot of `location`'s features of a kind computed beside the update, if any.
+    fn take_beside(
+        &mut self,
+        location: LocationId,
+        orb: bool,
+    ) -> Option<Arc<OnceLock<Arc<Features>>>> {
         let position = self
-            .corners_beside
+            .beside
             .iter()
-            .position(|(id, _)| *id == location)?;
-        Some(self.corners_beside.remove(position).1)
+            .position(|(id, kind, _)| *id == location && *kind == orb)?;
+        Some(self.beside.remove(position).2)
+    }
+
+    /// The features of a kind of a location when they are at hand, cached or computed
+    /// beside the update already (without computing them).
+    pub fn available(&mut self, location: LocationId, orb: bool) -> Option<Arc<Features>> {
+        if let Some(features) = self.cached(location, orb) {
+            return features.into();
+        }
+        let (_, _, slot) = self
+            .beside
+            .iter()
+            .find(|(id, kind, slot)| *id == location && *kind == orb && slot.get().is_some())?;
+        let features = slot.get()?.clone();
+        self.take_beside(location, orb);
+        self.insert(location, orb, features.clone());
+        Some(features)
     }
 
     fn kind(&mut self, orb: bool) -> &mut RecentFeatures {

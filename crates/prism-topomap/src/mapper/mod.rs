@@ -435,7 +435,7 @@ impl Mapper {
 
     /// Adds a new location's descriptor to the place index and, when retrieval by votes is
     /// on, its features to the vote index ([`Self::index_features`]); with the localization
-    /// thread, that thread computes its corner features for the next frame's match
+    /// thread, that thread computes its corner and ORB features for the next frames' matches
     /// ([`FeatureCache::compute_beside`]).
     fn index_location(&mut self, id: LocationId, descriptor: &[f32], grid: &LocalGrid) {
         self.index.add(descriptor);
@@ -445,8 +445,8 @@ impl Mapper {
         let pool = self.localization_pool.as_ref();
         if let (Some(pool), Some(location)) = (pool, self.map.location(id)) {
             let packed = location.grid.clone();
-            self.cache
-                .compute_beside(id, packed, &self.edge_matcher, pool);
+            let matchers = [(&self.edge_matcher, false), (&self.global_matcher, true)];
+            self.cache.compute_beside(id, packed, &matchers, pool);
         }
     }
 
