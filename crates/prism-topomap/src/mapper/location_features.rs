@@ -26,6 +26,9 @@ const COMPUTED_BESIDE: usize = 4;
 /// neighbourhood and every candidate of many localizations.
 const CACHED_FEATURES: usize = 256;
 
+/// Features computed by whichever thread asks for them first.
+type FeatureSlot = Arc<OnceLock<Arc<Features>>>;
+
 /// Features and unpacked grids of locations.
 #[derive(Default)]
 pub struct FeatureCache {
@@ -34,7 +37,7 @@ pub struct FeatureCache {
     unpacked: Vec<(LocationId, Arc<LocalGrid>)>,
     /// Features being computed in another thread, by location and kind (ORB or not):
     /// whichever thread asks first computes them, the other waits for that result.
-    beside: Vec<(LocationId, bool, Arc<OnceLock<Arc<Features>>>)>,
+    beside: Vec<(LocationId, bool, FeatureSlot)>,
 }
 
 /// One kind of features of the [`CACHED_FEATURES`] most recently used locations.
@@ -184,11 +187,7 @@ impl FeatureCache {
     }
 
     /// The slot of `location`'s features of a kind computed beside the update, if any.
-    fn take_beside(
-        &mut self,
-        location: LocationId,
-        orb: bool,
-    ) -> Option<Arc<OnceLock<Arc<Features>>>> {
+    fn take_beside(&mut self, location: LocationId, orb: bool) -> Option<FeatureSlot> {
         let position = self
             .beside
             .iter()
@@ -239,6 +238,90 @@ impl FeatureCache {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::{Config, GridConfig};
+    use crate::frame::{LaserScan, RangeData};
+    use crate::graph::Location;
+    use crate::pose::Pose2;
+
+    /// A map of one location: a 180° scan of a room 8 m × 6 m with a pillar.
+    fn one_room() -> TopoMap {
+        let ranges = (0..181)
+            .map(|k| {
+                let (s, c) = (k as f64 - 90.0).to_radians().sin_cos();
+                let wall = (6.0 / c.abs().max(1e-9)).min(3.0 / s.abs().max(1e-9));
+                let pillar = if (k - 60).abs() < 4 {
+                    2.5
+                } else {
+                    f64::INFINITY
+                };
+                wall.min(pillar) as f32
+            })
+            .collect();
+        let scan = RangeData::Scan(LaserScan {
+            angle_min: -std::f64::consts::FRAC_PI_2,
+            angle_increment: std::f64::consts::PI / 180.0,
+            ranges,
+            range_max: 30.0,
+            base_from_laser: Pose2::IDENTITY,
+        });
+        let mut map = TopoMap::new();
+        map.add_location(Location {
+            grid: PackedGrid::pack(&LocalGrid::from_range(&scan, &GridConfig::default())),
+            descriptor: Vec::new(),
+            odom_from_location: Pose2::IDENTITY,
+            odometer_at_creation: 0.0,
+            created_at_frame: 0,
+            created_at_stamp: 0.0,
+            truth: None,
+        });
+        map
+    }
+
+    fn same(a: &Features, b: &Features) -> bool {
+        a.points == b.points
+            && a.descriptors == b.descriptors
+            && a.angles == b.angles
+            && a.octaves == b.octaves
+    }
+
+    #[test]
+    fn features_computed_beside_the_update_are_those_computed_in_it() {
+        let map = one_room();
+        let config = Config::default();
+        let corners = ScanMatcher::new(config.scan_matching_along_edge.clone());
+        let orb = ScanMatcher::new(config.scan_matching.clone());
+        let grid = map.location(0).unwrap().grid.unpack();
+        let (corners_here, orb_here) = (corners.features(&grid), orb.features(&grid));
+        assert!(!corners_here.is_empty() && !orb_here.is_empty());
+        let pool = super::super::localizing::localization_pool().unwrap();
+        let mut cache = FeatureCache::default();
+        let packed = map.location(0).unwrap().grid.clone();
+        cache.compute_beside(0, packed, &[(&corners, false), (&orb, true)], &pool);
+        assert!(same(&cache.corners(&map, 0, &corners), &corners_here));
+        let orb_beside = loop {
+            match cache.available(0, true) {
+                Some(features) => break features,
+                None => std::thread::yield_now(),
+            }
+        };
+        assert!(same(&orb_beside, &orb_here));
+        assert!(cache.beside.is_empty());
+        assert!(cache.cached(0, true).is_some() && cache.cached(0, false).is_some());
+    }
+
+    #[test]
+    fn only_the_newest_locations_features_wait_beside() {
+        let map = one_room();
+        let corners = ScanMatcher::new(Config::default().scan_matching_along_edge);
+        let pool = super::super::localizing::localization_pool().unwrap();
+        let mut cache = FeatureCache::default();
+        let packed = map.location(0).unwrap().grid.clone();
+        for location in 0..COMPUTED_BESIDE + 3 {
+            cache.compute_beside(location, packed.clone(), &[(&corners, false)], &pool);
+        }
+        let waiting: Vec<LocationId> = cache.beside.iter().map(|(id, _, _)| *id).collect();
+        assert_eq!(waiting, (3..COMPUTED_BESIDE + 3).collect::<Vec<_>>());
+    }
 
     #[test]
     fn the_least_recently_used_features_are_evicted() {
