@@ -245,7 +245,7 @@ mod tests {
 
     /// A map of one location: a 180° scan of a room 8 m × 6 m with a pillar.
     fn one_room() -> TopoMap {
-        let ranges = (0..181)
+        let ranges = (0..181i32)
             .map(|k| {
                 let (s, c) = (k as f64 - 90.0).to_radians().sin_cos();
                 let wall = (6.0 / c.abs().max(1e-9)).min(3.0 / s.abs().max(1e-9));
