@@ -221,9 +221,11 @@ pub struct TopoMapConfig {
     pub localization_max_age: f64,
     /// Localize in a worker thread: a frame's localization starts where it would run in the
     /// update, runs while the stay test and stage 2 match the current location and its
-    /// neighbours, and is collected where a stage first reads it. The results are bit for bit those of the localization in the
-    /// update (`false`); the frame is shorter by the overlap (`docs/results.md`,
-    /// "Localization in a worker thread").
+    /// neighbours, and is collected where a stage first reads it. The thread also computes a
+    /// new location's features for the next frames' matches while it waits for the next
+    /// frame. The results are bit for bit those of the localization in the update (`false`);
+    /// the frame is shorter by the overlap (`docs/results.md`, "Localization in a worker
+    /// thread").
     pub localization_thread: bool,
     /// Base of the loop-closure drift gate (`mapper::drift::drift_tolerance`), metres.
     pub drift_offset: f64,
