@@ -598,6 +598,7 @@ impl Mapper {
                 }
                 self.maintain_graph(&snapshot, frame, frame_index, &mut events);
                 self.remember_frame(snapshot, frame, frame_index);
+                self.prepare_scan_odometry();
             }
         }
         let localized_here = self.localized_in_update.or(self.relocalized_here);

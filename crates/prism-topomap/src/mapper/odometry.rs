@@ -147,6 +147,24 @@ impl Mapper {
         self.apply_scan_odometry(grid, &previous_grid, before, increment, dt);
     }
 
+    /// With the localization thread, starts computing this frame's scan corner features
+    /// there, for the next frame's scan odometry ([`ScanMatcher::shared_features`]: whichever
+    /// thread asks first computes them, the other waits), when that will run at the next
+    /// frame's start: no match fixed the pose at this frame. A frame's features are a function
+    /// of its grid alone, so the next frame's match is the same wherever they were computed.
+    pub(super) fn prepare_scan_odometry(&self) {
+        let (Some(pool), Some(scan)) = (&self.localization_pool, &self.previous_scan) else {
+            return;
+        };
+        if self.last_match.frame == self.frame_index {
+            return;
+        }
+        let (matcher, scan) = (self.edge_matcher.clone(), scan.clone());
+        pool.spawn(move || {
+            matcher.shared_features(&scan);
+        });
+    }
+
     /// Runs the scan odometry put off by [`Self::refine_increment`], unless a match has fixed
     /// the pose at this frame since.
     pub(super) fn run_deferred_scan_odometry(&mut self, grid: &LocalGrid) {
@@ -245,7 +263,7 @@ impl Mapper {
         dt: f64,
     ) -> Option<Alignment> {
         let increment = prealigned.guess;
-        let previous_features = self.edge_matcher.features(previous_grid);
+        let previous_features = self.edge_matcher.shared_features(previous_grid);
         let jump = drift_jump(
             Jump::of(&self.config.scan_matching_along_edge),
             &self.config.topomap,
