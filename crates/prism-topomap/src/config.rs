@@ -222,8 +222,8 @@ pub struct TopoMapConfig {
     /// Localize in a worker thread: a frame's localization starts where it would run in the
     /// update, runs while the stay test and stage 2 match the current location and its
     /// neighbours, and is collected where a stage first reads it. The thread also computes a
-    /// new location's features for the next frames' matches while it waits for the next
-    /// frame. The results are bit for bit those of the localization in the update (`false`);
+    /// new location's features, and the frame's own for the next frame's scan odometry, while
+    /// it waits for the next frame. The results are bit for bit those of the localization in the update (`false`);
     /// the frame is shorter by the overlap (`docs/results.md`, "Localization in a worker
     /// thread").
     pub localization_thread: bool,
