@@ -164,21 +164,25 @@ impl FeatureCache {
     ) {
         let mut jobs = Vec::new();
         for (matcher, orb) in matchers {
-            if self
+            let waiting = self
                 .beside
                 .iter()
                 .filter(|(_, kind, _)| kind == orb)
-                .count()
-                >= COMPUTED_BESIDE
+                .count();
+            if waiting >= COMPUTED_BESIDE
+                && let Some(oldest) = self.beside.iter().position(|(_, kind, _)| kind == orb)
             {
-                let oldest = self.beside.iter().position(|(_, kind, _)| kind == orb);
-                oldest.map(|k| self.beside.remove(k));
+                self.beside.remove(oldest);
             }
             let slot = Arc::new(OnceLock::new());
             self.beside.push((location, *orb, slot.clone()));
             jobs.push(((*matcher).clone(), slot));
         }
         pool.spawn(move || {
+            // The update may have needed them before this thread was free.
+            if jobs.iter().all(|(_, slot)| slot.get().is_some()) {
+                return;
+            }
             let grid = grid.unpack();
             for (matcher, slot) in jobs {
                 slot.get_or_init(|| Arc::new(matcher.features(&grid)));
@@ -199,7 +203,7 @@ impl FeatureCache {
     /// beside the update already (without computing them).
     pub fn available(&mut self, location: LocationId, orb: bool) -> Option<Arc<Features>> {
         if let Some(features) = self.cached(location, orb) {
-            return features.into();
+            return Some(features);
         }
         let (_, _, slot) = self
             .beside
