@@ -4,11 +4,9 @@
 mod common;
 
 use prism_cli::metrics::{localization_accuracy, log_metrics};
-use prism_cli::run_log::{self, OdometrySource};
-use prism_io::LogKind;
+use prism_cli::run_log;
 use prism_topomap::config::PlaceRecognitionModel;
 use prism_topomap::map_file;
-use prism_topomap::odometry_noise::NoiseLevel;
 use prism_topomap::{Config, Mapper, Mode};
 use std::path::Path;
 
@@ -80,11 +78,7 @@ fn intel_excerpt_with_the_learned_laser_recognizer_maps_saves_and_relocalizes() 
 
 fn maps_saves_and_relocalizes(log: &Path, expected: &Expected) {
     let config = &expected.config;
-    let source = OdometrySource {
-        kind: LogKind::Corrected,
-        noise: NoiseLevel::Large,
-        seed: expected.seed,
-    };
+    let source = common::large_noise(expected.seed);
     let loaded = run_log::load(log, source, &config.clock).unwrap();
     let mut mapper = Mapper::new(config.clone());
     let record = run_log::run(&mut mapper, loaded.frames(), loaded.len(), false, |_, _| {
@@ -135,11 +129,7 @@ fn maps_saves_and_relocalizes(log: &Path, expected: &Expected) {
     );
 
     // Localization only: the second half of the log, with other noise, in the frozen map.
-    let second = OdometrySource {
-        kind: LogKind::Corrected,
-        noise: NoiseLevel::Large,
-        seed: 7,
-    };
+    let second = common::large_noise(7);
     let loaded = run_log::load(log, second, &config.clock).unwrap();
     let half = loaded.len() / 2;
     let rest = loaded.frames().skip(half);
@@ -176,11 +166,7 @@ fn maps_saves_and_relocalizes(log: &Path, expected: &Expected) {
 #[test]
 fn a_relocalization_in_the_update_is_reported_as_localization_time() {
     let config = Config::default();
-    let source = OdometrySource {
-        kind: LogKind::Corrected,
-        noise: NoiseLevel::Large,
-        seed: 0,
-    };
+    let source = common::large_noise(0);
     let loaded = run_log::load(&common::intel_excerpt(), source, &config.clock).unwrap();
     let frames = loaded.in_memory();
     let mut mapper = Mapper::new(config.clone());
@@ -202,11 +188,7 @@ fn a_relocalization_in_the_update_is_reported_as_localization_time() {
 /// show time.
 #[test]
 fn the_update_steps_add_up_to_the_update_time() {
-    let source = OdometrySource {
-        kind: LogKind::Corrected,
-        noise: NoiseLevel::Large,
-        seed: 0,
-    };
+    let source = common::large_noise(0);
     for localization_thread in [true, false] {
         let mut config = Config::default();
         config.topomap.localization_thread = localization_thread;

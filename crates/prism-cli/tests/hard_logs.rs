@@ -8,19 +8,13 @@
 mod common;
 
 use prism_cli::metrics::{LogMetrics, log_metrics};
-use prism_cli::run_log::{self, OdometrySource};
-use prism_io::LogKind;
-use prism_topomap::odometry_noise::NoiseLevel;
+use prism_cli::run_log;
 use prism_topomap::{Config, Mapper};
 
 /// The figures of mapping a shared CARMEN log with the default configuration.
 fn mapped(name: &str, seed: u64) -> LogMetrics {
     let config = Config::default();
-    let source = OdometrySource {
-        kind: LogKind::Corrected,
-        noise: NoiseLevel::Large,
-        seed,
-    };
+    let source = common::large_noise(seed);
     let loaded = run_log::load(&common::carmen_log(name), source, &config.clock).unwrap();
     let mut mapper = Mapper::new(config);
     let record = run_log::run(&mut mapper, loaded.frames(), loaded.len(), false, |_, _| {

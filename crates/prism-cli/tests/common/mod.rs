@@ -7,8 +7,21 @@
 #[allow(dead_code)]
 pub mod mutation;
 
+use prism_cli::run_log::OdometrySource;
+use prism_io::LogKind;
+use prism_topomap::odometry_noise::NoiseLevel;
 use prism_topomap::{LaserScan, Pose2};
 use std::path::PathBuf;
+
+/// Odometry synthesized for a corrected log at the paper's large noise, with `seed`.
+#[allow(dead_code)]
+pub fn large_noise(seed: u64) -> OdometrySource {
+    OdometrySource {
+        kind: LogKind::Corrected,
+        noise: NoiseLevel::Large,
+        seed,
+    }
+}
 
 /// A 180° scan (1° steps) in a corridor 2 m to each side with a wall `to_end` m ahead.
 #[allow(dead_code)]

@@ -205,12 +205,12 @@ impl FeatureCache {
         if let Some(features) = self.cached(location, orb) {
             return Some(features);
         }
-        let (_, _, slot) = self
+        let position = self
             .beside
             .iter()
-            .find(|(id, kind, slot)| *id == location && *kind == orb && slot.get().is_some())?;
+            .position(|(id, kind, slot)| *id == location && *kind == orb && slot.get().is_some())?;
+        let (_, _, slot) = self.beside.remove(position);
         let features = slot.get()?.clone();
-        self.take_beside(location, orb);
         self.insert(location, orb, features.clone());
         Some(features)
     }

@@ -52,7 +52,6 @@ use localization::{
 use location_features::FeatureCache;
 use recent_scans::RecentScans;
 pub use stage_times::StageSeconds;
-use stage_times::Step;
 use std::sync::Arc;
 use std::time::Instant;
 use thiserror::Error;
@@ -578,11 +577,15 @@ impl Mapper {
         self.localized_in_update = None;
         self.stage_seconds = StageSeconds::default();
         self.seen_lately = None;
-        let (grid, snapshot) = self.timed(Step::Grid, |mapper| mapper.frame_snapshot(frame, stamp));
+        let (grid, snapshot) = self.timed(
+            |s| &mut s.grid,
+            |mapper| mapper.frame_snapshot(frame, stamp),
+        );
         if let (Some(before), Some(increment)) = (before, increment) {
-            self.timed(Step::ScanOdometry, |mapper| {
-                mapper.refine_increment(&grid, before, increment, stamp, elapsed)
-            });
+            self.timed(
+                |s| &mut s.scan_odometry,
+                |mapper| mapper.refine_increment(&grid, before, increment, stamp, elapsed),
+            );
         }
         if self.config.topomap.scan_odometry && grid.known_cells() > 0 {
             self.previous_scan = Some(grid.clone());
@@ -592,9 +595,12 @@ impl Mapper {
             None => tracing::debug!("frame {frame_index}: empty scan, odometry only"),
             Some(snapshot) => {
                 if self.localization_due(stamp) {
-                    self.timed(Step::LocalizationRequest, |mapper| {
-                        mapper.localized_in_update = mapper.start_localization(&snapshot);
-                    });
+                    self.timed(
+                        |s| &mut s.localization_request,
+                        |mapper| {
+                            mapper.localized_in_update = mapper.start_localization(&snapshot);
+                        },
+                    );
                 }
                 self.maintain_graph(&snapshot, frame, frame_index, &mut events);
                 self.remember_frame(snapshot, frame, frame_index);
@@ -689,32 +695,41 @@ impl Mapper {
         events: &mut Vec<Event>,
     ) {
         let Some(tracking) = self.tracking else {
-            self.timed(Step::NewLocation, |mapper| {
-                mapper.initialize(snapshot, frame, frame_index, events)
-            });
+            self.timed(
+                |s| &mut s.new_location,
+                |mapper| mapper.initialize(snapshot, frame, frame_index, events),
+            );
             return;
         };
-        let need_change = !self.timed(Step::Stay, |mapper| {
-            mapper.stay_in_current(snapshot, tracking)
-        });
+        let need_change = !self.timed(
+            |s| &mut s.stay,
+            |mapper| mapper.stay_in_current(snapshot, tracking),
+        );
         // Stage 2 does not read the localization: a threaded one runs on beside its matching.
-        let moved = self.timed(Step::AlongEdge, |mapper| {
-            mapper.move_along_edge(snapshot, need_change, events)
-        });
+        let moved = self.timed(
+            |s| &mut s.along_edge,
+            |mapper| mapper.move_along_edge(snapshot, need_change, events),
+        );
         if moved {
             return;
         }
-        let switched = self.timed(Step::Switch, |mapper| {
-            mapper.collect_localization();
-            mapper.switch_to_localized(snapshot, need_change, events)
-        });
+        let switched = self.timed(
+            |s| &mut s.switch,
+            |mapper| {
+                mapper.collect_localization();
+                mapper.switch_to_localized(snapshot, need_change, events)
+            },
+        );
         if switched || !need_change {
             return;
         }
-        self.timed(Step::NewLocation, |mapper| match mapper.mode {
-            Mode::Mapping => mapper.add_location(snapshot, frame, frame_index, events),
-            Mode::Localization => mapper.dead_reckon_or_get_lost(snapshot, frame_index),
-        });
+        self.timed(
+            |s| &mut s.new_location,
+            |mapper| match mapper.mode {
+                Mode::Mapping => mapper.add_location(snapshot, frame, frame_index, events),
+                Mode::Localization => mapper.dead_reckon_or_get_lost(snapshot, frame_index),
+            },
+        );
     }
 
     /// Places the robot: the first location of an empty map, or global localization in a

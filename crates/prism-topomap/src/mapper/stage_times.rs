@@ -51,42 +51,19 @@ impl StageSeconds {
     }
 }
 
-/// One of the update's steps ([`StageSeconds`]'s fields).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(super) enum Step {
-    Grid,
-    ScanOdometry,
-    LocalizationRequest,
-    Stay,
-    AlongEdge,
-    Switch,
-    NewLocation,
-}
-
-impl StageSeconds {
-    fn slot(&mut self, step: Step) -> &mut f64 {
-        match step {
-            Step::Grid => &mut self.grid,
-            Step::ScanOdometry => &mut self.scan_odometry,
-            Step::LocalizationRequest => &mut self.localization_request,
-            Step::Stay => &mut self.stay,
-            Step::AlongEdge => &mut self.along_edge,
-            Step::Switch => &mut self.switch,
-            Step::NewLocation => &mut self.new_location,
-        }
-    }
-}
+/// The field of one step in a [`StageSeconds`].
+pub(super) type Step = fn(&mut StageSeconds) -> &mut f64;
 
 impl Mapper {
-    /// Runs `step` and adds its time, less the localization time that accrued meanwhile, to
-    /// this update's [`StageSeconds`].
+    /// Runs `run` and adds its time, less the localization time that accrued meanwhile, to
+    /// the field `step` of this update's [`StageSeconds`].
     pub(super) fn timed<R>(&mut self, step: Step, run: impl FnOnce(&mut Self) -> R) -> R {
         let started = Instant::now();
         let localization_before = self.localization_time_in_update();
         let result = run(self);
         let localization = self.localization_time_in_update() - localization_before;
         let seconds = (started.elapsed().as_secs_f64() - localization).max(0.0);
-        *self.stage_seconds.slot(step) += seconds;
+        *step(&mut self.stage_seconds) += seconds;
         result
     }
 
