@@ -9,6 +9,7 @@ mod common;
 
 use prism_cli::metrics::{LogMetrics, log_metrics};
 use prism_cli::run_log;
+use prism_topomap::graph::TopoMap;
 use prism_topomap::{Config, Mapper};
 
 /// The figures of mapping a shared CARMEN log with the default configuration.
@@ -23,7 +24,16 @@ fn mapped(name: &str, seed: u64) -> LogMetrics {
     .unwrap();
     let figures = log_metrics(mapper.map(), &record.frames, &record.reference().unwrap());
     eprintln!("{name} seed {seed}: {figures:?}");
+    assert_no_copies(mapper.map());
     figures
+}
+
+/// No location is a copy of another: each was made at its own frame.
+fn assert_no_copies(map: &TopoMap) {
+    let mut frames: Vec<u64> = map.locations().iter().map(|l| l.created_at_frame).collect();
+    frames.sort_unstable();
+    let copies = frames.windows(2).filter(|pair| pair[0] == pair[1]).count();
+    assert_eq!(copies, 0, "{copies} locations made at the frame of another");
 }
 
 /// One connected graph, no false edge, nearly every frame placed, and at least

@@ -1,6 +1,7 @@
 //! Stage 4 of Sec. IV-A: add a location at the robot pose, linked to the previous one and to
 //! the consistently localized ones, or, when the pose was last fixed by a match a frame or
-//! two ago, at that verified frame, linked by its matched pose (`VerifiedFrame`).
+//! two ago, at that verified frame, linked by its matched pose (`VerifiedFrame`), unless that
+//! frame made the current location.
 
 use super::*;
 
@@ -19,7 +20,11 @@ impl Mapper {
         events: &mut Vec<Event>,
     ) {
         if let Some(verified) = self.verified_origin(frame_index) {
-            self.add_location_at_verified(verified, snapshot, frame_index, events);
+            if self.is_current_origin(&verified) {
+                self.restart_at_own_origin(verified, snapshot);
+            } else {
+                self.add_location_at_verified(verified, snapshot, frame_index, events);
+            }
             return;
         }
         let consistent = self.consistent_at_new_location(snapshot);
@@ -188,6 +193,41 @@ impl Mapper {
                 && v.frame_index < frame_index
                 && frame_index - v.frame_index <= MAX_FRAMES_BACK
         })
+    }
+
+    /// True when `verified` is the frame that made the current location (the robot left it
+    /// at the next frame, before any match fixed the pose there again).
+    fn is_current_origin(&self, verified: &VerifiedFrame) -> bool {
+        verified.location_from_base == Pose2::IDENTITY
+            && self
+                .map
+                .location(verified.location)
+                .is_some_and(|l| l.created_at_frame == verified.frame_index)
+    }
+
+    /// Stage 4 when the last verified frame is the current location's own origin: a new
+    /// location there would be a copy of the current one (the same scans at the same pose,
+    /// linked by the identity), so the robot stays, its pose the dead reckoning since the
+    /// origin, and the unverified clock restarts as it does for a new location at a verified
+    /// frame ([`Arrival::NewAtVerifiedFrame`]). The next frame that no match fixes leaves it.
+    fn restart_at_own_origin(&mut self, verified: VerifiedFrame, snapshot: &Snapshot) {
+        let Some(tracking) = self.tracking else {
+            return;
+        };
+        tracing::debug!(
+            "frame {}: staying in {}: the last verified frame is its origin",
+            self.frame_index - 1,
+            tracking.current
+        );
+        self.place_robot(
+            tracking.current,
+            tracking.location_from_base,
+            snapshot.stamp,
+            Arrival::NewAtVerifiedFrame {
+                odometer: verified.odometer,
+                stamp: verified.snapshot.stamp,
+            },
+        );
     }
 
     /// Stage 4 at the last verified frame: the new location is that frame's scan (completed
