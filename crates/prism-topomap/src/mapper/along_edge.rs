@@ -27,20 +27,8 @@ impl Mapper {
             let Some(alignment) = self.match_tracked(&snapshot.grid, neighbour, guess) else {
                 continue;
             };
-            let Some(grid) = self.cache.grid(&self.map, neighbour) else {
-                continue;
-            };
             let handover = distance + margin_for(neighbour) < own_distance;
-            // Leaving a location for one just left is how a robot at the edge of both flips
-            // between them every frame, compounding small match errors: only a handover may
-            // go back.
-            let just_left = self.left_location.is_some_and(|(left, frame)| {
-                left == neighbour && self.frame_index - frame <= NO_RETURN_FRAMES
-            });
-            if !handover
-                && (just_left
-                    || !self.can_enter(&grid, &snapshot.grid, alignment.candidate_from_reference))
-            {
+            if !handover && !self.may_enter_neighbour(snapshot, neighbour, &alignment) {
                 continue;
             }
             self.left_location = Some((tracking.current, self.frame_index));
@@ -68,6 +56,26 @@ impl Mapper {
             return true;
         }
         false
+    }
+
+    /// Whether the robot, matched at `alignment` in `neighbour` that is not nearer than its
+    /// location (no handover), may move there: the scan must fit the neighbour's grid
+    /// ([`Self::can_enter`]), and the neighbour must not be the location just left.
+    /// Leaving a location for one just left is how a robot at the edge of both flips between
+    /// them every frame, compounding small match errors: only a handover may go back.
+    fn may_enter_neighbour(
+        &mut self,
+        snapshot: &Snapshot,
+        neighbour: LocationId,
+        alignment: &Alignment,
+    ) -> bool {
+        let just_left = self.left_location.is_some_and(|(left, frame)| {
+            left == neighbour && self.frame_index - frame <= NO_RETURN_FRAMES
+        });
+        !just_left
+            && self.cache.grid(&self.map, neighbour).is_some_and(|grid| {
+                self.can_enter(&grid, &snapshot.grid, alignment.candidate_from_reference)
+            })
     }
 }
 

@@ -148,6 +148,34 @@ pub fn refuted_by_path(
         .is_some_and(|verdict| matches!(verdict, Verdict::Rejected(_)))
 }
 
+/// The robot's pose in the path's goal as the graph predicts it:
+/// `goal_from_base = (current_from_goal)⁻¹ · current_from_base`, with the covariance of the
+/// edges composed along the path and of the tracked pose (first-order propagation).
+fn path_prediction(path: &GraphPath, robot: &RobotState) -> UncertainPose {
+    let current_from_base = UncertainPose::new(robot.location_from_base, robot.tracked_covariance);
+    let path_pose = UncertainPose::new(path.start_from_goal, path.covariance);
+    path_pose.inverse().compose(&current_from_base)
+}
+
+/// A consistent match fused with the prediction of the short path that it agrees with
+/// ([`judge_path`]): the Kalman update of the prediction by the match,
+/// `x = x_p + K (x_m − x_p)`, `K = P_p (P_p + P_m)⁻¹`, `P = (I − K) P_p`. The two are
+/// independent estimates of the same pose (the path's edges were measured before this
+/// scan), each weighed by its covariance: a match that slides along a corridor, where
+/// its own Hessian is weak, keeps the graph's position along it. The match unchanged
+/// without such a path (or when the fusion is not finite).
+pub fn fused_with_short_path(
+    map: &TopoMap,
+    robot: &RobotState,
+    candidate: LocationId,
+    candidate_from_base: UncertainPose,
+    config: &TopoMapConfig,
+) -> UncertainPose {
+    map.shortest_path(robot.current, candidate, config.max_path_estimate_length)
+        .and_then(|path| path_prediction(&path, robot).fused_with(&candidate_from_base))
+        .unwrap_or(candidate_from_base)
+}
+
 /// How far a pose predicted along a graph path of `path_length` metres may lie from a match
 /// that agrees with it, metres: `path_agreement + path_agreement_per_metre · path_length`
 /// (the edges' errors add up along the path).
@@ -169,9 +197,7 @@ fn judge_path(
     candidate_from_base: UncertainPose,
     config: &TopoMapConfig,
 ) -> Option<Verdict> {
-    let current_from_base = UncertainPose::new(robot.location_from_base, robot.tracked_covariance);
-    let path_pose = UncertainPose::new(path.start_from_goal, path.covariance);
-    let predicted = path_pose.inverse().compose(&current_from_base);
+    let predicted = path_prediction(path, robot);
     let off = predicted.pose.distance_to(&candidate_from_base.pose);
     let turn = predicted.pose.angle_to(&candidate_from_base.pose);
     if path.length <= config.max_path_estimate_length {
@@ -498,6 +524,30 @@ mod tests {
         assert_eq!(
             judge(&map, &robot, 0, matched(10.2, 0.1), &config),
             Verdict::Consistent
+        );
+    }
+
+    #[test]
+    fn a_consistent_match_that_slides_along_a_corridor_keeps_the_paths_position_along_it() {
+        let config = TopoMapConfig::default();
+        // Two 5 m edges known to 0.1 m: the path puts the robot 10 m along x of location 0.
+        let (map, robot) = corridor(2, 0.1, 1f64.to_radians());
+        // A match 0.4 m further along, weak along the corridor (σx 1 m) and firm across it.
+        let slid = UncertainPose::new(
+            Pose2::new(10.4, 0.05, 0.0),
+            Covariance([[1.0, 0.0, 0.0], [0.0, 0.0025, 0.0], [0.0, 0.0, 1e-4]]),
+        );
+        assert_eq!(judge(&map, &robot, 0, slid, &config), Verdict::Consistent);
+        let fused = fused_with_short_path(&map, &robot, 0, slid, &config);
+        assert!((fused.pose.x - 10.0).abs() < 0.05, "{:?}", fused.pose);
+        // Across the corridor the match is the firmer estimate and moves the pose.
+        assert!(fused.pose.y > 0.02, "{:?}", fused.pose);
+        assert!(fused.covariance.0[0][0] < 0.1 * 0.1 * 2.0 + 0.05 * 0.05);
+        // A path longer than `max_path_estimate_length` predicts nothing: the match.
+        let (long, far) = corridor(20, 0.1, 1f64.to_radians());
+        assert_eq!(
+            fused_with_short_path(&long, &far, 0, slid, &config).pose,
+            slid.pose
         );
     }
 

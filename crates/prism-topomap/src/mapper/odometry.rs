@@ -62,6 +62,17 @@ fn weight(prior_variance: f64, measurement_std: f64) -> f64 {
     }
 }
 
+/// The odometry increment moved toward the scan match by the measurement weights:
+/// `x + w_p (x_s − x)`, `y + w_p (y_s − y)`, `θ + w_θ wrap(θ_s − θ)` (the Kalman update of
+/// a position and a heading treated as independent).
+fn blend(increment: Pose2, scan: Pose2, position_weight: f64, heading_weight: f64) -> Pose2 {
+    Pose2::new(
+        increment.x + position_weight * (scan.x - increment.x),
+        increment.y + position_weight * (scan.y - increment.y),
+        increment.theta + heading_weight * crate::pose::wrap_angle(scan.theta - increment.theta),
+    )
+}
+
 /// `base` widened by three standard deviations of the dead-reckoning error after `elapsed`
 /// seconds and `travelled` metres (the end-point bound of [`drift::spread`]). Capped at
 /// [`MAX_TRACKING_JUMP`] and [`MAX_TRACKING_TURN`]; negative or non-finite inputs give `base`
@@ -235,12 +246,7 @@ impl Mapper {
             return;
         }
         let scan = alignment.candidate_from_reference;
-        let fused = Pose2::new(
-            increment.x + position_weight * (scan.x - increment.x),
-            increment.y + position_weight * (scan.y - increment.y),
-            increment.theta
-                + heading_weight * crate::pose::wrap_angle(scan.theta - increment.theta),
-        );
+        let fused = blend(increment, scan, position_weight, heading_weight);
         tracing::trace!(
             "frame {}: scan odometry {scan:?} fused with {increment:?} (weights {position_weight:.2}, {heading_weight:.2})",
             self.frame_index - 1,

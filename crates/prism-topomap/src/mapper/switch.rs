@@ -57,6 +57,7 @@ impl Mapper {
                 Ok(_) => {
                     if self.switch_to_consistent(
                         snapshot,
+                        &robot,
                         tracking,
                         &candidate,
                         candidate_from_base,
@@ -78,12 +79,14 @@ impl Mapper {
     fn switch_to_consistent(
         &mut self,
         snapshot: &Snapshot,
+        robot: &RobotState,
         tracking: Tracking,
         candidate: &LocalizedCandidate,
         candidate_from_base: UncertainPose,
         events: &mut Vec<Event>,
     ) -> bool {
-        let switch = self.consistent_switch(snapshot, tracking, candidate, candidate_from_base);
+        let switch =
+            self.consistent_switch(snapshot, robot, tracking, candidate, candidate_from_base);
         let Some(location_from_base) = switch else {
             self.record(
                 candidate,
@@ -184,11 +187,13 @@ impl Mapper {
 
     /// A switch to a consistent candidate: its pose from a second opinion, or its own when the
     /// other matcher fails but the match has strict wall agreement (the other matcher often
-    /// fails on the little overlap of an opposite-direction revisit). Only a second opinion,
-    /// with a settled tracked pose, adds a shortcut edge. `None`: no switch.
+    /// fails on the little overlap of an opposite-direction revisit), fused with the short
+    /// path's prediction that it agreed with ([`gates::fused_with_short_path`]). Only a
+    /// second opinion, with a settled tracked pose, adds a shortcut edge. `None`: no switch.
     fn consistent_switch(
         &mut self,
         snapshot: &Snapshot,
+        robot: &RobotState,
         tracking: Tracking,
         candidate: &LocalizedCandidate,
         candidate_from_base: UncertainPose,
@@ -211,6 +216,13 @@ impl Mapper {
             None if strict => (candidate_from_base, false),
             None => return None,
         };
+        let candidate_from_base = gates::fused_with_short_path(
+            &self.map,
+            robot,
+            candidate.location,
+            candidate_from_base,
+            &self.config.topomap,
+        );
         let tracked = self.tracked_pose()?;
         let current_from_candidate = tracked.compose(&candidate_from_base.inverse());
         // The edge holds the tracked pose too: one that the last match just turned by more

@@ -85,26 +85,30 @@ impl Mapper {
             Arrival::NewAtVerifiedFrame {
                 odometer,
                 stamp: verified_stamp,
-            } => {
-                self.last_verified = None;
-                self.last_correction_stamp = stamp;
-                self.last_correction_turn = 0.0;
-                self.consumed_localization = self.last_localization.take();
-                // The pose in the new location is the dead reckoning since the verified
-                // frame (its origin), which may be seconds before this one on a keyframe log.
-                let since = drift::Drift {
-                    travelled: self.odometer - odometer,
-                    elapsed: stamp - verified_stamp,
-                };
-                self.last_match = LastMatch {
-                    frame: self.frame_index.saturating_sub(1),
-                    stamp,
-                    odometer,
-                    covariance: drift::covariance(since, &self.config.topomap),
-                    by_features: true,
-                };
-            }
+            } => self.arrive_at_verified_frame(stamp, odometer, verified_stamp),
         }
+    }
+
+    /// [`Arrival::NewAtVerifiedFrame`]: the location's origin is the last verified frame,
+    /// at `odometer` and `verified_stamp`, and the pose in it is the dead reckoning since
+    /// then, which may be seconds on a keyframe log: its covariance is the drift model's
+    /// for that travel and time.
+    fn arrive_at_verified_frame(&mut self, stamp: f64, odometer: f64, verified_stamp: f64) {
+        self.last_verified = None;
+        self.last_correction_stamp = stamp;
+        self.last_correction_turn = 0.0;
+        self.consumed_localization = self.last_localization.take();
+        let since = drift::Drift {
+            travelled: self.odometer - odometer,
+            elapsed: stamp - verified_stamp,
+        };
+        self.last_match = LastMatch {
+            frame: self.frame_index.saturating_sub(1),
+            stamp,
+            odometer,
+            covariance: drift::covariance(since, &self.config.topomap),
+            by_features: true,
+        };
     }
 
     /// The robot is no longer known to be anywhere: it is placed again by global
