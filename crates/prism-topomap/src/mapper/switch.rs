@@ -58,7 +58,6 @@ impl Mapper {
                     if self.switch_to_consistent(
                         snapshot,
                         &robot,
-                        tracking,
                         &candidate,
                         candidate_from_base,
                         events,
@@ -80,13 +79,11 @@ impl Mapper {
         &mut self,
         snapshot: &Snapshot,
         robot: &RobotState,
-        tracking: Tracking,
         candidate: &LocalizedCandidate,
         candidate_from_base: UncertainPose,
         events: &mut Vec<Event>,
     ) -> bool {
-        let switch =
-            self.consistent_switch(snapshot, robot, tracking, candidate, candidate_from_base);
+        let switch = self.consistent_switch(snapshot, robot, candidate, candidate_from_base);
         let Some(location_from_base) = switch else {
             self.record(
                 candidate,
@@ -97,7 +94,7 @@ impl Mapper {
         };
         self.record(candidate, location_from_base.pose, Outcome::Taken);
         events.push(Event::Relocalized {
-            from: tracking.current,
+            from: robot.current,
             to: candidate.location,
         });
         let by_features = candidate.inliers > 0;
@@ -194,7 +191,6 @@ impl Mapper {
         &mut self,
         snapshot: &Snapshot,
         robot: &RobotState,
-        tracking: Tracking,
         candidate: &LocalizedCandidate,
         candidate_from_base: UncertainPose,
     ) -> Option<UncertainPose> {
@@ -236,14 +232,14 @@ impl Mapper {
             && settled
             && self.mode == Mode::Mapping
             && self.link(
-                tracking.current,
+                robot.current,
                 candidate.location,
                 current_from_candidate,
                 EdgeKind::Shortcut,
             );
         tracing::debug!(
             "switched {} → {} by localization (edge added: {linked})",
-            tracking.current,
+            robot.current,
             candidate.location
         );
         Some(candidate_from_base)
