@@ -252,6 +252,11 @@ impl Mapper {
         location_from_base: Pose2,
         outcome: Outcome,
     ) {
+        tracing::trace!(
+            "frame {}: candidate {}: {outcome:?}",
+            self.frame_index - 1,
+            candidate.location
+        );
         self.decisions.push(CandidateDecision {
             candidate: *candidate,
             location_from_base,
