@@ -244,10 +244,12 @@ pub struct TopoMapConfig {
     /// link); longer ones (a loop) by the cycle test with their edges' covariances, metres.
     pub max_path_estimate_length: f64,
     /// A localization match proposes a loop closure on its own with a score of at least this
-    /// (stricter than `scan_matching.score_threshold`, which suffices for links the graph
-    /// confirms) and `loop_strict_agreement`. A feature match below either is weak evidence:
-    /// its loop needs one confirmation more than `loop_confirmations`, each from a later
-    /// frame's global match.
+    /// (at least `scan_matching.score_threshold`; stricter than the along-edge matcher's,
+    /// which suffices for links the graph confirms) and `loop_strict_agreement`. A feature
+    /// match below either is weak evidence: its loop needs one confirmation more than
+    /// `loop_confirmations`, each from a later frame's global match. Chosen, with
+    /// `loop_strict_agreement`, by leaving one building out (`scripts/leave_one_out.sh`,
+    /// `docs/results.md`).
     pub loop_score_threshold: f64,
     /// A localization match proposes a loop closure on its own, or confirms one, with at
     /// least this share of walls within one cell of the location's walls (and
@@ -315,7 +317,7 @@ impl Default for TopoMapConfig {
             path_agreement_angle: 0.2,
             path_agreement_angle_per_metre: 0.01,
             max_path_estimate_length: 20.0,
-            loop_score_threshold: 0.65,
+            loop_score_threshold: 0.6,
             loop_strict_agreement: 0.91,
             loop_max_ambiguity: 0.85,
             loop_confirmations: 1,
