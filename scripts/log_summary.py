@@ -48,7 +48,9 @@ def main():
 
 def print_breakdown(rows):
     """Per log, over its runs: unreused revisit frames by category, the share of revisit
-    frames with a right old location among the candidates, and the false edges by stage."""
+    frames with a right old location among the candidates, and the false edges by stage, with
+    how many of them lie beyond three of their own standard deviations (an overconfident
+    match rather than the uncertainty model's tail)."""
     logs = sorted({name(r) for r in rows})
     categories = sorted({c for r in rows for c in r["diagnosis"]["categories"]})
     print()
@@ -58,15 +60,26 @@ def print_breakdown(rows):
     for log in logs:
         runs = [r["diagnosis"] for r in rows if name(r) == log]
         counts = {c: sum(d["categories"].get(c, 0) for d in runs) for c in categories}
-        stages = {}
+        stages, beyond = {}, {}
         for d in runs:
             for edge in d["false_edges"]:
-                stages[edge["kind"]] = stages.get(edge["kind"], 0) + 1
+                kind = edge["kind"]
+                stages[kind] = stages.get(kind, 0) + 1
+                beyond[kind] = beyond.get(kind, 0) + beyond_three_sigma(edge)
         retrieved = sum(d["retrieved_share"] for d in runs) / len(runs)
         print(f"| {log} | {len(runs)} | {sum(d['revisits'] for d in runs)} | "
               f"{sum(d['not_reused'] for d in runs)} | {retrieved:.2f} | "
               + " | ".join(str(counts[c]) for c in categories)
-              + f" | {', '.join(f'{k} {v}' for k, v in sorted(stages.items())) or '-'} |")
+              + f" | {', '.join(f'{k} {v} ({beyond[k]} beyond 3σ)' for k, v in sorted(stages.items())) or '-'} |")
+
+
+def beyond_three_sigma(edge):
+    """True when a false edge's error exceeds three of its own standard deviations, in
+    translation or in heading (False for runs that do not report them)."""
+    sigma_m, sigma_deg = edge.get("sigma_m"), edge.get("sigma_deg")
+    if not sigma_m or not sigma_deg:
+        return False
+    return edge["error_m"] > 3 * sigma_m or edge["error_deg"] > 3 * sigma_deg
 
 
 if __name__ == "__main__":

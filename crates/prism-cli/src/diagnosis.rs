@@ -91,6 +91,12 @@ pub struct FalseEdge {
     pub error_m: f64,
     /// Heading error, degrees.
     pub error_deg: f64,
+    /// The edge's own standard deviations (its covariance's largest translation one, metres,
+    /// and its heading one, degrees): an error of a few of them is the uncertainty model's
+    /// honest tail, one of many an overconfident match.
+    pub sigma_m: f64,
+    /// Heading standard deviation of the edge, degrees.
+    pub sigma_deg: f64,
     /// The match it was taken from, when stage 3 took it: score, strict agreement,
     /// inliers, ambiguity.
     pub scores: Option<[f64; 4]>,
@@ -237,13 +243,14 @@ fn false_edges(
 ) -> Vec<FalseEdge> {
     let mut found = Vec::new();
     for origin in origins {
-        let (Some(u), Some(v), Some(stored)) = (
+        let (Some(u), Some(v), Some(edge)) = (
             map.location(origin.u),
             map.location(origin.v),
-            map.edge(origin.u, origin.v),
+            map.uncertain_edge(origin.u, origin.v),
         ) else {
             continue;
         };
+        let stored = edge.pose;
         let truth =
             reference[u.created_at_frame as usize].between(&reference[v.created_at_frame as usize]);
         let (error_m, error_deg) = (
@@ -270,8 +277,54 @@ fn false_edges(
             frame: origin.frame,
             error_m,
             error_deg,
+            sigma_m: edge.covariance.position_std_max(),
+            sigma_deg: edge.covariance.heading_std().to_degrees(),
             scores,
         });
     }
     found
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::metrics::tests::location_at;
+    use prism_topomap::mapper::EdgeKind;
+    use prism_topomap::uncertainty::{Covariance, UncertainPose};
+
+    #[test]
+    fn a_false_edge_reports_its_error_and_its_own_standard_deviations() {
+        let mut map = TopoMap::new();
+        let ids: Vec<_> = (0..3).map(|f| map.add_location(location_at(f))).collect();
+        let reference = [
+            Pose2::IDENTITY,
+            Pose2::new(2.0, 0.0, 0.0),
+            Pose2::new(4.0, 0.0, 0.0),
+        ];
+        // 0–1 is 12° off at a heading σ of 4°; 1–2 is right.
+        let turned = UncertainPose::new(
+            Pose2::new(2.0, 0.0, 12f64.to_radians()),
+            Covariance::diagonal(0.1, 0.2, 4f64.to_radians()),
+        );
+        let right = UncertainPose::new(
+            Pose2::new(2.0, 0.05, 0.0),
+            Covariance::diagonal(0.1, 0.1, 0.02),
+        );
+        assert!(map.add_uncertain_edge(ids[0], ids[1], turned));
+        assert!(map.add_uncertain_edge(ids[1], ids[2], right));
+        let origin = |u, v| EdgeOrigin {
+            u,
+            v,
+            kind: EdgeKind::Odometry,
+            frame: v as u64,
+        };
+        let origins = [origin(ids[0], ids[1]), origin(ids[1], ids[2])];
+        let found = false_edges(&map, &origins, &[], &reference);
+        assert_eq!(found.len(), 1);
+        let edge = &found[0];
+        assert_eq!((edge.u, edge.v, edge.kind.as_str()), (0, 1, "Odometry"));
+        assert!((edge.error_deg - 12.0).abs() < 1e-9 && edge.error_m < 1e-9);
+        assert!((edge.sigma_deg - 4.0).abs() < 1e-9);
+        assert!((edge.sigma_m - 0.2).abs() < 1e-9);
+    }
 }

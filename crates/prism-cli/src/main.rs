@@ -998,13 +998,15 @@ fn eval_log(config: Config, args: &LogArgs, json: bool, diagnose: bool) -> Resul
     );
     for edge in &diagnosis.false_edges {
         tracing::info!(
-            "false edge {}-{} ({}, frame {}): {:.2} m, {:.1}°",
+            "false edge {}-{} ({}, frame {}): {:.2} m, {:.1}° (its own σ {:.2} m, {:.1}°)",
             edge.u,
             edge.v,
             edge.kind,
             edge.frame,
             edge.error_m,
-            edge.error_deg
+            edge.error_deg,
+            edge.sigma_m,
+            edge.sigma_deg
         );
     }
     let stats = mapper.stats();

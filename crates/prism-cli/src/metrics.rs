@@ -210,12 +210,13 @@ fn median(values: &mut [f64]) -> f64 {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use prism_topomap::graph::Location;
     use prism_topomap::grid::{GridGeometry, LocalGrid, PackedGrid};
 
-    fn location_at(frame: u64) -> Location {
+    /// An empty location made at `frame`, for tests that need the graph only.
+    pub(crate) fn location_at(frame: u64) -> Location {
         Location {
             grid: PackedGrid::pack(&LocalGrid::unknown(GridGeometry::new(0.1, 1.0))),
             descriptor: vec![0.0; 4],
