@@ -301,6 +301,7 @@ impl Mapper {
             None => self.global_match_within(grid, location, guess, jump)?,
         };
         let alignment = self.searched_over_heading(grid, location, guess, jump, alignment);
+        self.trace_basin(grid, location, &alignment);
         if !self.tracking_predicts(location, &alignment) {
             tracing::debug!(
                 "frame {}: correction in {location} by {:?} refused: the tracked pose does not predict it",
@@ -327,6 +328,39 @@ impl Mapper {
             strict_agreement: at_guess.strict_agreement,
             ..alignment
         })
+    }
+
+    /// At `-vvv`, the likelihood profile of the tracked pose's fit over the window around it
+    /// ([`crate::matching::basin`]): how wide its basin is and whether a pose nearby explains
+    /// the walls better (the offset, and the gain `Δℓ` in log-likelihood; `2Δℓ > χ²₃(0.99)`
+    /// refutes the fit as the most likely pose of its neighbourhood). Diagnostic only: the
+    /// fit is used as it is (`docs/experiments.md`, session 37, measures the profile as an
+    /// acceptance test and as the fit's covariance).
+    fn trace_basin(&mut self, grid: &LocalGrid, location: LocationId, alignment: &Alignment) {
+        if !tracing::enabled!(tracing::Level::TRACE) {
+            return;
+        }
+        let Some(location_grid) = self.cache.grid(&self.map, location) else {
+            return;
+        };
+        let fit = alignment.candidate_from_reference;
+        let Some(profile) = crate::matching::basin::basin_profile(grid, &location_grid, fit) else {
+            return;
+        };
+        tracing::trace!(
+            "frame {}: basin of the fit in {location} at {fit:?} ({} inliers): σ {:.3} m, {:.3} rad; best offset {:?} (+{:.1}){}",
+            self.frame_index - 1,
+            alignment.inliers,
+            profile.covariance.position_std_max(),
+            profile.covariance.heading_std(),
+            profile.best_offset,
+            profile.best_gain,
+            if profile.best_on_edge {
+                " on the window's edge"
+            } else {
+                ""
+            }
+        );
     }
 
     /// The match of the tracked pose swept over its heading when the dead reckoning may have

@@ -13,6 +13,7 @@
 //! corners with spatially gated matching for moving along an edge, where the reference grid is
 //! first warped by the odometry guess and only a small correction remains.
 
+pub mod basin;
 pub mod bit_rows;
 pub mod brief;
 pub mod consensus;
