@@ -240,15 +240,20 @@ mod tests {
         grid
     }
 
-    #[test]
-    fn a_closed_room_has_one_narrow_basin() {
-        let box_room = room(&[
+    /// A 6 m × 4 m room with a wall stub that breaks its symmetry.
+    fn box_room() -> LocalGrid {
+        room(&[
             ([-3.0, -2.0], [3.0, -2.0]),
             ([3.0, -2.0], [3.0, 2.0]),
             ([3.0, 2.0], [-3.0, 2.0]),
             ([-3.0, 2.0], [-3.0, -2.0]),
             ([1.0, -2.0], [1.0, -1.0]),
-        ]);
+        ])
+    }
+
+    #[test]
+    fn a_closed_room_has_one_narrow_basin() {
+        let box_room = box_room();
         let profile = basin_profile(&box_room, &box_room, Pose2::IDENTITY).unwrap();
         assert!(profile.best_gain.abs() < 1e-9, "{profile:?}");
         assert!(profile.covariance.position_std_max() < 0.05, "{profile:?}");
@@ -269,13 +274,7 @@ mod tests {
 
     #[test]
     fn a_fit_in_the_wrong_basin_is_widened_towards_the_right_one() {
-        let box_room = room(&[
-            ([-3.0, -2.0], [3.0, -2.0]),
-            ([3.0, -2.0], [3.0, 2.0]),
-            ([3.0, 2.0], [-3.0, 2.0]),
-            ([-3.0, 2.0], [-3.0, -2.0]),
-            ([1.0, -2.0], [1.0, -1.0]),
-        ]);
+        let box_room = box_room();
         // The fit is turned 0.2 rad from the truth.
         let fit = Pose2::new(0.0, 0.0, 0.2);
         let profile = basin_profile(&box_room, &box_room, fit).unwrap();
