@@ -102,7 +102,9 @@ impl WallCost {
     fn add_block(&self, row: i64, col: i64, sums: &mut [u16]) {
         let steps = TRANSLATION_STEPS;
         let side = (2 * steps + 1) as usize;
-        let (r, c) = (row - self.origin.0 - steps, col - self.origin.1 - steps);
+        // Saturating: a pose far outside the grid (or not finite, whose cells saturate) is far.
+        let r = row.saturating_sub(self.origin.0 + steps);
+        let c = col.saturating_sub(self.origin.1 + steps);
         let inside = r >= 0
             && c >= 0
             && (r as usize + side) <= self.height
@@ -184,7 +186,8 @@ fn offset(index: usize, side: usize, resolution: f64) -> [f64; 3] {
 fn moments(log_likelihood: &[f64], side: usize, resolution: f64) -> BasinProfile {
     let centre_index = log_likelihood.len() / 2;
     let (best_index, best) = log_likelihood.iter().copied().enumerate().fold(
-        (centre_index, f64::NEG_INFINITY),
+        // Ties keep the fit itself.
+        (centre_index, log_likelihood[centre_index]),
         |(bi, b), (i, l)| {
             if l > b { (i, l) } else { (bi, b) }
         },
@@ -296,5 +299,14 @@ mod tests {
         // Points of a walled reference scored against an empty grid: every offset far.
         let profile = basin_profile(&walls, &empty, Pose2::IDENTITY).unwrap();
         assert_eq!(profile.best_gain, 0.0);
+        // A pose that is not finite, or far outside the grid, scores far: no panic.
+        for pose in [
+            Pose2::new(f64::NAN, 0.0, 0.0),
+            Pose2::new(1e300, -1e300, 0.0),
+        ] {
+            let profile = basin_profile(&walls, &walls, pose).unwrap();
+            assert_eq!(profile.best_gain, 0.0, "{profile:?}");
+            assert_eq!(profile.best_offset, [0.0; 3], "{profile:?}");
+        }
     }
 }
