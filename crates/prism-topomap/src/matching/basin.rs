@@ -155,12 +155,13 @@ pub fn basin_profile(
     let weight = stride as f64 / WALL_CORRELATION_CELLS;
     let side = (2 * TRANSLATION_STEPS + 1) as usize;
     let mut log_likelihood = Vec::with_capacity((2 * HEADING_STEPS + 1) as usize * side * side);
+    let mut sums = vec![0u16; side * side];
     for k in -HEADING_STEPS..=HEADING_STEPS {
         let turned = Pose2 {
             theta: candidate_from_reference.theta + k as f64 * HEADING_STEP,
             ..candidate_from_reference
         };
-        let mut sums = vec![0u16; side * side];
+        sums.fill(0);
         for point in &points {
             let [row, col] = geometry.cell_coordinates(turned.transform_point(*point));
             field.add_block(row.floor() as i64, col.floor() as i64, &mut sums);
@@ -170,10 +171,16 @@ pub fn basin_profile(
     Some(moments(&log_likelihood, side, geometry.resolution))
 }
 
-/// The offset `(δx, δy, δθ)` of window entry `index` (heading-major, then x, then y).
-fn offset(index: usize, side: usize, resolution: f64) -> [f64; 3] {
+/// The heading, x and y steps `(k, i, j)` of window entry `index` (heading-major, then x,
+/// then y), each counted from the window's first.
+fn steps(index: usize, side: usize) -> [usize; 3] {
     let (k, rest) = (index / (side * side), index % (side * side));
-    let (i, j) = (rest / side, rest % side);
+    [k, rest / side, rest % side]
+}
+
+/// The offset `(δx, δy, δθ)` of window entry `index`.
+fn offset(index: usize, side: usize, resolution: f64) -> [f64; 3] {
+    let [k, i, j] = steps(index, side);
     let centre = TRANSLATION_STEPS as f64;
     [
         (i as f64 - centre) * resolution,
@@ -209,16 +216,13 @@ fn moments(log_likelihood: &[f64], side: usize, resolution: f64) -> BasinProfile
             *value /= total;
         }
     }
-    let best_offset = offset(best_index, side, resolution);
-    let translation_edge = TRANSLATION_STEPS as f64 * resolution - 1e-9;
-    let heading_edge = HEADING_STEPS as f64 * HEADING_STEP - 1e-9;
+    let [k, i, j] = steps(best_index, side);
+    let headings = (2 * HEADING_STEPS) as usize;
     BasinProfile {
         covariance: Covariance(second),
-        best_offset,
+        best_offset: offset(best_index, side, resolution),
         best_gain: best - log_likelihood[centre_index],
-        best_on_edge: best_offset[0].abs() >= translation_edge
-            || best_offset[1].abs() >= translation_edge
-            || best_offset[2].abs() >= heading_edge,
+        best_on_edge: k == 0 || k == headings || [i, j].iter().any(|&s| s == 0 || s == side - 1),
     }
 }
 
