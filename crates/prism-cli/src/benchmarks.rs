@@ -6,7 +6,9 @@ use crate::run_log::OdometrySource;
 use anyhow::{Context, Result};
 use prism_eval::matching::{self, MethodResult};
 use prism_eval::place_recognition::{self, PlaceRecognitionResult};
-use prism_eval::place_recognition_logs::{self, LogPlaceRecognition, Retrieval};
+use prism_eval::place_recognition_logs::{
+    self, Fusion, LogPlaceRecognition, LogQueries, Placement, Retrieval,
+};
 use prism_io::LogKind;
 use prism_sim::world::procedural::{ProceduralConfig, generate};
 use prism_sim::{SimConfig, Simulation, Tour};
@@ -57,11 +59,30 @@ const VERIFIED_VOTES: usize = 25;
 /// configured descriptor and for ORB feature votes (`place_recognition.vote_distance`), alone
 /// and with their best [`VERIFIED_VOTES`] frames re-ranked by geometric support: one
 /// row per log and retrieval, and the pooled figures of each (every query of every log);
-/// `fusion_path` > 0 describes each frame fused with the scans of that many metres before it
-/// (large odometry noise, seed 0).
-pub fn place_logs_table(config: &Config, logs: &[PathBuf], fusion_path: f64) -> Result<String> {
+/// `fusion_path` > 0 describes each frame fused with the scans of that many metres before it,
+/// placed by scan odometry (the along-edge matcher) or, with `by_odometry`, by the odometry
+/// alone (large odometry noise, seed 0).
+pub fn place_logs_table(
+    config: &Config,
+    logs: &[PathBuf],
+    fusion_path: f64,
+    by_odometry: bool,
+) -> Result<String> {
     let recognizer = prism_topomap::place::recognizer(config);
     let matcher = prism_topomap::matching::ScanMatcher::new(config.scan_matching.clone());
+    let edge_matcher =
+        prism_topomap::matching::ScanMatcher::new(config.scan_matching_along_edge.clone());
+    let fusion = Fusion {
+        path: fusion_path,
+        placement: if by_odometry {
+            Placement::Odometry
+        } else {
+            Placement::ScanOdometry {
+                grid: &config.grid,
+                matcher: &edge_matcher,
+            }
+        },
+    };
     let retrievals = [
         Retrieval::Descriptor(recognizer.as_ref()),
         Retrieval::Votes {
@@ -91,10 +112,17 @@ pub fn place_logs_table(config: &Config, logs: &[PathBuf], fusion_path: f64) -> 
         let name = log
             .file_name()
             .map_or_else(String::new, |n| n.to_string_lossy().to_string());
+        let started = std::time::Instant::now();
+        let queries = LogQueries::new(loaded.in_memory(), &fusion);
+        if fusion_path > 0.0 {
+            eprintln!(
+                "place recognition on {name}: the scans of the last {fusion_path} m fused, {:.1} s",
+                started.elapsed().as_secs_f64()
+            );
+        }
         for (retrieval, pooled) in retrievals.iter().zip(&mut pooled) {
             let started = std::time::Instant::now();
-            let result =
-                place_recognition_logs::evaluate_log(loaded.in_memory(), retrieval, fusion_path);
+            let result = place_recognition_logs::evaluate_log(&queries, retrieval);
             eprintln!(
                 "place recognition on {name}, {}: {} queries, {:.1} s",
                 retrieval.name(),

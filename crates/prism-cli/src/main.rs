@@ -287,6 +287,10 @@ enum Command {
         /// travel before it (0: the frame's own scan, as the mapper does).
         #[arg(long, default_value_t = 0.0)]
         fusion_path: f64,
+        /// `place-logs`: place the fused scans by the log's odometry alone instead of by scan
+        /// odometry (each scan matched against the previous one along the odometry step).
+        #[arg(long)]
+        fusion_by_odometry: bool,
         /// `scaling`: where to draw the plot.
         #[arg(long, default_value = "scaling.png")]
         plot: PathBuf,
@@ -504,6 +508,7 @@ fn run(cli: Cli) -> Result<()> {
             export,
             logs,
             fusion_path,
+            fusion_by_odometry,
             plot,
             weights,
         } => {
@@ -526,7 +531,12 @@ fn run(cli: Cli) -> Result<()> {
                     };
                     println!(
                         "{}",
-                        benchmarks::place_logs_table(&config, &logs, fusion_path)?
+                        benchmarks::place_logs_table(
+                            &config,
+                            &logs,
+                            fusion_path,
+                            fusion_by_odometry
+                        )?
                     );
                     Ok(())
                 }

@@ -1,16 +1,20 @@
 //! Place recognition frame to frame on real laser scans (the Intel excerpt, large odometry
 //! noise), by the protocol of `bench place-logs`: the ORB feature votes find the old place
 //! among their first five frames far more often than a random pick does, and more often than
-//! the descriptor; re-ranked by their geometric support, they put it first more often.
+//! the descriptor; re-ranked by their geometric support, they put it first more often. The
+//! scan odometry that places the scans fused into a frame's description follows the
+//! reference better than the noisy odometry.
 
 mod common;
 
 use prism_cli::run_log::{self, OdometrySource};
-use prism_eval::place_recognition_logs::{Retrieval, evaluate_log};
+use prism_eval::place_recognition_logs::{
+    Fusion, LogQueries, Placement, Retrieval, evaluate_log, scan_odometry,
+};
 use prism_io::LogKind;
-use prism_topomap::Config;
 use prism_topomap::matching::ScanMatcher;
 use prism_topomap::odometry_noise::NoiseLevel;
+use prism_topomap::{Config, Pose2};
 
 #[test]
 fn feature_votes_find_old_places_in_real_scans() {
@@ -28,23 +32,23 @@ fn feature_votes_find_old_places_in_real_scans() {
         max_distance: config.place_recognition.vote_distance,
         verified: 0,
     };
-    let voted = evaluate_log(log.in_memory(), &votes, 0.0);
+    let one_scan = Fusion {
+        path: 0.0,
+        placement: Placement::Odometry,
+    };
+    let queries = LogQueries::new(log.in_memory(), &one_scan);
+    let voted = evaluate_log(&queries, &votes);
     let verified = evaluate_log(
-        log.in_memory(),
+        &queries,
         &Retrieval::Votes {
             grid: &config.grid,
             matcher: &matcher,
             max_distance: config.place_recognition.vote_distance,
             verified: 25,
         },
-        0.0,
     );
     let recognizer = prism_topomap::place::recognizer(&config);
-    let described = evaluate_log(
-        log.in_memory(),
-        &Retrieval::Descriptor(recognizer.as_ref()),
-        0.0,
-    );
+    let described = evaluate_log(&queries, &Retrieval::Descriptor(recognizer.as_ref()));
     assert!(voted.queries > 100, "{} revisit queries", voted.queries);
     assert_eq!(voted.queries, described.queries);
     let (ar5, chance) = (voted.recall[1], voted.random_recall[1]);
@@ -64,5 +68,56 @@ fn feature_votes_find_old_places_in_real_scans() {
     assert!(
         verified_ar1 >= ar1 + 0.02,
         "AR@1: votes {ar1:.3}, verified {verified_ar1:.3}"
+    );
+}
+
+/// Scan odometry places the fused scans better than the noisy odometry does: the pose of each
+/// frame seen from the frame [`FUSED_TRAVEL`] metres of travel before it (what fusing that
+/// stretch of scans relies on) is nearer the reference's, in position and in heading.
+#[test]
+fn scan_odometry_places_fused_scans_closer_to_the_reference_than_noisy_odometry() {
+    const FUSED_TRAVEL: f64 = 5.0;
+    let config = Config::default();
+    let source = OdometrySource {
+        kind: LogKind::Corrected,
+        noise: NoiseLevel::Large,
+        seed: 0,
+    };
+    let log = run_log::load(&common::intel_excerpt(), source, &config.clock).unwrap();
+    let frames: Vec<&prism_topomap::Frame> = log.in_memory().iter().collect();
+    let truth: Vec<Pose2> = frames.iter().map(|f| f.truth.unwrap()).collect();
+    let matcher = ScanMatcher::new(config.scan_matching_along_edge.clone());
+    let corrected = scan_odometry(&frames, &config.grid, &matcher);
+    let odometry: Vec<Pose2> = frames.iter().map(|f| f.odom_from_base).collect();
+    let mut travelled = vec![0.0; frames.len()];
+    for k in 1..frames.len() {
+        travelled[k] = travelled[k - 1] + truth[k - 1].distance_to(&truth[k]);
+    }
+    let stretch_errors = |poses: &[Pose2]| {
+        let (mut position, mut heading, mut stretches) = (0.0, 0.0, 0usize);
+        for k in 0..frames.len() {
+            let Some(j) = (0..k)
+                .rev()
+                .find(|j| travelled[k] - travelled[*j] >= FUSED_TRAVEL)
+            else {
+                continue;
+            };
+            let reference = truth[j].between(&truth[k]);
+            let estimate = poses[j].between(&poses[k]);
+            position += estimate.distance_to(&reference);
+            heading += estimate.angle_to(&reference);
+            stretches += 1;
+        }
+        assert!(stretches > 100, "{stretches} stretches of {FUSED_TRAVEL} m");
+        (position / stretches as f64, heading / stretches as f64)
+    };
+    let (odometry_position, odometry_heading) = stretch_errors(&odometry);
+    let (scan_position, scan_heading) = stretch_errors(&corrected);
+    assert!(
+        scan_position < odometry_position && scan_heading < odometry_heading,
+        "mean error over {FUSED_TRAVEL} m: odometry {odometry_position:.3} m, {:.2}°; scan \
+         odometry {scan_position:.3} m, {:.2}°",
+        odometry_heading.to_degrees(),
+        scan_heading.to_degrees()
     );
 }

@@ -7,6 +7,9 @@
 //! database, the floor a descriptor has to beat) and the share of queries that face more
 //! than 90° away from every matching frame (which one 180° scan cannot match).
 //!
+//! A frame may be described by its scan alone or fused with the scans of the last metres
+//! ([`Fusion`]), placed by the odometry or by scan odometry ([`Placement`]).
+//!
 //! Two retrievals are measured ([`Retrieval`]): a descriptor ranked by L2 distance (what the
 //! mapper's flat index does) and the votes of ORB features over every database frame
 //! ([`VoteIndex`], what the mapper's `feature_votes` does over its locations), optionally
@@ -86,40 +89,84 @@ impl Retrieval<'_> {
     }
 }
 
-/// Runs the protocol over `frames` (which need reference poses; frames without one are
-/// skipped) with `retrieval`. With `fusion_path` > 0 each frame is described by its scan
-/// fused with the scans of the last `fusion_path` metres of odometry travel, placed by the
-/// frames' odometry ([`fused_returns`]), as a mapper sees a place after driving into it.
-pub fn evaluate_log(
-    frames: &[Frame],
-    retrieval: &Retrieval,
-    fusion_path: f64,
-) -> LogPlaceRecognition {
-    let frames: Vec<(&Frame, Pose2)> = frames
-        .iter()
-        .filter_map(|frame| frame.truth.map(|truth| (frame, truth)))
-        .collect();
-    let mut odometer = vec![0.0; frames.len()];
-    for k in 1..frames.len() {
-        odometer[k] = odometer[k - 1]
-            + frames[k - 1]
-                .0
-                .odom_from_base
-                .distance_to(&frames[k].0.odom_from_base);
-    }
-    let inputs: Vec<Cow<RangeData>> = (0..frames.len())
-        .map(|k| {
-            if fusion_path <= 0.0 {
-                return Cow::Borrowed(&frames[k].0.range);
+/// What a frame is described by: its own scan, or its scan fused with the scans of the last
+/// `path` metres of travel, placed in the frame by `placement`.
+#[derive(Clone, Copy)]
+pub struct Fusion<'a> {
+    /// Travel whose scans are fused, metres (0: the frame's own scan).
+    pub path: f64,
+    /// How the earlier scans are placed.
+    pub placement: Placement<'a>,
+}
+
+/// Where the scans fused into a frame's description are placed.
+#[derive(Clone, Copy)]
+pub enum Placement<'a> {
+    /// By the log's (noisy) odometry.
+    Odometry,
+    /// By scan odometry: each frame's grid (built with `grid`) matched against the previous
+    /// frame's along the odometry increment by `matcher` ([`scan_odometry`]), as a mapper
+    /// places the scans it fuses into a location.
+    ScanOdometry {
+        /// The grid a frame's returns are cast into.
+        grid: &'a GridConfig,
+        /// The matcher along the increment.
+        matcher: &'a ScanMatcher,
+    },
+}
+
+/// A log's frames with reference poses and what each is described by, built once and
+/// measured with every [`Retrieval`] ([`evaluate_log`]).
+pub struct LogQueries<'a> {
+    frames: Vec<(&'a Frame, Pose2)>,
+    inputs: Vec<Cow<'a, RangeData>>,
+}
+
+impl<'a> LogQueries<'a> {
+    /// The frames of `frames` that have a reference pose (the others are skipped), each
+    /// described as `fusion` says.
+    pub fn new(frames: &'a [Frame], fusion: &Fusion) -> Self {
+        let frames: Vec<(&Frame, Pose2)> = frames
+            .iter()
+            .filter_map(|frame| frame.truth.map(|truth| (frame, truth)))
+            .collect();
+        if fusion.path <= 0.0 {
+            let inputs = frames
+                .iter()
+                .map(|(f, _)| Cow::Borrowed(&f.range))
+                .collect();
+            return Self { frames, inputs };
+        }
+        let odom_from_base: Vec<Pose2> = match fusion.placement {
+            Placement::Odometry => frames.iter().map(|(f, _)| f.odom_from_base).collect(),
+            Placement::ScanOdometry { grid, matcher } => {
+                let ranges: Vec<&Frame> = frames.iter().map(|(f, _)| *f).collect();
+                scan_odometry(&ranges, grid, matcher)
             }
-            let first = (0..=k)
-                .find(|j| odometer[k] - odometer[*j] <= fusion_path)
-                .unwrap_or(k);
-            let recent: Vec<&Frame> = frames[first..=k].iter().map(|(f, _)| *f).collect();
-            Cow::Owned(fused_returns(&recent))
-        })
-        .collect();
-    let mut ranker = Ranker::new(retrieval, &inputs, &frames);
+        };
+        let mut odometer = vec![0.0; frames.len()];
+        for k in 1..frames.len() {
+            odometer[k] = odometer[k - 1] + odom_from_base[k - 1].distance_to(&odom_from_base[k]);
+        }
+        let inputs = (0..frames.len())
+            .map(|k| {
+                let first = (0..=k)
+                    .find(|j| odometer[k] - odometer[*j] <= fusion.path)
+                    .unwrap_or(k);
+                let recent: Vec<(&RangeData, Pose2)> = (first..=k)
+                    .map(|j| (&frames[j].0.range, odom_from_base[j]))
+                    .collect();
+                Cow::Owned(fused_returns(&recent))
+            })
+            .collect();
+        Self { frames, inputs }
+    }
+}
+
+/// Runs the protocol over `queries` with `retrieval`.
+pub fn evaluate_log(queries: &LogQueries, retrieval: &Retrieval) -> LogPlaceRecognition {
+    let frames = &queries.frames;
+    let mut ranker = Ranker::new(retrieval, &queries.inputs, frames);
     let mut path = vec![0.0; frames.len()];
     for k in 1..frames.len() {
         path[k] = path[k - 1] + frames[k].1.distance_to(&frames[k - 1].1);
@@ -157,16 +204,43 @@ pub fn evaluate_log(
     }
 }
 
-/// The returns of `recent` frames (the last is the current one) in the current frame, by
-/// odometry, as a point cloud at height 0.
-pub fn fused_returns(recent: &[&Frame]) -> RangeData {
+/// The odometry poses of `frames` corrected by scan odometry: frame `k`'s grid is matched
+/// against frame `k − 1`'s starting from the odometry increment
+/// `u = (odom_from_base[k−1])⁻¹ odom_from_base[k]`, and the pose chains the matched increment,
+/// `pose[k] = pose[k−1] · û`, or `u` itself where the match fails (within the matcher's jump
+/// thresholds of `u`, so a failed or wild match never replaces the odometry by worse).
+pub fn scan_odometry(frames: &[&Frame], grid: &GridConfig, matcher: &ScanMatcher) -> Vec<Pose2> {
+    let mut poses: Vec<Pose2> = Vec::with_capacity(frames.len());
+    let mut previous: Option<(LocalGrid, Features)> = None;
+    for (k, frame) in frames.iter().enumerate() {
+        let current = LocalGrid::from_range(&frame.range, grid);
+        let pose = match &previous {
+            Some((previous_grid, previous_features)) => {
+                let increment = frames[k - 1].odom_from_base.between(&frame.odom_from_base);
+                let matched = matcher
+                    .align_with_guess(&current, previous_grid, previous_features, increment)
+                    .map_or(increment, |alignment| alignment.candidate_from_reference);
+                poses[k - 1] * matched
+            }
+            None => frame.odom_from_base,
+        };
+        poses.push(pose);
+        let features = matcher.features(&current);
+        previous = Some((current, features));
+    }
+    poses
+}
+
+/// The returns of `recent` scans, each with its `odom_from_base` pose (the last is the current
+/// frame), in the current frame, as a point cloud at height 0.
+pub fn fused_returns(recent: &[(&RangeData, Pose2)]) -> RangeData {
     let mut cloud = PointCloud::default();
-    let Some(current) = recent.last() else {
+    let Some((_, odom_from_current)) = recent.last() else {
         return RangeData::Cloud(cloud);
     };
-    for frame in recent {
-        let current_from_frame = current.odom_from_base.between(&frame.odom_from_base);
-        let RangeData::Scan(scan) = &frame.range else {
+    for (range, odom_from_frame) in recent {
+        let current_from_frame = odom_from_current.between(odom_from_frame);
+        let RangeData::Scan(scan) = range else {
             continue;
         };
         for (index, range) in scan.ranges.iter().enumerate() {
