@@ -16,15 +16,20 @@ use prism_topomap::matching::ScanMatcher;
 use prism_topomap::odometry_noise::NoiseLevel;
 use prism_topomap::{Config, Pose2};
 
-#[test]
-fn feature_votes_find_old_places_in_real_scans() {
-    let config = Config::default();
+/// The Intel excerpt with large odometry noise synthesized from its reference poses (seed 0).
+fn intel_excerpt_with_large_noise(config: &Config) -> run_log::LoadedLog {
     let source = OdometrySource {
         kind: LogKind::Corrected,
         noise: NoiseLevel::Large,
         seed: 0,
     };
-    let log = run_log::load(&common::intel_excerpt(), source, &config.clock).unwrap();
+    run_log::load(&common::intel_excerpt(), source, &config.clock).unwrap()
+}
+
+#[test]
+fn feature_votes_find_old_places_in_real_scans() {
+    let config = Config::default();
+    let log = intel_excerpt_with_large_noise(&config);
     let matcher = ScanMatcher::new(config.scan_matching.clone());
     let votes = Retrieval::Votes {
         grid: &config.grid,
@@ -78,12 +83,7 @@ fn feature_votes_find_old_places_in_real_scans() {
 fn scan_odometry_places_fused_scans_closer_to_the_reference_than_noisy_odometry() {
     const FUSED_TRAVEL: f64 = 5.0;
     let config = Config::default();
-    let source = OdometrySource {
-        kind: LogKind::Corrected,
-        noise: NoiseLevel::Large,
-        seed: 0,
-    };
-    let log = run_log::load(&common::intel_excerpt(), source, &config.clock).unwrap();
+    let log = intel_excerpt_with_large_noise(&config);
     let frames: Vec<&prism_topomap::Frame> = log.in_memory().iter().collect();
     let truth: Vec<Pose2> = frames.iter().map(|f| f.truth.unwrap()).collect();
     let matcher = ScanMatcher::new(config.scan_matching_along_edge.clone());

@@ -207,8 +207,11 @@ pub fn evaluate_log(queries: &LogQueries, retrieval: &Retrieval) -> LogPlaceReco
 /// The odometry poses of `frames` corrected by scan odometry: frame `k`'s grid is matched
 /// against frame `k − 1`'s starting from the odometry increment
 /// `u = (odom_from_base[k−1])⁻¹ odom_from_base[k]`, and the pose chains the matched increment,
-/// `pose[k] = pose[k−1] · û`, or `u` itself where the match fails (within the matcher's jump
-/// thresholds of `u`, so a failed or wild match never replaces the odometry by worse).
+/// `pose[k] = pose[k−1] · û`, or `u` itself where the match fails (a match farther from `u`
+/// than the matcher's jump thresholds fails too). Unlike the mapper's scan odometry, `û` is
+/// not blended with `u`: per step the match is less precise in position than a good odometry
+/// but far more in heading, and over the few metres that a description fuses the heading
+/// dominates.
 pub fn scan_odometry(frames: &[&Frame], grid: &GridConfig, matcher: &ScanMatcher) -> Vec<Pose2> {
     let mut poses: Vec<Pose2> = Vec::with_capacity(frames.len());
     let mut previous: Option<(LocalGrid, Features)> = None;
