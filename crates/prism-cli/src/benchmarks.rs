@@ -61,12 +61,14 @@ const VERIFIED_VOTES: usize = 25;
 /// row per log and retrieval, and the pooled figures of each (every query of every log);
 /// `fusion_path` > 0 describes each frame fused with the scans of that many metres before it,
 /// placed by scan odometry (the along-edge matcher) or, with `by_odometry`, by the odometry
-/// alone (large odometry noise, seed 0).
+/// alone (large odometry noise, seed 0). With `queries_csv`, each query's outcome is written
+/// there too ([`query_outcome_rows`]).
 pub fn place_logs_table(
     config: &Config,
     logs: &[PathBuf],
     fusion_path: f64,
     by_odometry: bool,
+    queries_csv: Option<&Path>,
 ) -> Result<String> {
     let recognizer = prism_topomap::place::recognizer(config);
     let matcher = prism_topomap::matching::ScanMatcher::new(config.scan_matching.clone());
@@ -107,6 +109,9 @@ pub fn place_logs_table(
         "| log | retrieval | queries | AR@1 | AR@5 | AR@25 | AR@5 at random | facing away |\n|---|---|---|---|---|---|---|---|\n",
     );
     let mut pooled = vec![LogPlaceRecognition::default(); retrievals.len()];
+    let mut outcomes = String::from(
+        "log,retrieval,frame,first_hit_rank,positives,nearest_positive_m,facing_away\n",
+    );
     for log in logs {
         let loaded = crate::run_log::load(log, source, &config.clock)?;
         let name = log
@@ -130,13 +135,39 @@ pub fn place_logs_table(
                 started.elapsed().as_secs_f64()
             );
             text += &place_logs_row(&name, retrieval.name(), &result, false);
+            outcomes += &query_outcome_rows(&name, retrieval.name(), &result);
             pooled.pool(&result);
         }
     }
     for (retrieval, pooled) in retrievals.iter().zip(&pooled) {
         text += &place_logs_row("**pooled**", retrieval.name(), pooled, true);
     }
+    if let Some(path) = queries_csv {
+        std::fs::write(path, outcomes).with_context(|| format!("writing {}", path.display()))?;
+        eprintln!("each query's outcome written to {}", path.display());
+    }
     Ok(text)
+}
+
+/// One CSV row per query of `result`: its frame, the rank of its first matching frame among
+/// the 25 retrieved (empty when none), its matching frames, the nearest one's distance and
+/// whether it faces away from all of them.
+fn query_outcome_rows(log: &str, retrieval: &str, result: &LogPlaceRecognition) -> String {
+    result
+        .outcomes
+        .iter()
+        .map(|o| {
+            format!(
+                "{log},{retrieval},{},{},{},{:.3},{}\n",
+                o.frame,
+                o.first_hit
+                    .map_or_else(String::new, |rank| rank.to_string()),
+                o.positives,
+                o.nearest_positive,
+                u8::from(o.facing_away)
+            )
+        })
+        .collect()
 }
 
 fn place_logs_row(log: &str, retrieval: &str, result: &LogPlaceRecognition, bold: bool) -> String {

@@ -291,6 +291,10 @@ enum Command {
         /// odometry (each scan matched against the previous one along the odometry step).
         #[arg(long)]
         fusion_by_odometry: bool,
+        /// `place-logs`: also write each query's outcome (frame, rank of the first matching
+        /// frame, matching frames, nearest one's distance, facing away) to this CSV file.
+        #[arg(long)]
+        queries_csv: Option<PathBuf>,
         /// `scaling`: where to draw the plot.
         #[arg(long, default_value = "scaling.png")]
         plot: PathBuf,
@@ -509,6 +513,7 @@ fn run(cli: Cli) -> Result<()> {
             logs,
             fusion_path,
             fusion_by_odometry,
+            queries_csv,
             plot,
             weights,
         } => {
@@ -535,7 +540,8 @@ fn run(cli: Cli) -> Result<()> {
                             &config,
                             &logs,
                             fusion_path,
-                            fusion_by_odometry
+                            fusion_by_odometry,
+                            queries_csv.as_deref()
                         )?
                     );
                     Ok(())

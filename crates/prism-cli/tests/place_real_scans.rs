@@ -56,6 +56,16 @@ fn feature_votes_find_old_places_in_real_scans() {
     let described = evaluate_log(&queries, &Retrieval::Descriptor(recognizer.as_ref()));
     assert!(voted.queries > 100, "{} revisit queries", voted.queries);
     assert_eq!(voted.queries, described.queries);
+    // Each query's outcome agrees with the recalls.
+    assert_eq!(voted.outcomes.len(), voted.queries);
+    let in_first_five = voted
+        .outcomes
+        .iter()
+        .filter(|o| o.first_hit.is_some_and(|rank| rank < 5))
+        .count();
+    assert!((in_first_five as f64 / voted.queries as f64 - voted.recall[1]).abs() < 1e-12);
+    assert!(voted.outcomes.iter().all(|o| o.positives > 0
+        && o.nearest_positive <= prism_eval::place_recognition_logs::MATCH_DISTANCE));
     let (ar5, chance) = (voted.recall[1], voted.random_recall[1]);
     assert!(
         ar5 >= 0.8 && ar5 >= chance + 0.25,

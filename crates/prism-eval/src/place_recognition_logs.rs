@@ -43,10 +43,29 @@ pub struct LogPlaceRecognition {
     pub random_recall: [f64; 3],
     /// Share of queries turned more than 90° from every matching frame.
     pub facing_away: f64,
+    /// Each query's outcome, in frame order (not pooled).
+    #[serde(skip)]
+    pub outcomes: Vec<QueryOutcome>,
+}
+
+/// What one query retrieved.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct QueryOutcome {
+    /// The query's frame: its index among the log's frames.
+    pub frame: usize,
+    /// Rank (0: first) of the first matching frame among the retrieved 25; `None` beyond.
+    pub first_hit: Option<usize>,
+    /// Matching frames in the database.
+    pub positives: usize,
+    /// Distance to the nearest matching frame, metres.
+    pub nearest_positive: f64,
+    /// Turned more than 90° from every matching frame.
+    pub facing_away: bool,
 }
 
 impl LogPlaceRecognition {
-    /// Adds `other`'s queries to these figures (means weighted by the queries).
+    /// Adds `other`'s queries to these figures (means weighted by the queries; the
+    /// per-query outcomes are left as they are).
     pub fn pool(&mut self, other: &LogPlaceRecognition) {
         let total = (self.queries + other.queries).max(1) as f64;
         let (a, b) = (self.queries as f64 / total, other.queries as f64 / total);
@@ -118,6 +137,8 @@ pub enum Placement<'a> {
 /// A log's frames with reference poses and what each is described by, built once and
 /// measured with every [`Retrieval`] ([`evaluate_log`]).
 pub struct LogQueries<'a> {
+    /// Index among the log's frames of each frame kept.
+    indices: Vec<usize>,
     frames: Vec<(&'a Frame, Pose2)>,
     inputs: Vec<Cow<'a, RangeData>>,
 }
@@ -126,16 +147,21 @@ impl<'a> LogQueries<'a> {
     /// The frames of `frames` that have a reference pose (the others are skipped), each
     /// described as `fusion` says.
     pub fn new(frames: &'a [Frame], fusion: &Fusion) -> Self {
-        let frames: Vec<(&Frame, Pose2)> = frames
+        let (indices, frames): (Vec<usize>, Vec<(&Frame, Pose2)>) = frames
             .iter()
-            .filter_map(|frame| frame.truth.map(|truth| (frame, truth)))
-            .collect();
+            .enumerate()
+            .filter_map(|(k, frame)| frame.truth.map(|truth| (k, (frame, truth))))
+            .unzip();
         if fusion.path <= 0.0 {
             let inputs = frames
                 .iter()
                 .map(|(f, _)| Cow::Borrowed(&f.range))
                 .collect();
-            return Self { frames, inputs };
+            return Self {
+                indices,
+                frames,
+                inputs,
+            };
         }
         let odom_from_base: Vec<Pose2> = match fusion.placement {
             Placement::Odometry => frames.iter().map(|(f, _)| f.odom_from_base).collect(),
@@ -159,14 +185,18 @@ impl<'a> LogQueries<'a> {
                 Cow::Owned(fused_returns(&recent))
             })
             .collect();
-        Self { frames, inputs }
+        Self {
+            indices,
+            frames,
+            inputs,
+        }
     }
 }
 
 /// Runs the protocol over `queries` with `retrieval`.
-pub fn evaluate_log(queries: &LogQueries, retrieval: &Retrieval) -> LogPlaceRecognition {
-    let frames = &queries.frames;
-    let mut ranker = Ranker::new(retrieval, &queries.inputs, frames);
+pub fn evaluate_log(log: &LogQueries, retrieval: &Retrieval) -> LogPlaceRecognition {
+    let frames = &log.frames;
+    let mut ranker = Ranker::new(retrieval, &log.inputs, frames);
     let mut path = vec![0.0; frames.len()];
     for k in 1..frames.len() {
         path[k] = path[k - 1] + frames[k].1.distance_to(&frames[k - 1].1);
@@ -174,6 +204,7 @@ pub fn evaluate_log(queries: &LogQueries, retrieval: &Retrieval) -> LogPlaceReco
     let mut hits = [0usize; 3];
     let mut random = [0.0f64; 3];
     let (mut queries, mut facing_away) = (0usize, 0usize);
+    let mut outcomes = Vec::new();
     for query in 0..frames.len() {
         let pose = frames[query].1;
         let database = (0..query)
@@ -190,6 +221,16 @@ pub fn evaluate_log(queries: &LogQueries, retrieval: &Retrieval) -> LogPlaceReco
             .all(|k| frames[*k].1.angle_to(&pose) > std::f64::consts::FRAC_PI_2);
         facing_away += usize::from(turned_away);
         let ranked = ranker.rank(query, database, RANKS[RANKS.len() - 1]);
+        outcomes.push(QueryOutcome {
+            frame: log.indices[query],
+            first_hit: ranked.iter().position(near),
+            positives: positives.len(),
+            nearest_positive: positives
+                .iter()
+                .map(|k| frames[*k].1.distance_to(&pose))
+                .fold(f64::INFINITY, f64::min),
+            facing_away: turned_away,
+        });
         for (slot, rank) in RANKS.iter().enumerate() {
             hits[slot] += usize::from(ranked.iter().take(*rank).any(near));
             random[slot] += chance_of_a_hit(database, positives.len(), *rank);
@@ -201,6 +242,7 @@ pub fn evaluate_log(queries: &LogQueries, retrieval: &Retrieval) -> LogPlaceReco
         recall: hits.map(|h| share(h as f64)),
         random_recall: random.map(share),
         facing_away: share(facing_away as f64),
+        outcomes,
     }
 }
 
