@@ -9,8 +9,10 @@ script takes the walls seen over the last `--fused` metres of travel (default 5,
 `--fusion-path 5`), placed by the log's reference poses (the FLASER poses of a corrected
 CARMEN log, beams spread over 180°), as a set of `--cell` cells (default 0.2 m), and the
 same for each matching frame of the protocol (more than 10 m of travel back, within 5 m).
-Its overlap is the largest share of its cells that a matching frame's set holds too: what any
-descriptor of the two could have in common. Prints, per log and retrieval and pooled, the
+Its overlap is the largest share of its cells that a matching frame's set holds too, over its
+40 nearest matching frames: what any descriptor of the two could have in common. The frames
+are the reader's (FLASER lines it would drop are dropped here too), and each query's reference
+pose in the CSV is checked against the log's. Prints, per log and retrieval and pooled, the
 queries and their AR@5 by overlap band.
 """
 
@@ -23,40 +25,62 @@ import os
 
 MIN_TRAVEL_BACK = 10.0
 MATCH_DISTANCE = 5.0
+# Returns beyond this are dropped, as the default `grid.max_range` drops them, metres.
 MAX_RANGE = 15.0
-# The nearest matching frames whose overlap is computed (the best one is nearly always
-# among them; all of them would make the dense logs slow).
+# The overlap is taken over the matching frames nearest the query, at most this many (all of
+# them would make the dense logs slow).
 NEAREST_POSITIVES = 40
 
 
 def read_log(path):
-    """Reference poses and ranges of the FLASER lines, in order."""
-    opener = gzip.open if path.endswith(".gz") else open
+    """Reference poses and ranges of the FLASER lines that the mapper's CARMEN reader keeps
+    (the same checks, so that frame k here is its frame k), in order."""
+    with open(path, "rb") as f:
+        gzipped = f.read(2) == b"\x1f\x8b"
+    opener = gzip.open if gzipped else open
     poses, scans = [], []
-    with opener(path, "rt", errors="replace") as f:
-        for line in f:
-            fields = line.split()
-            if not fields or fields[0] != "FLASER":
-                continue
-            try:
-                n = int(fields[1])
-                ranges = [float(v) for v in fields[2 : 2 + n]]
-                x, y, theta = (float(v) for v in fields[2 + n : 5 + n])
-            except (ValueError, IndexError):
-                continue
-            poses.append((x, y, theta))
-            scans.append(ranges)
+    try:
+        with opener(path, "rt", errors="replace") as f:
+            for line in f:
+                scan = parse_flaser(line.split())
+                if scan is not None:
+                    poses.append(scan[0])
+                    scans.append(scan[1])
+    except (EOFError, OSError) as error:
+        print(f"note: {path}: read up to a damaged end ({error})")
     return poses, scans
 
 
+def parse_flaser(fields):
+    """`((x, y, theta), ranges)` of a FLASER line, or None where the reader drops it."""
+    if not fields or fields[0] != "FLASER":
+        return None
+    try:
+        n = int(fields[1])
+        if not 0 < n <= 10000:
+            return None
+        ranges = [float(v) for v in fields[2 : 2 + n]]
+        numbers = [float(v) for v in fields[2 + n : 9 + n]]
+    except (ValueError, IndexError):
+        return None
+    if len(ranges) < n or len(numbers) < 7:
+        return None
+    x, y, theta, stamp = numbers[0], numbers[1], numbers[2], numbers[6]
+    if not all(math.isfinite(v) for v in (x, y, theta, stamp)):
+        return None
+    return (x, y, theta), ranges
+
+
 def wall_cells(pose, ranges, cell):
+    """The cells of a scan's returns, the beams over 180° as the reader spreads them."""
     x, y, theta = pose
     n = len(ranges)
+    increment = math.pi / (n - 1) if n % 2 == 1 and n > 1 else math.pi / n
     cells = set()
     for i, r in enumerate(ranges):
         if not 0.0 < r < MAX_RANGE:
             continue
-        a = theta - math.pi / 2 + math.pi * i / max(1, n - 1)
+        a = theta - math.pi / 2 + increment * i
         cells.add((math.floor((x + r * math.cos(a)) / cell), math.floor((y + r * math.sin(a)) / cell)))
     return cells
 
@@ -111,6 +135,9 @@ def main():
         frame = int(row["frame"])
         if frame >= len(poses):
             raise SystemExit(f"{name}: frame {frame} beyond its {len(poses)} FLASER lines")
+        listed = (float(row["x"]), float(row["y"]))
+        if math.dist(listed, poses[frame][:2]) > 1e-3:
+            raise SystemExit(f"{name}: frame {frame} is at {listed} in the CSV, {poses[frame][:2]} in the log")
         if frame not in memo:
             memo[frame] = overlap(frame, poses, path, cells)
         band = min(int(memo[frame] * 5), 4)

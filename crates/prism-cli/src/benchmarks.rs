@@ -110,7 +110,7 @@ pub fn place_logs_table(
     );
     let mut pooled = vec![LogPlaceRecognition::default(); retrievals.len()];
     let mut outcomes = String::from(
-        "log,retrieval,frame,first_hit_rank,positives,nearest_positive_m,facing_away\n",
+        "log,retrieval,frame,x,y,theta,first_hit_rank,positives,nearest_positive_m,facing_away\n",
     );
     for log in logs {
         let loaded = crate::run_log::load(log, source, &config.clock)?;
@@ -149,17 +149,22 @@ pub fn place_logs_table(
     Ok(text)
 }
 
-/// One CSV row per query of `result`: its frame, the rank of its first matching frame among
-/// the 25 retrieved (empty when none), its matching frames, the nearest one's distance and
-/// whether it faces away from all of them.
+/// One CSV row per query of `result`: its frame and reference pose, the rank (0: first) of
+/// its first matching frame among the 25 retrieved (empty when none), its matching frames, the
+/// nearest one's distance and whether it faces away from all of them. The log's name is
+/// quoted.
 fn query_outcome_rows(log: &str, retrieval: &str, result: &LogPlaceRecognition) -> String {
     result
         .outcomes
         .iter()
         .map(|o| {
             format!(
-                "{log},{retrieval},{},{},{},{:.3},{}\n",
+                "\"{}\",{retrieval},{},{:.4},{:.4},{:.4},{},{},{:.3},{}\n",
+                log.replace('"', "\"\""),
                 o.frame,
+                o.reference.x,
+                o.reference.y,
+                o.reference.theta,
                 o.first_hit
                     .map_or_else(String::new, |rank| rank.to_string()),
                 o.positives,

@@ -288,11 +288,13 @@ enum Command {
         #[arg(long, default_value_t = 0.0)]
         fusion_path: f64,
         /// `place-logs`: place the fused scans by the log's odometry alone instead of by scan
-        /// odometry (each scan matched against the previous one along the odometry step).
+        /// odometry (each scan matched against the previous one along the odometry step);
+        /// only with `--fusion-path` above 0.
         #[arg(long)]
         fusion_by_odometry: bool,
-        /// `place-logs`: also write each query's outcome (frame, rank of the first matching
-        /// frame, matching frames, nearest one's distance, facing away) to this CSV file.
+        /// `place-logs`: also write each query's outcome (frame, reference pose, rank of the
+        /// first matching frame with 0 the first, matching frames, nearest one's distance,
+        /// facing away) to this CSV file, for `scripts/place_overlap.py`.
         #[arg(long)]
         queries_csv: Option<PathBuf>,
         /// `scaling`: where to draw the plot.
@@ -529,6 +531,10 @@ fn run(cli: Cli) -> Result<()> {
                     Ok(())
                 }
                 BenchTarget::PlaceLogs => {
+                    anyhow::ensure!(
+                        fusion_path.is_finite() && fusion_path >= 0.0,
+                        "--fusion-path must be a finite number of metres, 0 or more (got {fusion_path})"
+                    );
                     let logs = if logs.is_empty() {
                         benchmarks::default_logs()?
                     } else {

@@ -53,6 +53,8 @@ pub struct LogPlaceRecognition {
 pub struct QueryOutcome {
     /// The query's frame: its index among the log's frames.
     pub frame: usize,
+    /// Its reference pose.
+    pub reference: Pose2,
     /// Rank (0: first) of the first matching frame among the retrieved 25; `None` beyond.
     pub first_hit: Option<usize>,
     /// Matching frames in the database.
@@ -110,7 +112,7 @@ impl Retrieval<'_> {
 
 /// What a frame is described by: its own scan, or its scan fused with the scans of the last
 /// `path` metres of travel, placed in the frame by `placement`.
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Debug)]
 pub struct Fusion<'a> {
     /// Travel whose scans are fused, metres (0: the frame's own scan).
     pub path: f64,
@@ -119,13 +121,13 @@ pub struct Fusion<'a> {
 }
 
 /// Where the scans fused into a frame's description are placed.
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Debug)]
 pub enum Placement<'a> {
     /// By the log's (noisy) odometry.
     Odometry,
     /// By scan odometry: each frame's grid (built with `grid`) matched against the previous
-    /// frame's along the odometry increment by `matcher` ([`scan_odometry`]), as a mapper
-    /// places the scans it fuses into a location.
+    /// frame's along the odometry increment by `matcher` ([`scan_odometry`]), the match
+    /// taken as it is (the mapper's scan odometry blends it with the odometry step).
     ScanOdometry {
         /// The grid a frame's returns are cast into.
         grid: &'a GridConfig,
@@ -193,7 +195,7 @@ impl<'a> LogQueries<'a> {
     }
 }
 
-/// Runs the protocol over `queries` with `retrieval`.
+/// Runs the protocol over the queries of `log` with `retrieval`.
 pub fn evaluate_log(log: &LogQueries, retrieval: &Retrieval) -> LogPlaceRecognition {
     let frames = &log.frames;
     let mut ranker = Ranker::new(retrieval, &log.inputs, frames);
@@ -223,6 +225,7 @@ pub fn evaluate_log(log: &LogQueries, retrieval: &Retrieval) -> LogPlaceRecognit
         let ranked = ranker.rank(query, database, RANKS[RANKS.len() - 1]);
         outcomes.push(QueryOutcome {
             frame: log.indices[query],
+            reference: pose,
             first_hit: ranked.iter().position(near),
             positives: positives.len(),
             nearest_positive: positives
@@ -251,9 +254,9 @@ pub fn evaluate_log(log: &LogQueries, retrieval: &Retrieval) -> LogPlaceRecognit
 /// `u = (odom_from_base[k−1])⁻¹ odom_from_base[k]`, and the pose chains the matched increment,
 /// `pose[k] = pose[k−1] · û`, or `u` itself where the match fails (a match farther from `u`
 /// than the matcher's jump thresholds fails too). Unlike the mapper's scan odometry, `û` is
-/// not blended with `u`: per step the match is less precise in position than a good odometry
-/// but far more in heading, and over the few metres that a description fuses the heading
-/// dominates.
+/// not blended with `u`: per step a match may be less precise in position than the odometry
+/// but is far more precise in heading than a drifting one, and over the few metres that a
+/// description fuses the heading error dominates.
 pub fn scan_odometry(frames: &[&Frame], grid: &GridConfig, matcher: &ScanMatcher) -> Vec<Pose2> {
     let mut poses: Vec<Pose2> = Vec::with_capacity(frames.len());
     let mut previous: Option<(LocalGrid, Features)> = None;
