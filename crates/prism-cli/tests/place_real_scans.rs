@@ -27,17 +27,27 @@ fn intel_excerpt_with_large_noise(config: &Config) -> run_log::LoadedLog {
     run_log::load(&common::intel_excerpt(), source, &config.clock).unwrap()
 }
 
+/// The votes of the ORB features at the configured distance, their best `verified` frames
+/// re-ranked by geometric support (0: none).
+fn feature_votes<'a>(
+    config: &'a Config,
+    matcher: &'a ScanMatcher,
+    verified: usize,
+) -> Retrieval<'a> {
+    Retrieval::Votes {
+        grid: &config.grid,
+        matcher,
+        max_distance: config.place_recognition.vote_distance,
+        verified,
+    }
+}
+
 #[test]
 fn feature_votes_find_old_places_in_real_scans() {
     let config = Config::default();
     let log = intel_excerpt_with_large_noise(&config);
     let matcher = ScanMatcher::new(config.scan_matching.clone());
-    let votes = Retrieval::Votes {
-        grid: &config.grid,
-        matcher: &matcher,
-        max_distance: config.place_recognition.vote_distance,
-        verified: 0,
-    };
+    let votes = feature_votes(&config, &matcher, 0);
     let one_scan = Fusion {
         path: 0.0,
         placement: Placement::Odometry,
@@ -45,15 +55,7 @@ fn feature_votes_find_old_places_in_real_scans() {
     };
     let queries = LogQueries::new(log.in_memory(), &one_scan);
     let voted = evaluate_log(&queries, &votes);
-    let verified = evaluate_log(
-        &queries,
-        &Retrieval::Votes {
-            grid: &config.grid,
-            matcher: &matcher,
-            max_distance: config.place_recognition.vote_distance,
-            verified: 25,
-        },
-    );
+    let verified = evaluate_log(&queries, &feature_votes(&config, &matcher, 25));
     let recognizer = prism_topomap::place::recognizer(&config);
     let described = evaluate_log(&queries, &Retrieval::Descriptor(recognizer.as_ref()));
     assert!(voted.queries > 100, "{} revisit queries", voted.queries);
@@ -145,12 +147,7 @@ fn the_view_ahead_keeps_the_protocol_and_is_voted_for() {
     let log = intel_excerpt_with_large_noise(&config);
     let matcher = ScanMatcher::new(config.scan_matching.clone());
     let edge_matcher = ScanMatcher::new(config.scan_matching_along_edge.clone());
-    let votes = Retrieval::Votes {
-        grid: &config.grid,
-        matcher: &matcher,
-        max_distance: config.place_recognition.vote_distance,
-        verified: 0,
-    };
+    let votes = feature_votes(&config, &matcher, 0);
     let fusion = |ahead| Fusion {
         path: 1.0,
         placement: Placement::ScanOdometry {
