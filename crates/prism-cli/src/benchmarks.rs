@@ -55,40 +55,28 @@ pub fn default_logs() -> Result<Vec<PathBuf>> {
 /// The best voted frames that `bench place-logs` re-ranks by geometric support.
 const VERIFIED_VOTES: usize = 25;
 
-/// How `bench place-logs` describes the frames and what it writes besides its table.
-#[derive(Clone, Debug, Default)]
-pub struct PlaceLogsOptions {
-    /// Each frame fused with the scans of this many metres of travel before it (0: its own
-    /// scan).
-    pub fusion_path: f64,
-    /// The fused scans placed by the odometry alone rather than by scan odometry.
-    pub by_odometry: bool,
-    /// Database frames also described by the scans of their next `fusion_path` metres
-    /// ([`Fusion::ahead`]).
-    pub ahead: bool,
-    /// Where each query's outcome is written ([`query_outcome_rows`]), if anywhere.
-    pub queries_csv: Option<PathBuf>,
-}
-
 /// Frame-to-frame place recognition on real logs ([`place_recognition_logs`]), for the
 /// configured descriptor and for ORB feature votes (`place_recognition.vote_distance`), alone
 /// and with their best [`VERIFIED_VOTES`] frames re-ranked by geometric support: one
 /// row per log and retrieval, and the pooled figures of each (every query of every log);
-/// frames described as `options` say, fused scans placed by scan odometry with the
-/// along-edge matcher unless by the odometry (large odometry noise, seed 0).
+/// `fusion_path` > 0 describes each frame fused with the scans of that many metres before it,
+/// placed by scan odometry (the along-edge matcher) or, with `by_odometry`, by the odometry
+/// alone (large odometry noise, seed 0). With `queries_csv`, each query's outcome is written
+/// there too ([`query_outcome_rows`]).
 pub fn place_logs_table(
     config: &Config,
     logs: &[PathBuf],
-    options: &PlaceLogsOptions,
+    fusion_path: f64,
+    by_odometry: bool,
+    queries_csv: Option<&Path>,
 ) -> Result<String> {
-    let fusion_path = options.fusion_path;
     let recognizer = prism_topomap::place::recognizer(config);
     let matcher = prism_topomap::matching::ScanMatcher::new(config.scan_matching.clone());
     let edge_matcher =
         prism_topomap::matching::ScanMatcher::new(config.scan_matching_along_edge.clone());
     let fusion = Fusion {
         path: fusion_path,
-        placement: if options.by_odometry {
+        placement: if by_odometry {
             Placement::Odometry
         } else {
             Placement::ScanOdometry {
@@ -96,7 +84,6 @@ pub fn place_logs_table(
                 matcher: &edge_matcher,
             }
         },
-        ahead: options.ahead,
     };
     let retrievals = [
         Retrieval::Descriptor(recognizer.as_ref()),
@@ -133,13 +120,8 @@ pub fn place_logs_table(
         let started = std::time::Instant::now();
         let queries = LogQueries::new(loaded.in_memory(), &fusion);
         if fusion_path > 0.0 {
-            let ahead = if options.ahead {
-                format!(", a database frame's next {fusion_path} m too")
-            } else {
-                String::new()
-            };
             eprintln!(
-                "place recognition on {name}: the scans of the last {fusion_path} m fused{ahead}, {:.1} s",
+                "place recognition on {name}: the scans of the last {fusion_path} m fused, {:.1} s",
                 started.elapsed().as_secs_f64()
             );
         }
@@ -160,7 +142,7 @@ pub fn place_logs_table(
     for (retrieval, pooled) in retrievals.iter().zip(&pooled) {
         text += &place_logs_row("**pooled**", retrieval.name(), pooled, true);
     }
-    if let Some(path) = &options.queries_csv {
+    if let Some(path) = queries_csv {
         std::fs::write(path, outcomes).with_context(|| format!("writing {}", path.display()))?;
         eprintln!("each query's outcome written to {}", path.display());
     }

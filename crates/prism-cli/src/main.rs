@@ -292,11 +292,6 @@ enum Command {
         /// only with `--fusion-path` above 0.
         #[arg(long)]
         fusion_by_odometry: bool,
-        /// `place-logs`: describe each database frame by the scans of its next
-        /// `--fusion-path` metres as well (a second view of the place, the one seen on the way
-        /// out; queries keep the view behind them); only with `--fusion-path` above 0.
-        #[arg(long)]
-        fusion_ahead: bool,
         /// `place-logs`: also write each query's outcome (frame, reference pose, rank of the
         /// first matching frame with 0 the first, matching frames, nearest one's distance,
         /// facing away) to this CSV file, for `scripts/place_overlap.py`.
@@ -520,7 +515,6 @@ fn run(cli: Cli) -> Result<()> {
             logs,
             fusion_path,
             fusion_by_odometry,
-            fusion_ahead,
             queries_csv,
             plot,
             weights,
@@ -541,10 +535,6 @@ fn run(cli: Cli) -> Result<()> {
                         fusion_path.is_finite() && fusion_path >= 0.0,
                         "--fusion-path must be a finite number of metres, 0 or more (got {fusion_path})"
                     );
-                    anyhow::ensure!(
-                        fusion_path > 0.0 || !(fusion_ahead || fusion_by_odometry),
-                        "--fusion-ahead and --fusion-by-odometry describe fused scans: give --fusion-path above 0"
-                    );
                     let logs = if logs.is_empty() {
                         benchmarks::default_logs()?
                     } else {
@@ -555,12 +545,9 @@ fn run(cli: Cli) -> Result<()> {
                         benchmarks::place_logs_table(
                             &config,
                             &logs,
-                            &benchmarks::PlaceLogsOptions {
-                                fusion_path,
-                                by_odometry: fusion_by_odometry,
-                                ahead: fusion_ahead,
-                                queries_csv,
-                            }
+                            fusion_path,
+                            fusion_by_odometry,
+                            queries_csv.as_deref()
                         )?
                     );
                     Ok(())

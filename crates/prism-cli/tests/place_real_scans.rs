@@ -3,8 +3,7 @@
 //! among their first five frames far more often than a random pick does, and more often than
 //! the descriptor; re-ranked by their geometric support, they put it first more often. The
 //! scan odometry that places the scans fused into a frame's description follows the
-//! reference better than the noisy odometry. A second view of each database frame, the scans
-//! after it, leaves the protocol as it is.
+//! reference better than the noisy odometry.
 
 mod common;
 
@@ -51,7 +50,6 @@ fn feature_votes_find_old_places_in_real_scans() {
     let one_scan = Fusion {
         path: 0.0,
         placement: Placement::Odometry,
-        ahead: false,
     };
     let queries = LogQueries::new(log.in_memory(), &one_scan);
     let voted = evaluate_log(&queries, &votes);
@@ -133,45 +131,5 @@ fn scan_odometry_places_fused_scans_closer_to_the_reference_than_noisy_odometry(
          odometry {scan_position:.3} m, {:.2}°",
         odometry_heading.to_degrees(),
         scan_heading.to_degrees()
-    );
-}
-
-/// A database frame that also holds the view of its next metres ([`Fusion::ahead`]) leaves the
-/// protocol as it is (the same queries, each with the same matching frames) and changes what
-/// is retrieved: the second view is voted for. (Whether it retrieves better is measured by
-/// `bench place-logs --fusion-ahead` on whole logs; on the excerpt the view behind already
-/// finds nearly every old place.)
-#[test]
-fn the_view_ahead_keeps_the_protocol_and_is_voted_for() {
-    let config = Config::default();
-    let log = intel_excerpt_with_large_noise(&config);
-    let matcher = ScanMatcher::new(config.scan_matching.clone());
-    let edge_matcher = ScanMatcher::new(config.scan_matching_along_edge.clone());
-    let votes = feature_votes(&config, &matcher, 0);
-    let fusion = |ahead| Fusion {
-        path: 1.0,
-        placement: Placement::ScanOdometry {
-            grid: &config.grid,
-            matcher: &edge_matcher,
-        },
-        ahead,
-    };
-    let behind = evaluate_log(&LogQueries::new(log.in_memory(), &fusion(false)), &votes);
-    let both = evaluate_log(&LogQueries::new(log.in_memory(), &fusion(true)), &votes);
-    assert!(behind.queries > 100, "{} revisit queries", behind.queries);
-    assert_eq!(behind.queries, both.queries);
-    let changed = behind
-        .outcomes
-        .iter()
-        .zip(&both.outcomes)
-        .filter(|(b, a)| {
-            assert_eq!((b.frame, b.positives), (a.frame, a.positives));
-            assert_eq!(b.nearest_positive, a.nearest_positive);
-            b.first_hit != a.first_hit
-        })
-        .count();
-    assert!(
-        changed > 0,
-        "the view ahead changed no query's first right frame"
     );
 }

@@ -8,8 +8,7 @@
 //! than 90° away from every matching frame (which one 180° scan cannot match).
 //!
 //! A frame may be described by its scan alone or fused with the scans of the last metres
-//! ([`Fusion`]), placed by the odometry or by scan odometry ([`Placement`]); a database frame
-//! may hold a second view, the scans of the metres after it.
+//! ([`Fusion`]), placed by the odometry or by scan odometry ([`Placement`]).
 //!
 //! Two retrievals are measured ([`Retrieval`]): a descriptor ranked by L2 distance (what the
 //! mapper's flat index does) and the votes of ORB features over every database frame
@@ -119,13 +118,6 @@ pub struct Fusion<'a> {
     pub path: f64,
     /// How the earlier scans are placed.
     pub placement: Placement<'a>,
-    /// A database frame is also described by the scans of its next `path` metres, placed the
-    /// same way: a second view of the place, the one the robot saw on its way out, indexed
-    /// under the same frame (a hit by either view is a hit of the frame), as a location holds
-    /// what the robot saw over its whole stay. A revisit from the other side has seen, on its
-    /// last metres, what the earlier pass saw after the place rather than before it. Queries
-    /// use the view behind them alone: what is ahead of them is not seen yet. Needs `path` > 0.
-    pub ahead: bool,
 }
 
 /// Where the scans fused into a frame's description are placed.
@@ -151,8 +143,6 @@ pub struct LogQueries<'a> {
     indices: Vec<usize>,
     frames: Vec<(&'a Frame, Pose2)>,
     inputs: Vec<Cow<'a, RangeData>>,
-    /// Each frame's view ahead ([`Fusion::ahead`]); empty without it.
-    ahead: Vec<RangeData>,
 }
 
 impl<'a> LogQueries<'a> {
@@ -173,7 +163,6 @@ impl<'a> LogQueries<'a> {
                 indices,
                 frames,
                 inputs,
-                ahead: Vec::new(),
             };
         }
         let odom_from_base: Vec<Pose2> = match fusion.placement {
@@ -198,29 +187,10 @@ impl<'a> LogQueries<'a> {
                 Cow::Owned(fused_returns(&recent))
             })
             .collect();
-        let ahead = if fusion.ahead {
-            (0..frames.len())
-                .map(|k| {
-                    let last = (k..frames.len())
-                        .take_while(|j| odometer[*j] - odometer[k] <= fusion.path)
-                        .last()
-                        .unwrap_or(k);
-                    // `fused_returns` places every scan in the frame of the last one.
-                    let ahead: Vec<(&RangeData, Pose2)> = (k..=last)
-                        .rev()
-                        .map(|j| (&frames[j].0.range, odom_from_base[j]))
-                        .collect();
-                    fused_returns(&ahead)
-                })
-                .collect()
-        } else {
-            Vec::new()
-        };
         Self {
             indices,
             frames,
             inputs,
-            ahead,
         }
     }
 }
@@ -228,7 +198,7 @@ impl<'a> LogQueries<'a> {
 /// Runs the protocol over the queries of `log` with `retrieval`.
 pub fn evaluate_log(log: &LogQueries, retrieval: &Retrieval) -> LogPlaceRecognition {
     let frames = &log.frames;
-    let mut ranker = Ranker::new(retrieval, &log.inputs, &log.ahead, frames);
+    let mut ranker = Ranker::new(retrieval, &log.inputs, frames);
     let mut path = vec![0.0; frames.len()];
     for k in 1..frames.len() {
         path[k] = path[k - 1] + frames[k].1.distance_to(&frames[k - 1].1);
@@ -338,17 +308,11 @@ pub fn fused_returns(recent: &[(&RangeData, Pose2)]) -> RangeData {
     RangeData::Cloud(cloud)
 }
 
-/// Ranks a query's database (the frames before `database`) by a [`Retrieval`]; a frame
-/// with a view ahead ([`Fusion::ahead`]) ranks by the nearer of its two descriptors, or
-/// holds the votes of both feature sets and the larger geometric support.
+/// Ranks a query's database (the frames before `database`) by a [`Retrieval`].
 enum Ranker<'a> {
-    Descriptor {
-        behind: Vec<Vec<f32>>,
-        ahead: Vec<Vec<f32>>,
-    },
+    Descriptor(Vec<Vec<f32>>),
     Votes {
         features: Vec<Features>,
-        ahead: Vec<Features>,
         index: VoteIndex,
         indexed: usize,
         max_distance: u32,
@@ -361,22 +325,16 @@ impl<'a> Ranker<'a> {
     fn new(
         retrieval: &Retrieval<'a>,
         inputs: &[Cow<RangeData>],
-        ahead: &[RangeData],
         frames: &[(&Frame, Pose2)],
     ) -> Self {
         match retrieval {
-            Retrieval::Descriptor(recognizer) => Ranker::Descriptor {
-                behind: inputs
+            Retrieval::Descriptor(recognizer) => Ranker::Descriptor(
+                inputs
                     .iter()
                     .zip(frames)
                     .map(|(input, (frame, _))| recognizer.describe(input, &frame.images))
                     .collect(),
-                ahead: ahead
-                    .iter()
-                    .zip(frames)
-                    .map(|(input, (frame, _))| recognizer.describe(input, &frame.images))
-                    .collect(),
-            },
+            ),
             Retrieval::Votes {
                 grid,
                 matcher,
@@ -384,10 +342,6 @@ impl<'a> Ranker<'a> {
                 verified,
             } => Ranker::Votes {
                 features: inputs
-                    .iter()
-                    .map(|input| matcher.features(&LocalGrid::from_range(input, grid)))
-                    .collect(),
-                ahead: ahead
                     .iter()
                     .map(|input| matcher.features(&LocalGrid::from_range(input, grid)))
                     .collect(),
@@ -404,22 +358,15 @@ impl<'a> Ranker<'a> {
     /// database of a later query holds that of an earlier one, so the vote index only grows.
     fn rank(&mut self, query: usize, database: usize, count: usize) -> Vec<usize> {
         match self {
-            Ranker::Descriptor { behind, ahead } => {
-                let query_descriptor = &behind[query];
-                let distance = |k: usize| {
-                    let behind = squared_distance(query_descriptor, &behind[k]);
-                    ahead.get(k).map_or(behind, |d| {
-                        behind.min(squared_distance(query_descriptor, d))
-                    })
-                };
-                let mut ranked: Vec<(f32, usize)> =
-                    (0..database).map(|k| (distance(k), k)).collect();
+            Ranker::Descriptor(descriptors) => {
+                let mut ranked: Vec<(f32, usize)> = (0..database)
+                    .map(|k| (squared_distance(&descriptors[query], &descriptors[k]), k))
+                    .collect();
                 ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
                 ranked.into_iter().take(count).map(|(_, k)| k).collect()
             }
             Ranker::Votes {
                 features,
-                ahead,
                 index,
                 indexed,
                 max_distance,
@@ -428,10 +375,6 @@ impl<'a> Ranker<'a> {
             } => {
                 while *indexed < database {
                     index.add(*indexed as u32, &features[*indexed].descriptors);
-                    // Both views under the frame: a query feature that finds either votes once.
-                    if let Some(view) = ahead.get(*indexed) {
-                        index.add(*indexed as u32, &view.descriptors);
-                    }
                     *indexed += 1;
                 }
                 let query_features = &features[query];
@@ -446,11 +389,7 @@ impl<'a> Ranker<'a> {
                 // A stable sort: equal support keeps the order of the votes.
                 let checked = ranked.len().min(*verified);
                 ranked[..checked].sort_by_cached_key(|k| {
-                    let behind = matcher.consensus_support(query_features, &features[*k]);
-                    let ahead = ahead
-                        .get(*k)
-                        .map_or(0, |view| matcher.consensus_support(query_features, view));
-                    std::cmp::Reverse(behind.max(ahead))
+                    std::cmp::Reverse(matcher.consensus_support(query_features, &features[*k]))
                 });
                 ranked.truncate(count);
                 ranked
