@@ -135,7 +135,9 @@ pub fn place_logs_table(
                 started.elapsed().as_secs_f64()
             );
             text += &place_logs_row(&name, retrieval.name(), &result, false);
-            outcomes += &query_outcome_rows(&name, retrieval.name(), &result);
+            if queries_csv.is_some() {
+                outcomes += &query_outcome_rows(&name, retrieval.name(), &result);
+            }
             pooled.pool(&result);
         }
     }
